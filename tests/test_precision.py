@@ -1,0 +1,40 @@
+"""f32, the default precision of runs, in a process of its own (Taichi fixes precision at start-up)."""
+
+import json
+import subprocess
+import sys
+
+SCRIPT = r"""
+import json
+import numpy as np
+from tirbc import runtime
+runtime.init("cpu", "f32")
+from tirbc.fluid import FluidConfig
+from tirbc.fluid import numpy_reference as npref
+from tirbc.fluid import cases
+from tirbc.fluid.solver import FluidSolver
+from tirbc.lattice import W
+
+rng = np.random.default_rng(0)
+f = W[None, None, :] * (1 + 0.01 * rng.standard_normal((12, 10, 9)))
+s = FluidSolver(FluidConfig(nx=12, ny=10, tau=0.7, body_force=(1e-4, 0.0)))
+s.set_populations(f)
+g = np.moveaxis(f, -1, 0)
+for _ in range(10):
+    s.step()
+    g = npref.step(g, 0.7, (1e-4, 0.0))
+dtype = str(s.populations().dtype)
+diff = float(np.abs(np.moveaxis(s.populations(), -1, 0) - g).max())
+pois = cases.poiseuille_halfway(16, tau=0.8)["l2_rel_err"]
+print(json.dumps({"dtype": dtype, "diff": diff, "pois": pois}))
+"""
+
+
+def test_f32_matches_f64_oracle_to_single_precision():
+    out = subprocess.run([sys.executable, "-c", SCRIPT], check=True, capture_output=True, text=True)
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    assert r["dtype"] == "float32"
+    # populations ~0.1, 10 steps of f32 arithmetic: a few ulps of 0.1 (6e-9 each)
+    assert r["diff"] < 1e-6
+    # the f64 run gives 2.781e-3 at this width and tau; f32 round-off in u ~ 1e-7 / 0.05
+    assert abs(r["pois"] - 2.7814e-3) < 5e-5

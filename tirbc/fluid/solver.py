@@ -1,0 +1,501 @@
+"""D2Q9 BGK fluid solver: fields, the fused stream-collide step and a plain reference step.
+
+State: two population buffers of shape (nx, ny) x 9 (ping-pong), each holding *post-collision*
+populations. A step pulls f_i(x) = f*_i(x - e_i) from the current buffer (or, for links that cross a
+wall, applies the link's rule to values of the current buffer), collides with Guo forcing, and
+writes the next buffer; then the prescribed inlet/outlet nodes are set from their inward neighbour.
+Because every rule reads only the current buffer and writes only the next, the order in which nodes
+are visited does not matter.
+
+``step()`` runs the fused path: one kernel for the bulk fluid nodes (no special cases), one for the
+boundary-node list, one for the prescribed nodes. ``step_reference()`` runs the same physics as
+separate stages (stream, boundary rules, collide, prescribed) that tests compare with the fused path.
+
+Macroscopic fields ``rho`` and ``velocity`` (u = (sum f e + F/2)/rho) hold the state at the current
+time. Forces and torques on each obstacle (and on each domain side) come from momentum exchange on
+its links, in the Galilean-invariant form of Wen et al. (2014).
+"""
+
+import numpy as np
+import taichi as ti
+
+from tirbc import runtime
+from tirbc.fluid.config import FluidConfig
+from tirbc.fluid.diagnostics import DivergenceError
+from tirbc.fluid.kernels import EX, EY, OP, WT, bgk_guo, bouzidi_linear, bouzidi_quadratic, feq
+from tirbc.fluid.rasterize import (
+    BOUNCE,
+    BOUNDARY,
+    EXTRAPOLATE,
+    FLUID,
+    INLET_EQ,
+    INLET_NEQ,
+    LINEAR,
+    OUTLET_CONVECTIVE,
+    OUTLET_PRESSURE,
+    PRESCRIBED,
+    PULL,
+    SIDES,
+    SOLID,
+    rasterize,
+    side_owner,
+)
+from tirbc.units import CS
+
+RHO0 = 1.0
+"""Reference density of the moving-wall term 2 w_i rho0 (e_i . u_w)/cs^2 (Ladd 1994). A constant rho0,
+not the local density, keeps a closed moving lid exactly mass-neutral (the corner links' terms cancel).
+"""
+HUGE_DENSITY = 1e30
+"""A density above this counts as diverged (it overflows f32 soon after)."""
+
+
+@ti.data_oriented
+class FluidSolver:
+    """A D2Q9 BGK fluid on an nx x ny lattice (lattice units throughout).
+
+    Args:
+        config: the :class:`~tirbc.fluid.config.FluidConfig`; checked when it was built.
+
+    Attributes:
+        f: the two population buffers, ``ti.Vector.field(9)`` of shape (nx, ny).
+        rho: density, shape (nx, ny).
+        vel: velocity, ``ti.Vector.field(2)`` of shape (nx, ny).
+        flag: node type (FLUID, BOUNDARY, SOLID, PRESCRIBED of :mod:`tirbc.fluid.rasterize`).
+        force_density: per-node force density (nx, ny) x 2, when ``config.force_field``.
+        time: steps taken.
+    """
+
+    def __init__(self, config: FluidConfig):
+        if not runtime.is_started():
+            raise RuntimeError(
+                "Taichi is not started: call tirbc.runtime.init(...) before FluidSolver"
+            )
+        self.config = config
+        self.nx, self.ny = config.nx, config.ny
+        self.omega = 1.0 / config.tau
+        self.raster = rasterize(config)
+        r = self.raster
+        real = runtime.real()
+        shape = (self.nx, self.ny)
+        self.f = [ti.Vector.field(9, real, shape=shape) for _ in range(2)]
+        self.rho = ti.field(real, shape=shape)
+        self.vel = ti.Vector.field(2, real, shape=shape)
+        self.flag = ti.field(ti.i32, shape=shape)
+        self.flag.from_numpy(r.flag.astype(np.int32))
+
+        self.with_force = config.force_field or any(v != 0 for v in config.body_force)
+        self.has_field = bool(config.force_field)
+        self.body_force = ti.Vector.field(2, real, shape=())
+        self.body_force[None] = config.body_force
+        self.force_density = ti.Vector.field(2, real, shape=shape if self.has_field else (1, 1))
+
+        nb, npres = max(r.n_boundary, 1), max(r.n_prescribed, 1)
+        self.n_boundary, self.n_prescribed = r.n_boundary, r.n_prescribed
+        self.b_xy = ti.Vector.field(2, ti.i32, shape=nb)
+        self.b_code = ti.field(ti.i32, shape=(nb, 9))
+        self.b_q = ti.field(real, shape=(nb, 9))
+        self.b_uw = ti.Vector.field(2, real, shape=(nb, 9))
+        self.b_owner = ti.field(ti.i32, shape=(nb, 9))
+        if r.n_boundary:
+            self.b_xy.from_numpy(r.b_xy.astype(np.int32))
+            self.b_code.from_numpy(r.b_code.astype(np.int32))
+            self.b_q.from_numpy(r.b_q.astype(runtime.numpy_real()))
+            self.b_uw.from_numpy(r.b_uw.astype(runtime.numpy_real()))
+            self.b_owner.from_numpy(r.b_owner.astype(np.int32))
+        self.p_xy = ti.Vector.field(2, ti.i32, shape=npres)
+        self.p_nb = ti.Vector.field(2, ti.i32, shape=npres)
+        self.p_normal = ti.Vector.field(2, ti.i32, shape=npres)
+        self.p_kind = ti.field(ti.i32, shape=npres)
+        self.p_u = ti.Vector.field(2, real, shape=npres)
+        self.p_rho = ti.field(real, shape=npres)
+        if r.n_prescribed:
+            self.p_xy.from_numpy(r.p_xy.astype(np.int32))
+            self.p_nb.from_numpy(r.p_nb.astype(np.int32))
+            self.p_normal.from_numpy(r.p_normal.astype(np.int32))
+            self.p_kind.from_numpy(r.p_kind.astype(np.int32))
+            self.p_u.from_numpy(r.p_u.astype(runtime.numpy_real()))
+            self.p_rho.from_numpy(r.p_rho.astype(runtime.numpy_real()))
+        self.inlet_scale = ti.field(real, shape=())
+        self.inlet_scale[None] = 1.0
+
+        self.n_owners = r.n_owners
+        self.owner_force = ti.Vector.field(2, real, shape=self.n_owners)
+        self.owner_torque = ti.field(real, shape=self.n_owners)
+        self.owner_ref = ti.Vector.field(2, real, shape=self.n_owners)
+        refs = np.zeros((self.n_owners, 2))
+        for k, obstacle in enumerate(config.obstacles()):
+            refs[k] = obstacle.shape.reference_point()
+        self.owner_ref.from_numpy(refs.astype(runtime.numpy_real()))
+
+        self._health = ti.field(ti.i32, shape=2)  # count of bad nodes, first bad node (x * ny + y)
+        self._sums = ti.field(ti.f64, shape=4)  # mass, momentum x, momentum y, max |u|^2
+        self.cur = 0
+        self.time = 0
+        self.initialize()
+
+    # ------------------------------------------------------------------ state
+    def initialize(self, rho: np.ndarray | None = None, u: np.ndarray | None = None) -> None:
+        """Set populations to equilibrium.
+
+        Args:
+            rho: density, shape (nx, ny); default ``config.initial_density``.
+            u: velocity, shape (nx, ny, 2); default ``config.initial_velocity``. Solid nodes get 0.
+        """
+        shape = (self.nx, self.ny)
+        rho = np.full(shape, self.config.initial_density) if rho is None else np.asarray(rho, float)
+        if u is None:
+            u = np.broadcast_to(np.asarray(self.config.initial_velocity, float), shape + (2,))
+        u = np.array(u, dtype=float)
+        if rho.shape != shape or u.shape != shape + (2,):
+            raise ValueError(
+                f"initialize: rho of shape {rho.shape} and u of shape {u.shape}; "
+                f"expected {shape} and {shape + (2,)}"
+            )
+        if not (np.all(np.isfinite(rho)) and np.all(rho > 0) and np.all(np.isfinite(u))):
+            raise ValueError("initialize: rho must be finite and > 0, u finite")
+        solid = self.raster.flag == SOLID
+        u[solid] = 0.0
+        dt = runtime.numpy_real()
+        self.rho.from_numpy(rho.astype(dt))
+        self.vel.from_numpy(u.astype(dt))
+        self._init_equilibrium()
+        self.time = 0
+
+    def set_populations(self, f: np.ndarray) -> None:
+        """Load populations of shape (nx, ny, 9) into the current buffer (and update rho, u)."""
+        f = np.asarray(f)
+        if f.shape != (self.nx, self.ny, 9):
+            raise ValueError(f"f of shape {f.shape}: expected {(self.nx, self.ny, 9)}")
+        self.f[self.cur].from_numpy(f.astype(runtime.numpy_real()))
+        self._moments_from(self.f[self.cur])
+
+    def populations(self) -> np.ndarray:
+        """Current (post-collision) populations, shape (nx, ny, 9)."""
+        return self.f[self.cur].to_numpy()
+
+    def density(self) -> np.ndarray:
+        """Density, shape (nx, ny)."""
+        return self.rho.to_numpy()
+
+    def velocity(self) -> np.ndarray:
+        """Velocity, shape (nx, ny, 2); zero in solid nodes."""
+        return self.vel.to_numpy()
+
+    def solid_mask(self) -> np.ndarray:
+        return self.raster.flag == SOLID
+
+    def set_inlet_scale(self, scale: float) -> None:
+        """Multiply every inlet velocity by ``scale`` from the next step on (flow ramps)."""
+        self.inlet_scale[None] = float(scale)
+
+    def set_body_force(self, fx: float, fy: float) -> None:
+        if not self.with_force:
+            raise ValueError(
+                "set_body_force: this solver was built without forcing; give a nonzero "
+                "body_force or force_field=True in FluidConfig"
+            )
+        self.body_force[None] = (float(fx), float(fy))
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` steps with the fused stream-collide path."""
+        for _ in range(n):
+            src, dst = self.f[self.cur], self.f[1 - self.cur]
+            self._collide_stream_bulk(src, dst)
+            if self.n_boundary:
+                self._collide_stream_boundary(src, dst)
+            if self.n_prescribed:
+                self._apply_prescribed(src, dst)
+            self.cur = 1 - self.cur
+            self.time += 1
+
+    def step_reference(self, n: int = 1) -> None:
+        """Advance ``n`` steps with separate stream, boundary, collide and prescribed stages."""
+        for _ in range(n):
+            src, dst = self.f[self.cur], self.f[1 - self.cur]
+            self._stream(src, dst)
+            if self.n_boundary:
+                self._boundary_rules(src, dst)
+            self._collide(dst)
+            if self.n_prescribed:
+                self._apply_prescribed(src, dst)
+            self.cur = 1 - self.cur
+            self.time += 1
+
+    def run(self, steps: int, check_every: int = 100, callback=None) -> None:
+        """Advance ``steps`` steps, checking health every ``check_every`` steps.
+
+        Args:
+            callback: called as ``callback(solver)`` after each check (for output, progress).
+
+        Raises:
+            DivergenceError: populations became NaN or a density non-positive.
+        """
+        if check_every < 1:
+            raise ValueError(f"check_every={check_every!r}: must be >= 1")
+        done = 0
+        while done < steps:
+            n = min(check_every, steps - done)
+            self.step(n)
+            done += n
+            self.check_health()
+            if callback is not None:
+                callback(self)
+
+    # ------------------------------------------------------------------ diagnostics
+    def check_health(self) -> None:
+        """Raise :class:`DivergenceError` naming the step, node and reason if the state is broken."""
+        self._check(self.f[self.cur])
+        count, first = self._health.to_numpy()
+        if count:
+            x, y = divmod(int(first), self.ny)
+            f = self.f[self.cur][x, y].to_numpy()
+            finite = np.all(np.isfinite(f))
+            what = "density is <= 0" if finite else "a population is NaN or infinite"
+            raise DivergenceError(
+                step=self.time,
+                location=(x, y),
+                reason=f"{what} at {count} node(s)",
+                hint=(
+                    f"tau={self.config.tau}, max Mach before the failure {self.max_mach():.3g}; "
+                    "raise tau, lower the lattice velocity or the forcing"
+                ),
+            )
+
+    def totals(self) -> dict:
+        """Mass sum(f), momentum sum(rho u) and max Mach over non-solid nodes (float64 sums)."""
+        self._reduce(self.f[self.cur])
+        mass, mx, my, umax2 = self._sums.to_numpy()
+        return {"mass": mass, "momentum": (mx, my), "max_mach": float(np.sqrt(umax2)) / CS}
+
+    def total_mass(self) -> float:
+        return self.totals()["mass"]
+
+    def total_momentum(self) -> tuple[float, float]:
+        return self.totals()["momentum"]
+
+    def max_mach(self) -> float:
+        return self.totals()["max_mach"]
+
+    def obstacle_force(self, index: int = 0) -> np.ndarray:
+        """Force (fx, fy) on obstacle ``index`` in the last step, by momentum exchange [lattice]."""
+        return self.owner_force.to_numpy()[self._owner(index)]
+
+    def obstacle_torque(self, index: int = 0) -> float:
+        """Torque on obstacle ``index`` about its shape's reference point in the last step."""
+        return float(self.owner_torque.to_numpy()[self._owner(index)])
+
+    def wall_force(self, side) -> np.ndarray:
+        """Force (fx, fy) on a wall side in the last step."""
+        from tirbc.fluid.boundaries import Side
+
+        side = side if isinstance(side, Side) else Side(side)
+        return self.owner_force.to_numpy()[side_owner(self.config, side)]
+
+    def _owner(self, index: int) -> int:
+        n = len(self.config.obstacles())
+        if not 0 <= index < n:
+            raise ValueError(f"index={index!r}: this fluid has {n} obstacle(s)")
+        return index
+
+    # ------------------------------------------------------------------ kernels
+    @ti.func
+    def _wrap(self, x, y):
+        return (x + self.nx) % self.nx, (y + self.ny) % self.ny
+
+    @ti.func
+    def _clear_owner_forces(self):
+        for j in range(self.n_owners):
+            self.owner_force[j] = ti.Vector([0.0, 0.0])
+            self.owner_torque[j] = 0.0
+
+    @ti.func
+    def _node_force(self, x, y):
+        fx = 0.0
+        fy = 0.0
+        if ti.static(self.with_force):
+            g = self.body_force[None]
+            fx = g[0]
+            fy = g[1]
+            if ti.static(self.has_field):
+                fx += self.force_density[x, y][0]
+                fy += self.force_density[x, y][1]
+        return fx, fy
+
+    @ti.func
+    def _collide_store(self, dst: ti.template(), x, y, f):
+        fx, fy = self._node_force(x, y)
+        out, rho, ux, uy = bgk_guo(f, fx, fy, self.omega, self.with_force)
+        dst[x, y] = out
+        self.rho[x, y] = rho
+        self.vel[x, y] = ti.Vector([ux, uy])
+
+    @ti.func
+    def _incoming(self, src: ti.template(), k, x, y, i: ti.template()):
+        """Population i arriving at boundary node k = (x, y), by the link's rule."""
+        code = self.b_code[k, i]
+        value = 0.0
+        if code == PULL:
+            sx, sy = self._wrap(x - EX[i], y - EY[i])
+            value = src[sx, sy][i]
+        elif code == EXTRAPOLATE:
+            # zero-gradient outlet: take what the next node inward receives in this direction
+            sx, sy = x - EX[i], y - EY[i]
+            ix = 1 if sx < 0 else (-1 if sx >= self.nx else 0)  # inward normal of the outlet
+            iy = 1 if sy < 0 else (-1 if sy >= self.ny else 0)
+            sx, sy = self._wrap(sx + ix, sy + iy)
+            value = src[sx, sy][i]
+        else:
+            o = ti.static(OP[i])
+            here = src[x, y]
+            uw = self.b_uw[k, i]
+            q = self.b_q[k, i]
+            wall = 6.0 * WT[i] * RHO0 * (EX[i] * uw[0] + EY[i] * uw[1])
+            if code == BOUNCE:
+                value = here[o] + wall
+            else:
+                x1, y1 = self._wrap(x + EX[i], y + EY[i])
+                behind = src[x1, y1]
+                if code == LINEAR:
+                    value = bouzidi_linear(q, here[o], behind[o], here[i], wall)
+                else:
+                    x2, y2 = self._wrap(x + 2 * EX[i], y + 2 * EY[i])
+                    value = bouzidi_quadratic(
+                        q, here[o], behind[o], src[x2, y2][o], here[i], behind[i], wall
+                    )
+            owner = self.b_owner[k, i]
+            if owner >= 0:
+                # momentum given to the wall: (e_o - u_w) f_o - (e_i - u_w) f_i, e_o = -e_i
+                fxw = (-EX[i] - uw[0]) * here[o] - (EX[i] - uw[0]) * value
+                fyw = (-EY[i] - uw[1]) * here[o] - (EY[i] - uw[1]) * value
+                ti.atomic_add(self.owner_force[owner], ti.Vector([fxw, fyw]))
+                rx = x - q * EX[i] - self.owner_ref[owner][0]
+                ry = y - q * EY[i] - self.owner_ref[owner][1]
+                ti.atomic_add(self.owner_torque[owner], rx * fyw - ry * fxw)
+        return value
+
+    @ti.kernel
+    def _collide_stream_bulk(self, src: ti.template(), dst: ti.template()):
+        self._clear_owner_forces()
+        for x, y in self.flag:
+            if self.flag[x, y] == FLUID:
+                f = ti.Vector([0.0] * 9)
+                for i in ti.static(range(9)):
+                    sx, sy = self._wrap(x - EX[i], y - EY[i])
+                    f[i] = src[sx, sy][i]
+                self._collide_store(dst, x, y, f)
+
+    @ti.kernel
+    def _collide_stream_boundary(self, src: ti.template(), dst: ti.template()):
+        for k in range(self.n_boundary):
+            x, y = self.b_xy[k][0], self.b_xy[k][1]
+            f = ti.Vector([0.0] * 9)
+            for i in ti.static(range(9)):
+                f[i] = self._incoming(src, k, x, y, i)
+            self._collide_store(dst, x, y, f)
+
+    @ti.kernel
+    def _stream(self, src: ti.template(), dst: ti.template()):
+        """Plain periodic pull, f_i(x) = f*_i(x - e_i), at every fluid and boundary node."""
+        self._clear_owner_forces()
+        for x, y in self.flag:
+            if self.flag[x, y] == FLUID or self.flag[x, y] == BOUNDARY:
+                for i in ti.static(range(9)):
+                    sx, sy = self._wrap(x - EX[i], y - EY[i])
+                    dst[x, y][i] = src[sx, sy][i]
+
+    @ti.kernel
+    def _boundary_rules(self, src: ti.template(), dst: ti.template()):
+        for k in range(self.n_boundary):
+            x, y = self.b_xy[k][0], self.b_xy[k][1]
+            for i in ti.static(range(9)):
+                if self.b_code[k, i] != PULL:
+                    dst[x, y][i] = self._incoming(src, k, x, y, i)
+
+    @ti.kernel
+    def _collide(self, dst: ti.template()):
+        for x, y in self.flag:
+            if self.flag[x, y] == FLUID or self.flag[x, y] == BOUNDARY:
+                self._collide_store(dst, x, y, dst[x, y])
+
+    @ti.kernel
+    def _apply_prescribed(self, src: ti.template(), dst: ti.template()):
+        for k in range(self.n_prescribed):
+            x, y = self.p_xy[k][0], self.p_xy[k][1]
+            nx_, ny_ = self.p_nb[k][0], self.p_nb[k][1]
+            fn = dst[nx_, ny_]
+            rho_n = self.rho[nx_, ny_]
+            u_n = self.vel[nx_, ny_]
+            kind = self.p_kind[k]
+            out = fn
+            if kind == INLET_EQ or kind == INLET_NEQ:
+                u = self.p_u[k] * self.inlet_scale[None]
+                rho_in = self.p_rho[k] if self.p_rho[k] > 0 else rho_n
+                out = feq(rho_in, u[0], u[1])
+                if kind == INLET_NEQ:
+                    out += fn - feq(rho_n, u_n[0], u_n[1])
+            elif kind == OUTLET_PRESSURE:
+                out = feq(self.p_rho[k], u_n[0], u_n[1]) + fn - feq(rho_n, u_n[0], u_n[1])
+            elif kind == OUTLET_CONVECTIVE:
+                normal = ti.cast(self.p_normal[k], dst.dtype)
+                speed = ti.max(-(u_n[0] * normal[0] + u_n[1] * normal[1]), 0.0)
+                out = (src[x, y] + speed * fn) / (1.0 + speed)
+            dst[x, y] = out
+            rho = out.sum()
+            self.rho[x, y] = rho
+            m = ti.Vector([0.0, 0.0])
+            for i in ti.static(range(1, 9)):
+                m += ti.Vector([EX[i], EY[i]]) * out[i]
+            self.vel[x, y] = m / rho
+
+    @ti.kernel
+    def _init_equilibrium(self):
+        for x, y in self.rho:
+            e = feq(self.rho[x, y], self.vel[x, y][0], self.vel[x, y][1])
+            self.f[0][x, y] = e
+            self.f[1][x, y] = e
+
+    @ti.kernel
+    def _moments_from(self, src: ti.template()):
+        for x, y in self.rho:
+            f = src[x, y]
+            rho = f.sum()
+            m = ti.Vector([0.0, 0.0])
+            for i in ti.static(range(1, 9)):
+                m += ti.Vector([EX[i], EY[i]]) * f[i]
+            fx, fy = self._node_force(x, y)
+            self.rho[x, y] = rho
+            if self.flag[x, y] == SOLID:
+                self.vel[x, y] = ti.Vector([0.0, 0.0])
+            else:
+                self.vel[x, y] = (m + 0.5 * ti.Vector([fx, fy])) / rho
+
+    @ti.kernel
+    def _check(self, src: ti.template()):
+        self._health[0] = 0
+        self._health[1] = self.nx * self.ny
+        for x, y in self.flag:
+            if self.flag[x, y] != SOLID:
+                rho = src[x, y].sum()
+                # rho > 0 is false for NaN; the bound catches infinities
+                if not (rho > 0 and rho < HUGE_DENSITY):
+                    ti.atomic_add(self._health[0], 1)
+                    ti.atomic_min(self._health[1], x * self.ny + y)
+
+    @ti.kernel
+    def _reduce(self, src: ti.template()):
+        for j in range(4):
+            self._sums[j] = 0.0
+        for x, y in self.flag:
+            if self.flag[x, y] != SOLID:
+                f = src[x, y]
+                u = self.vel[x, y]
+                rho = self.rho[x, y]
+                self._sums[0] += ti.cast(f.sum(), ti.f64)
+                self._sums[1] += ti.cast(rho * u[0], ti.f64)
+                self._sums[2] += ti.cast(rho * u[1], ti.f64)
+                ti.atomic_max(self._sums[3], ti.cast(u.dot(u), ti.f64))
+
+
+__all__ = ["FluidSolver", "DivergenceError", "SIDES", "PRESCRIBED"]
