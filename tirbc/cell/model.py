@@ -1,0 +1,447 @@
+"""Taichi state and kernels of one or several red cells: Kelvin–Voigt links, Stokes drag and the
+two integrators.
+
+Units: SI throughout (m, s, kg, N); the paper-unit (Ks, Av) were converted when the networks were
+built (:mod:`tirbc.cell.params`). Use f64 (``tirbc.runtime.init(precision="f64")``) whenever a
+step's displacement is below ~1e-7 of the coordinates, or f32 round-off swallows the motion.
+
+Layout (several cells in one model): particles and links are flat arrays; cell c owns particles
+``particle_start[c] .. particle_start[c+1]-1`` (its membrane ring first, ``membrane_count[c]`` of
+them, counter-clockwise, then its cytosol particles) and links
+``link_start[c] .. link_start[c+1]-1``, whose ``link_ends`` are global particle indices.
+
+Coupling contract: before each :meth:`CellModel.step`, fill ``fluid_velocity`` with the fluid
+velocity at ``drag_point`` (membrane particles: ``offset`` along the outward normal; other
+particles: their position) and, if needed, ``external_force``. After the step, ``drag_force``
+holds the Stokes force the fluid exerted on each particle over the step (apply its opposite to the
+fluid), ``velocity`` the particle velocities and ``position`` the new positions.
+
+One step, of length dt:
+
+overdamped (massless particles)
+    1. link spring forces Ks ε ê at x_n;
+    2. solve, per cell, (Γ + C(x_n)) v = Γ u + F_spring + F_ext for v_n (conjugate gradients, Jacobi
+       preconditioned); Γ: drag 3πη d_p of membrane particles (cytosol: none); C: the dampers
+       Av/L0 ê êᵀ, so each damper acts at the strain rate of the solved velocities;
+    3. x_{n+1} = x_n + dt v_n.
+inertial (symplectic Euler)
+    1. link forces Ks ε + Av dε/dt at (x_n, v_n), the rate exact or by finite difference;
+    2. v_{n+1} = (v_n + dt/m (F_link + F_ext + γ u)) / (1 + dt γ/m)  (drag implicit);
+    3. x_{n+1} = x_n + dt v_{n+1}.
+"""
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+import taichi as ti
+
+from tirbc import runtime
+from tirbc.cell import observables, reference
+from tirbc.cell.network import Network, Placement, cell_network, flatten
+from tirbc.cell.params import CellParams, Dynamics, Integrator, StrainRate
+from tirbc.cell.stability import check_time_step
+
+CG_RELATIVE_TOLERANCE = {"f64": 1e-12, "f32": 1e-6}
+"""Stop the velocity solve when the preconditioned residual norm is this fraction of the right-hand
+side's (near round-off of each precision)."""
+
+
+@ti.func
+def kelvin_voigt_force(ks, av, strain, rate):
+    """Tension of a Kelvin–Voigt link, F = Ks ε + Av dε/dt (seed eq. 15); > 0 pulls the ends
+    together."""
+    return ks * strain + av * rate
+
+
+@ti.func
+def link_frame(xi, xj, rest_length):
+    """Unit vector from particle i to j and the strain (|x_j − x_i| − L0)/L0."""
+    d = xj - xi
+    length = d.norm()
+    return d / length, (length - rest_length) / rest_length
+
+
+@dataclass(frozen=True)
+class CellSlices:
+    """Where one cell lies in the flat arrays (numpy slices)."""
+
+    particles: slice
+    membrane: slice
+    links: slice
+
+
+@ti.data_oriented
+class CellModel:
+    """Particles and links of one or more bodies (usually red cells), stepped together.
+
+    Args:
+        networks: the bodies, e.g. from :func:`tirbc.cell.network.cell_network`.
+        dynamics: time step, integrator, strain-rate kind.
+        check_stability: refuse (ValueError) a time step beyond the integrator's stability limit
+            (:mod:`tirbc.cell.stability`) before any step is taken. Switch off only to demonstrate
+            the limit.
+
+    Taichi fields (all ``runtime.real()``; vectors have 2 components; n particles, m links):
+        position, velocity, link_force, external_force, fluid_velocity, drag_point, drag_force: (n,)
+        drag, mass: (n,); is_membrane: (n,) i32; cell_of: (n,) i32
+        link_ends: (m,) i32 pairs; rest_length, ks, av, strain, strain_prev: (m,)
+        particle_start, link_start: (n_cells + 1,) i32; membrane_count: (n_cells,) i32
+        cg_iterations: (n_cells,) i32, cg_residual: (n_cells,) (last overdamped solve)
+    """
+
+    def __init__(
+        self,
+        networks: Sequence[Network],
+        dynamics: Dynamics,
+        check_stability: bool = True,
+    ):
+        if not runtime.is_started():
+            raise RuntimeError(
+                "Taichi is not started: call tirbc.runtime.init(...) before CellModel"
+            )
+        networks = tuple(networks)
+        if not networks:
+            raise ValueError("networks is empty: a model needs at least one body")
+        if check_stability:
+            check_time_step(networks, dynamics)
+        self.networks = networks
+        self.dynamics = dynamics
+        self.overdamped = dynamics.integrator is Integrator.OVERDAMPED
+        self.exact_rate = dynamics.strain_rate is StrainRate.EXACT
+        self.time_s = 0.0
+        self.steps = 0
+
+        lay = flatten(networks)
+        self.layout = lay
+        self.n_cells, self.n_particles, self.n_links = lay.n_cells, lay.n_particles, lay.n_links
+        self.slices = tuple(
+            CellSlices(
+                slice(int(lay.particle_start[c]), int(lay.particle_start[c + 1])),
+                slice(
+                    int(lay.particle_start[c]),
+                    int(lay.particle_start[c] + lay.membrane_count[c]),
+                ),
+                slice(int(lay.link_start[c]), int(lay.link_start[c + 1])),
+            )
+            for c in range(lay.n_cells)
+        )
+        # Jacobi preconditioner of the overdamped system: drag + Σ Av/L0 over a particle's links,
+        # the largest eigenvalue its 2x2 diagonal block can have. It does not depend on the link
+        # directions (computed once) and vanishes only for a particle with no drag and no damper.
+        damper = lay.av_n_s / lay.rest_length_m
+        diag = lay.drag_n_s_m.copy()
+        np.add.at(diag, lay.links[:, 0], damper)
+        np.add.at(diag, lay.links[:, 1], damper)
+        if self.overdamped and np.any(diag <= 0):
+            i = int(np.flatnonzero(diag <= 0)[0])
+            raise ValueError(
+                f"particle {i} has neither drag nor a damped link: the overdamped integrator "
+                "cannot give it a velocity (drag_n_s_m > 0 or av_n_s > 0 on one of its links "
+                "needed)"
+            )
+
+        real = runtime.real()
+        self._np_real = runtime.numpy_real()
+        self._tolerance = CG_RELATIVE_TOLERANCE[runtime.info().precision]
+        self._cg_max_iter = int(8 * np.diff(lay.particle_start).max() + 50)
+        n, m, cells = self.n_particles, self.n_links, self.n_cells
+
+        def vec(size, dtype=real):
+            return ti.Vector.field(2, dtype, shape=size)
+
+        # particles
+        self.position = vec(n)
+        self.velocity = vec(n)
+        self.link_force = vec(n)
+        self.external_force = vec(n)
+        self.fluid_velocity = vec(n)
+        self.drag_point = vec(n)
+        self.drag_force = vec(n)
+        self.drag = ti.field(real, shape=n)
+        self.mass = ti.field(real, shape=n)
+        self.sample_offset = ti.field(real, shape=n)
+        self.precond = ti.field(real, shape=n)
+        self.is_membrane = ti.field(ti.i32, shape=n)
+        self.cell_of = ti.field(ti.i32, shape=n)
+        self.ring_prev = ti.field(ti.i32, shape=n)
+        self.ring_next = ti.field(ti.i32, shape=n)
+        self.cg_r, self.cg_p, self.cg_ap = vec(n), vec(n), vec(n)
+        # links
+        self.link_ends = vec(m, ti.i32)
+        self.rest_length = ti.field(real, shape=m)
+        self.ks = ti.field(real, shape=m)
+        self.av = ti.field(real, shape=m)
+        self.strain = ti.field(real, shape=m)
+        self.strain_prev = ti.field(real, shape=m)
+        self.link_direction = vec(m)
+        # cells
+        self.particle_start = ti.field(ti.i32, shape=cells + 1)
+        self.link_start = ti.field(ti.i32, shape=cells + 1)
+        self.membrane_count = ti.field(ti.i32, shape=cells)
+        self.cg_iterations = ti.field(ti.i32, shape=cells)
+        self.cg_residual = ti.field(real, shape=cells)
+        self.time_step = ti.field(real, shape=())
+        self.time_step[None] = dynamics.dt_s
+
+        for field, values in (
+            (self.position, lay.positions_m),
+            (self.velocity, lay.velocities_m_s),
+            (self.drag, lay.drag_n_s_m),
+            (self.mass, lay.mass_kg),
+            (self.sample_offset, lay.sample_offset_m),
+            (self.precond, diag),
+            (self.rest_length, lay.rest_length_m),
+            (self.ks, lay.ks_n),
+            (self.av, lay.av_n_s),
+        ):
+            field.from_numpy(values.astype(self._np_real))
+        for field, values in (
+            (self.is_membrane, lay.is_membrane),
+            (self.cell_of, lay.cell_of),
+            (self.ring_prev, lay.ring_prev),
+            (self.ring_next, lay.ring_next),
+            (self.link_ends, lay.links),
+            (self.particle_start, lay.particle_start),
+            (self.link_start, lay.link_start),
+            (self.membrane_count, lay.membrane_count),
+        ):
+            field.from_numpy(values.astype(np.int32))
+        self.record_strains()
+        self.locate_drag_points()
+
+    @classmethod
+    def from_cells(
+        cls,
+        params: CellParams,
+        placements: Sequence[Placement],
+        dynamics: Dynamics,
+        check_stability: bool = True,
+    ) -> "CellModel":
+        """Red cells of one kind (``params``), one per :class:`~tirbc.cell.network.Placement`."""
+        networks = [
+            cell_network(params, p.center_m, p.angle_rad, p.velocity_m_s) for p in placements
+        ]
+        return cls(networks, dynamics, check_stability=check_stability)
+
+    # --- kernels -----------------------------------------------------------------------------
+    @ti.kernel
+    def clear_link_forces(self):
+        for i in range(self.n_particles):
+            self.link_force[i] = ti.Vector([0.0, 0.0])
+
+    @ti.kernel
+    def link_forces(self, spring: ti.template(), damper: ti.template(), exact_rate: ti.template()):
+        """Add the Kelvin–Voigt forces of every link (the spring term, the damper term or both) to
+        ``link_force``; store each link's strain and direction."""
+        for l in range(self.n_links):
+            i, j = self.link_ends[l][0], self.link_ends[l][1]
+            e, eps = link_frame(self.position[i], self.position[j], self.rest_length[l])
+            self.strain[l] = eps
+            self.link_direction[l] = e
+            rate = 0.0
+            if ti.static(damper):
+                if ti.static(exact_rate):
+                    rate = e.dot(self.velocity[j] - self.velocity[i]) / self.rest_length[l]
+                else:
+                    rate = (eps - self.strain_prev[l]) / self.time_step[None]
+            ks = self.ks[l] if ti.static(spring) else 0.0
+            av = self.av[l] if ti.static(damper) else 0.0
+            f = kelvin_voigt_force(ks, av, eps, rate) * e
+            self.link_force[i] += f
+            self.link_force[j] -= f
+
+    @ti.func
+    def apply_system(self, src: ti.template(), dst: ti.template(), p0, p1, l0, l1):
+        """dst = (Γ + C) src on one cell's particles (serial within the cell)."""
+        for i in range(p0, p1):
+            dst[i] = self.drag[i] * src[i]
+        for l in range(l0, l1):
+            i, j = self.link_ends[l][0], self.link_ends[l][1]
+            e = self.link_direction[l]
+            f = (self.av[l] / self.rest_length[l]) * e.dot(src[i] - src[j]) * e
+            dst[i] += f
+            dst[j] -= f
+
+    @ti.kernel
+    def solve_velocities(self):
+        """Overdamped force balance, per cell: (Γ + C) v = Γ u + link_force + external_force, by
+        Jacobi-preconditioned conjugate gradients started from the previous velocities."""
+        for c in range(self.n_cells):
+            p0, p1 = self.particle_start[c], self.particle_start[c + 1]
+            l0, l1 = self.link_start[c], self.link_start[c + 1]
+            self.apply_system(self.velocity, self.cg_ap, p0, p1, l0, l1)
+            rz = 0.0
+            bb = 0.0
+            for i in range(p0, p1):
+                b = self.drag[i] * self.fluid_velocity[i] + self.link_force[i]
+                b += self.external_force[i]
+                r = b - self.cg_ap[i]
+                self.cg_r[i] = r
+                self.cg_p[i] = r / self.precond[i]
+                rz += r.dot(r) / self.precond[i]
+                bb += b.dot(b) / self.precond[i]
+            # relative to the right-hand side; to the first residual when b = 0 (solution v = 0)
+            ref = bb if bb > 0.0 else rz
+            target = self._tolerance**2 * ref
+            it = 0
+            while it < self._cg_max_iter and rz > target:
+                self.apply_system(self.cg_p, self.cg_ap, p0, p1, l0, l1)
+                pap = 0.0
+                for i in range(p0, p1):
+                    pap += self.cg_p[i].dot(self.cg_ap[i])
+                if pap <= 0.0:
+                    break
+                alpha = rz / pap
+                rz_new = 0.0
+                for i in range(p0, p1):
+                    self.velocity[i] += alpha * self.cg_p[i]
+                    self.cg_r[i] -= alpha * self.cg_ap[i]
+                    rz_new += self.cg_r[i].dot(self.cg_r[i]) / self.precond[i]
+                beta = rz_new / rz
+                for i in range(p0, p1):
+                    self.cg_p[i] = self.cg_r[i] / self.precond[i] + beta * self.cg_p[i]
+                rz = rz_new
+                it += 1
+            self.cg_iterations[c] = it
+            self.cg_residual[c] = ti.sqrt(rz / ref) if ref > 0.0 else 0.0
+
+    @ti.kernel
+    def advance_particles(self, overdamped: ti.template()):
+        """Move the particles one step; record the drag force and the strains of this step."""
+        dt = self.time_step[None]
+        for i in range(self.n_particles):
+            g = self.drag[i]
+            if ti.static(not overdamped):
+                m = self.mass[i]
+                force = self.link_force[i] + self.external_force[i] + g * self.fluid_velocity[i]
+                self.velocity[i] = (self.velocity[i] + dt / m * force) / (1.0 + dt * g / m)
+            self.drag_force[i] = g * (self.fluid_velocity[i] - self.velocity[i])
+            self.position[i] += dt * self.velocity[i]
+        for l in range(self.n_links):
+            self.strain_prev[l] = self.strain[l]
+
+    @ti.kernel
+    def locate_drag_points(self):
+        """drag_point = position + offset · outward normal for membrane particles (normal from the
+        ring neighbours), the position itself for the others."""
+        for i in range(self.n_particles):
+            p = self.position[i]
+            a = self.ring_prev[i]
+            if a >= 0:
+                t = self.position[self.ring_next[i]] - self.position[a]
+                p += self.sample_offset[i] * ti.Vector([t[1], -t[0]]) / t.norm()
+            self.drag_point[i] = p
+
+    @ti.kernel
+    def record_strains(self):
+        """strain and strain_prev = the strains of the current positions (no finite-difference rate
+        at the next step)."""
+        for l in range(self.n_links):
+            i, j = self.link_ends[l][0], self.link_ends[l][1]
+            e, eps = link_frame(self.position[i], self.position[j], self.rest_length[l])
+            self.strain[l] = eps
+            self.strain_prev[l] = eps
+            self.link_direction[l] = e
+
+    # --- stepping ----------------------------------------------------------------------------
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` steps of dt with the current fluid_velocity and external_force."""
+        for _ in range(n):
+            self.clear_link_forces()
+            if self.overdamped:
+                self.link_forces(True, False, True)
+                self.solve_velocities()
+                self.link_forces(False, True, True)
+            else:
+                self.link_forces(True, True, self.exact_rate)
+            self.advance_particles(self.overdamped)
+            self.locate_drag_points()
+            self.steps += 1
+            self.time_s += self.dynamics.dt_s
+
+    def set_time_step(self, dt_s: float, check_stability: bool = True) -> None:
+        """Change dt (same integrator and strain-rate kind), checked like the first one."""
+        dynamics = replace(self.dynamics, dt_s=dt_s)
+        if check_stability:
+            check_time_step(self.networks, dynamics)
+        self.dynamics = dynamics
+        self.time_step[None] = dynamics.dt_s
+
+    # --- state in and out (numpy, SI) ----------------------------------------------------------
+    def positions(self) -> np.ndarray:
+        """(n, 2) particle positions [m]."""
+        return self.position.to_numpy().astype(float)
+
+    def velocities(self) -> np.ndarray:
+        """(n, 2) particle velocities [m/s]."""
+        return self.velocity.to_numpy().astype(float)
+
+    def set_positions(self, positions_m: np.ndarray, reset_strain_history: bool = True) -> None:
+        """Overwrite all positions (n, 2) [m]; by default the finite-difference strain history
+        too."""
+        self.position.from_numpy(self._checked(positions_m, "positions_m"))
+        if reset_strain_history:
+            self.record_strains()
+        self.locate_drag_points()
+
+    def set_velocities(self, velocities_m_s: np.ndarray) -> None:
+        self.velocity.from_numpy(self._checked(velocities_m_s, "velocities_m_s"))
+
+    def set_external_forces(self, forces_n: np.ndarray) -> None:
+        """External force on each particle (n, 2) [N]; stays until changed."""
+        self.external_force.from_numpy(self._checked(forces_n, "forces_n"))
+
+    def set_fluid_velocity(self, velocities_m_s: np.ndarray) -> None:
+        """Fluid velocity at each particle's drag point (n, 2) [m/s]; stays until changed."""
+        self.fluid_velocity.from_numpy(self._checked(velocities_m_s, "velocities_m_s"))
+
+    def sample_fluid(self, sampler: Callable[[np.ndarray], np.ndarray]) -> None:
+        """fluid_velocity = sampler(drag points), with sampler: (n, 2) positions [m] -> (n, 2)
+        velocities [m/s]."""
+        self.set_fluid_velocity(np.asarray(sampler(self.drag_point.to_numpy().astype(float))))
+
+    def _checked(self, arr, name):
+        arr = np.asarray(arr, dtype=float)
+        if arr.shape != (self.n_particles, 2) or not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name}: expected finite values of shape ({self.n_particles}, 2)")
+        return arr.astype(self._np_real)
+
+    # --- observables ---------------------------------------------------------------------------
+    def membrane_positions(self, cell: int = 0) -> np.ndarray:
+        """(n_membrane, 2) membrane particles of ``cell`` in ring order [m]."""
+        return self.positions()[self.slices[cell].membrane]
+
+    def outline(self, cell: int = 0) -> np.ndarray:
+        """Closed membrane polygon of ``cell`` for drawing, (n_membrane + 1, 2) [m]."""
+        return observables.outline(self.membrane_positions(cell))
+
+    def link_strains(self) -> np.ndarray:
+        """(m,) strains of all links at the current positions."""
+        return observables.link_strains(
+            self.positions(), self.layout.links, self.layout.rest_length_m
+        )
+
+    def elastic_energy(self, cell: int | None = None) -> float:
+        """Σ ½ Ks L0 ε² over the links of ``cell`` (all cells when None) [J]."""
+        links = slice(None) if cell is None else self.slices[cell].links
+        lay = self.layout
+        return reference.elastic_energy(
+            self.positions(), lay.links[links], lay.rest_length_m[links], lay.ks_n[links]
+        )
+
+    def observe(self, cell: int = 0, flow_direction=(1.0, 0.0)) -> observables.CellObservables:
+        """Area, E, DI, centroid, velocity, strains and energy of one cell."""
+        s, net = self.slices[cell], self.networks[cell]
+        if net.n_membrane == 0:
+            raise ValueError(f"body {cell} has no membrane ring: no area, DI or centroid")
+        return observables.observe(
+            self.positions()[s.particles],
+            self.velocities()[s.particles],
+            net.n_membrane,
+            net.links,
+            net.rest_length_m,
+            net.ks_n,
+            net.rest_area_m2,
+            flow_direction,
+        )

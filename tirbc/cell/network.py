@@ -1,0 +1,319 @@
+"""Link network of a cell: topology, rest lengths, and the per-body arrays a model is built from.
+
+Pure numpy, SI units.
+
+Particles of one cell: membrane particles 0 .. n−1 (counter-clockwise, 0 at the right tip), then the
+cytosol particles n (left rim), n+1 (centre), n+2 (right rim). Links, in this order:
+
+1. membrane ring: k — k+1 (mod n), link k; kind MEMBRANE;
+2. cytosol–cytosol: left — centre and centre — right (the left — right link would run through the
+   centre particle and add nothing but a collinear, redundant constraint); kind CYTOSOL;
+3. cytosol–membrane: every membrane particle to its nearest cytosol particle (a fan from each
+   cytosol particle over the part of the membrane it is nearest to); where two ring neighbours
+   belong to different cytosol particles, the quadrilateral they span with those two is split by
+   its shorter diagonal. Kind CYTOSOL.
+
+Every face of the network is then a triangle, so the network is rigid: its stiffness matrix has only
+the three zero modes of rigid motion (checked in the tests). All links lie inside the cell.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from tirbc.cell.geometry import cytosol_points, membrane_points, place, polygon_area
+from tirbc.cell.params import N_CYTOSOL, CellParams
+
+
+class LinkKind(enum.IntEnum):
+    MEMBRANE = 0
+    CYTOSOL = 1
+
+
+@dataclass(frozen=True, eq=False)
+class Topology:
+    """Links of one cell as index pairs into its particles.
+
+    Attributes:
+        links: (m, 2) particle indices.
+        kinds: (m,) LinkKind values.
+        n_membrane, n_cytosol: particle counts.
+    """
+
+    links: np.ndarray
+    kinds: np.ndarray
+    n_membrane: int
+    n_cytosol: int
+
+
+def rbc_topology(rest_positions: np.ndarray, n_membrane: int) -> Topology:
+    """The cell's links (see the module docstring) from its rest positions (n_membrane + 3, 2)."""
+    pos = np.asarray(rest_positions, dtype=float)
+    n = n_membrane
+    if pos.shape != (n + N_CYTOSOL, 2):
+        raise ValueError(f"rest_positions has shape {pos.shape}, expected ({n + N_CYTOSOL}, 2)")
+    left, centre, right = n, n + 1, n + 2
+    cyto_links = {frozenset((left, centre)), frozenset((centre, right))}
+    links = [(k, (k + 1) % n) for k in range(n)]
+    kinds = [LinkKind.MEMBRANE] * n
+    links += [(left, centre), (centre, right)]
+    kinds += [LinkKind.CYTOSOL] * 2
+
+    d = np.linalg.norm(pos[:n, None, :] - pos[None, n:, :], axis=-1)
+    owner = n + np.argmin(d, axis=1)
+    for k in range(n):
+        links.append((int(owner[k]), k))
+        kinds.append(LinkKind.CYTOSOL)
+    for k in range(n):
+        a, b = int(owner[k]), int(owner[(k + 1) % n])
+        if a == b:
+            continue
+        if frozenset((a, b)) not in cyto_links:
+            raise ValueError(
+                f"n_membrane={n}: membrane particles {k} and {(k + 1) % n} are nearest to cytosol "
+                f"particles {a} and {b}, which are not linked; use more membrane particles"
+            )
+        k1 = (k + 1) % n
+        # quadrilateral k, k1, b, a: diagonals k—b and k1—a
+        if np.linalg.norm(pos[k] - pos[b]) <= np.linalg.norm(pos[k1] - pos[a]):
+            links.append((b, k))
+        else:
+            links.append((a, k1))
+        kinds.append(LinkKind.CYTOSOL)
+    return Topology(np.array(links, dtype=np.int64), np.array(kinds, dtype=np.int64), n, N_CYTOSOL)
+
+
+def _array(value, shape, name, dtype=float):
+    arr = np.array(value, dtype=dtype)
+    if arr.shape != shape:
+        raise ValueError(f"{name} has shape {arr.shape}, expected {shape}")
+    if dtype is float and not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} has non-finite entries")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Network:
+    """One body of particles joined by Kelvin–Voigt links, in SI units: what a model is built from.
+
+    Attributes:
+        positions_m: (n, 2) initial positions [m].
+        links: (m, 2) particle index pairs (local to this body).
+        rest_length_m: (m,) rest lengths L0 [m].
+        ks_n: (m,) link stiffness Ks [N] (force per unit strain).
+        av_n_s: (m,) link damping Av [N s] (force per unit strain rate).
+        drag_n_s_m: (n,) Stokes drag coefficient 3 pi eta d_p of each particle (0: no drag) [N s/m].
+        mass_kg: (n,) particle masses (inertial integrator) [kg].
+        n_membrane: the first n_membrane particles form the closed, counter-clockwise membrane ring
+            (0 for a body without one).
+        sample_offset_m: (n,) distance along the outward membrane normal at which the fluid velocity
+            for the drag is sampled [m] (ignored for particles off the ring).
+        velocities_m_s: (n, 2) initial velocities [m/s].
+        kinds: (m,) LinkKind of each link.
+        rest_area_m2: P0, the polygon area of the membrane ring at rest [m^2]; None: the area of
+            the initial ring (0 without a ring).
+    """
+
+    positions_m: np.ndarray
+    links: np.ndarray
+    rest_length_m: np.ndarray
+    ks_n: np.ndarray
+    av_n_s: np.ndarray
+    drag_n_s_m: np.ndarray
+    mass_kg: np.ndarray
+    n_membrane: int = 0
+    sample_offset_m: np.ndarray | None = None
+    velocities_m_s: np.ndarray | None = None
+    kinds: np.ndarray | None = None
+    rest_area_m2: float | None = None
+
+    def __post_init__(self):
+        pos = np.array(self.positions_m, dtype=float)
+        if pos.ndim != 2 or pos.shape[1] != 2 or len(pos) < 2:
+            raise ValueError(f"positions_m has shape {pos.shape}, expected (n >= 2, 2)")
+        n = len(pos)
+        links = np.array(self.links, dtype=np.int64)
+        if links.ndim != 2 or links.shape[1] != 2 or len(links) < 1:
+            raise ValueError(f"links has shape {links.shape}, expected (m >= 1, 2)")
+        m = len(links)
+        if links.min() < 0 or links.max() >= n:
+            raise ValueError(f"links index particles outside 0..{n - 1}")
+        if np.any(links[:, 0] == links[:, 1]):
+            raise ValueError("a link joins a particle to itself")
+        set_ = object.__setattr__
+        set_(self, "positions_m", _array(pos, (n, 2), "positions_m"))
+        set_(self, "links", links)
+        for name in ("rest_length_m", "ks_n", "av_n_s"):
+            set_(self, name, _array(getattr(self, name), (m,), name))
+        for name in ("drag_n_s_m", "mass_kg"):
+            set_(self, name, _array(getattr(self, name), (n,), name))
+        offset = np.zeros(n) if self.sample_offset_m is None else self.sample_offset_m
+        set_(self, "sample_offset_m", _array(offset, (n,), "sample_offset_m"))
+        vel = np.zeros((n, 2)) if self.velocities_m_s is None else self.velocities_m_s
+        set_(self, "velocities_m_s", _array(vel, (n, 2), "velocities_m_s"))
+        kinds = np.full(m, LinkKind.MEMBRANE) if self.kinds is None else self.kinds
+        set_(self, "kinds", _array(kinds, (m,), "kinds", dtype=np.int64))
+        for name, arr, strict in (
+            ("rest_length_m", self.rest_length_m, True),
+            ("ks_n", self.ks_n, False),
+            ("av_n_s", self.av_n_s, False),
+            ("drag_n_s_m", self.drag_n_s_m, False),
+            ("mass_kg", self.mass_kg, True),
+            ("sample_offset_m", self.sample_offset_m, False),
+        ):
+            bad = arr <= 0 if strict else arr < 0
+            if np.any(bad):
+                i = int(np.flatnonzero(bad)[0])
+                limit = "> 0" if strict else ">= 0"
+                raise ValueError(f"{name}[{i}]={float(arr[i])!r}: must be {limit}")
+        if not (self.n_membrane == 0 or 3 <= self.n_membrane <= n):
+            raise ValueError(f"n_membrane={self.n_membrane!r}: must be 0 or in 3..{n}")
+        ring_area = polygon_area(pos[: self.n_membrane]) if self.n_membrane else 0.0
+        if ring_area < 0:
+            raise ValueError(
+                f"the membrane ring (particles 0..{self.n_membrane - 1}) runs clockwise: it must "
+                "run counter-clockwise (positive area) for outward normals"
+            )
+        if self.rest_area_m2 is None:
+            set_(self, "rest_area_m2", ring_area)
+
+    @property
+    def n_particles(self) -> int:
+        return len(self.positions_m)
+
+    @property
+    def n_links(self) -> int:
+        return len(self.links)
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where a cell starts: its centre [m], the angle of its diameter from the x axis (counter-
+    clockwise) [rad], and the velocity of all its particles [m/s]."""
+
+    center_m: tuple[float, float] = (0.0, 0.0)
+    angle_rad: float = 0.0
+    velocity_m_s: tuple[float, float] = (0.0, 0.0)
+
+
+def rbc_rest_positions(params: CellParams) -> np.ndarray:
+    """Rest positions in the body frame, membrane then cytosol, (n_membrane + 3, 2) [m]."""
+    return np.vstack(
+        [membrane_points(params.shape, params.n_membrane), cytosol_points(params.shape)]
+    )
+
+
+def cell_network(
+    params: CellParams,
+    center_m=(0.0, 0.0),
+    angle_rad: float = 0.0,
+    velocity_m_s=(0.0, 0.0),
+) -> Network:
+    """A red cell at rest shape, its body frame rotated by ``angle_rad`` and centred at
+    ``center_m``, every particle moving at ``velocity_m_s``.
+
+    Membrane ring links get (Ks, Av) of the membrane, all other links those of the cytosol. Membrane
+    particles carry the drag 3 pi eta d_p; cytosol particles none (the seed: the fluid acts on the
+    surface particles only). Each particle has mass cell_mass / (n_membrane + 3).
+    """
+    rest = rbc_rest_positions(params)
+    topo = rbc_topology(rest, params.n_membrane)
+    pos = place(rest, center_m, angle_rad)
+    i, j = topo.links.T
+    rest_length = np.linalg.norm(rest[j] - rest[i], axis=1)
+    membrane = topo.kinds == LinkKind.MEMBRANE
+    n, nm = params.n_particles, params.n_membrane
+    is_membrane_particle = np.arange(n) < nm
+    return Network(
+        positions_m=pos,
+        links=topo.links,
+        rest_length_m=rest_length,
+        ks_n=np.where(membrane, params.ks_membrane_n, params.ks_cytosol_n),
+        av_n_s=np.where(membrane, params.av_membrane_n_s, params.av_cytosol_n_s),
+        drag_n_s_m=np.where(is_membrane_particle, params.drag_coefficient_n_s_m, 0.0),
+        mass_kg=np.full(n, params.particle_mass_kg),
+        n_membrane=nm,
+        sample_offset_m=np.where(
+            is_membrane_particle, params.drag_sample_offset * params.particle_diameter_m, 0.0
+        ),
+        velocities_m_s=np.tile(np.asarray(velocity_m_s, dtype=float), (n, 1)),
+        kinds=topo.kinds,
+        rest_area_m2=polygon_area(rest[:nm]),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Layout:
+    """Several bodies as flat arrays with global particle indices (what a model's fields hold).
+
+    Body c owns particles ``particle_start[c] .. particle_start[c+1]-1`` (its membrane ring first,
+    ``membrane_count[c]`` of them) and links ``link_start[c] .. link_start[c+1]-1``. ``ring_prev``
+    and ``ring_next`` give each membrane particle's ring neighbours (-1 off the ring).
+    """
+
+    particle_start: np.ndarray
+    link_start: np.ndarray
+    membrane_count: np.ndarray
+    positions_m: np.ndarray
+    velocities_m_s: np.ndarray
+    drag_n_s_m: np.ndarray
+    mass_kg: np.ndarray
+    sample_offset_m: np.ndarray
+    is_membrane: np.ndarray
+    cell_of: np.ndarray
+    ring_prev: np.ndarray
+    ring_next: np.ndarray
+    links: np.ndarray
+    rest_length_m: np.ndarray
+    ks_n: np.ndarray
+    av_n_s: np.ndarray
+
+    @property
+    def n_cells(self) -> int:
+        return len(self.membrane_count)
+
+    @property
+    def n_particles(self) -> int:
+        return int(self.particle_start[-1])
+
+    @property
+    def n_links(self) -> int:
+        return int(self.link_start[-1])
+
+
+def flatten(networks) -> Layout:
+    """Concatenate bodies into one :class:`Layout`."""
+    p_start = np.concatenate([[0], np.cumsum([net.n_particles for net in networks])])
+    l_start = np.concatenate([[0], np.cumsum([net.n_links for net in networks])])
+    n = int(p_start[-1])
+    ring_prev, ring_next = np.full(n, -1), np.full(n, -1)
+    for c, net in enumerate(networks):
+        if net.n_membrane:
+            k = np.arange(net.n_membrane)
+            ring_prev[p_start[c] + k] = p_start[c] + (k - 1) % net.n_membrane
+            ring_next[p_start[c] + k] = p_start[c] + (k + 1) % net.n_membrane
+
+    def cat(name):
+        return np.concatenate([getattr(net, name) for net in networks])
+
+    return Layout(
+        particle_start=p_start,
+        link_start=l_start,
+        membrane_count=np.array([net.n_membrane for net in networks]),
+        positions_m=cat("positions_m"),
+        velocities_m_s=cat("velocities_m_s"),
+        drag_n_s_m=cat("drag_n_s_m"),
+        mass_kg=cat("mass_kg"),
+        sample_offset_m=cat("sample_offset_m"),
+        is_membrane=(ring_prev >= 0).astype(np.int64),
+        cell_of=np.repeat(np.arange(len(networks)), np.diff(p_start)),
+        ring_prev=ring_prev,
+        ring_next=ring_next,
+        links=np.concatenate([net.links + p_start[c] for c, net in enumerate(networks)]),
+        rest_length_m=cat("rest_length_m"),
+        ks_n=cat("ks_n"),
+        av_n_s=cat("av_n_s"),
+    )
