@@ -1,5 +1,8 @@
-"""Taichi starts once per test session, on the CPU, in the default precision (f32) unless
-TIRBC_TEST_PRECISION says otherwise."""
+"""Taichi starts once per test session, on the CPU, in f64 (TIRBC_TEST_PRECISION=f32 to change).
+
+The tests hold the schemes to their own error (round-off in the oracle comparisons, measured orders
+of convergence), which f64 keeps clear of round-off; tests/test_precision.py checks f32, the default
+precision of runs, in a process of its own."""
 
 import os
 
