@@ -129,13 +129,14 @@ def rasterize(config: FluidConfig) -> Raster:
     for i in range(1, Q):
         ex, ey = E[i]
         sx, sy = gx - ex, gy - ey  # source node of incoming population i (unwrapped)
-        crossed_wall = np.zeros((nx, ny), dtype=bool)
-        for side, crossing in (
+        crossings = (
             (Side.LEFT, sx < 0),
             (Side.RIGHT, sx >= nx),
             (Side.BOTTOM, sy < 0),
             (Side.TOP, sy >= ny),
-        ):
+        )
+        crossed_wall = np.zeros((nx, ny), dtype=bool)
+        for side, crossing in crossings:
             b = sides.get(side)
             hit = crossing & fluid & ~crossed_wall
             if isinstance(b, Wall | MovingWall) and hit.any():
@@ -145,12 +146,10 @@ def rasterize(config: FluidConfig) -> Raster:
                     tangent = (1.0, 0.0) if side.axis == 1 else (0.0, 1.0)
                     uw[hit, i] = np.multiply(tangent, b.velocity)
                 crossed_wall |= hit
-        for side, crossing in (
-            (Side.LEFT, sx < 0),
-            (Side.RIGHT, sx >= nx),
-            (Side.BOTTOM, sy < 0),
-            (Side.TOP, sy >= ny),
-        ):
+        for (
+            side,
+            crossing,
+        ) in crossings:  # walls first: a corner link that also crosses a wall bounces
             hit = crossing & fluid & ~crossed_wall
             if _is_zero_gradient(sides.get(side)) and hit.any():
                 code[hit, i] = EXTRAPOLATE

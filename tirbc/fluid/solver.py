@@ -22,7 +22,18 @@ import taichi as ti
 from tirbc import runtime
 from tirbc.fluid.config import FluidConfig
 from tirbc.fluid.diagnostics import DivergenceError
-from tirbc.fluid.kernels import EX, EY, OP, WT, bgk_guo, bouzidi_linear, bouzidi_quadratic, feq
+from tirbc.fluid.kernels import (
+    EX,
+    EY,
+    OP,
+    WT,
+    bgk_guo,
+    bouzidi_linear,
+    bouzidi_quadratic,
+    density,
+    feq,
+    momentum,
+)
 from tirbc.fluid.rasterize import (
     BOUNCE,
     BOUNDARY,
@@ -442,12 +453,9 @@ class FluidSolver:
                 speed = ti.max(-(u_n[0] * normal[0] + u_n[1] * normal[1]), 0.0)
                 out = (src[x, y] + speed * fn) / (1.0 + speed)
             dst[x, y] = out
-            rho = out.sum()
+            rho = density(out)
             self.rho[x, y] = rho
-            m = ti.Vector([0.0, 0.0])
-            for i in ti.static(range(1, 9)):
-                m += ti.Vector([EX[i], EY[i]]) * out[i]
-            self.vel[x, y] = m / rho
+            self.vel[x, y] = momentum(out) / rho
 
     @ti.kernel
     def _init_equilibrium(self):
@@ -460,16 +468,13 @@ class FluidSolver:
     def _moments_from(self, src: ti.template()):
         for x, y in self.rho:
             f = src[x, y]
-            rho = f.sum()
-            m = ti.Vector([0.0, 0.0])
-            for i in ti.static(range(1, 9)):
-                m += ti.Vector([EX[i], EY[i]]) * f[i]
+            rho = density(f)
             fx, fy = self._node_force(x, y)
             self.rho[x, y] = rho
             if self.flag[x, y] == SOLID:
                 self.vel[x, y] = ti.Vector([0.0, 0.0])
             else:
-                self.vel[x, y] = (m + 0.5 * ti.Vector([fx, fy])) / rho
+                self.vel[x, y] = (momentum(f) + 0.5 * ti.Vector([fx, fy])) / rho
 
     @ti.kernel
     def _check(self, src: ti.template()):
