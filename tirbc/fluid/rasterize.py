@@ -40,7 +40,7 @@ FLUID, BOUNDARY, SOLID, PRESCRIBED = 0, 1, 2, 3
 # incoming-population rules
 PULL, BOUNCE, LINEAR, QUADRATIC, EXTRAPOLATE = 0, 1, 2, 3, 4
 # prescribed-node kinds
-INLET_EQ, INLET_NEQ, OUTLET_CONVECTIVE, OUTLET_PRESSURE = 0, 1, 3, 4
+INLET_EQ, INLET_NEQ, OUTLET_CONVECTIVE, OUTLET_PRESSURE = 0, 1, 2, 3
 
 FLOATING_DENSITY = -1.0
 """Marks an inlet whose density is taken from the next node inward."""

@@ -20,6 +20,7 @@ import numpy as np
 import taichi as ti
 
 from tirbc import runtime
+from tirbc.fluid.boundaries import Side
 from tirbc.fluid.config import FluidConfig
 from tirbc.fluid.diagnostics import DivergenceError
 from tirbc.fluid.kernels import (
@@ -44,9 +45,7 @@ from tirbc.fluid.rasterize import (
     LINEAR,
     OUTLET_CONVECTIVE,
     OUTLET_PRESSURE,
-    PRESCRIBED,
     PULL,
-    SIDES,
     SOLID,
     rasterize,
     side_owner,
@@ -299,8 +298,6 @@ class FluidSolver:
 
     def wall_force(self, side) -> np.ndarray:
         """Force (fx, fy) on a wall side in the last step."""
-        from tirbc.fluid.boundaries import Side
-
         side = side if isinstance(side, Side) else Side(side)
         return self.owner_force.to_numpy()[side_owner(self.config, side)]
 
@@ -503,4 +500,4 @@ class FluidSolver:
                 ti.atomic_max(self._sums[3], ti.cast(u.dot(u), ti.f64))
 
 
-__all__ = ["FluidSolver", "DivergenceError", "SIDES", "PRESCRIBED"]
+__all__ = ["FluidSolver", "DivergenceError"]
