@@ -180,6 +180,8 @@ class CellModel:
         self.link_start = ti.field(ti.i32, shape=cells + 1)
         self.membrane_count = ti.field(ti.i32, shape=cells)
         self.cg_iterations = ti.field(ti.i32, shape=cells)
+        self.held = ti.field(ti.i32, shape=cells)
+        self.held_velocity = vec(cells)
         self.cg_residual = ti.field(real, shape=cells)
         self.time_step = ti.field(real, shape=())
         self.time_step[None] = dynamics.dt_s
@@ -225,16 +227,18 @@ class CellModel:
         return cls(networks, dynamics, check_stability=check_stability)
 
     # --- kernels -----------------------------------------------------------------------------
-    @ti.kernel
-    def clear_link_forces(self):
-        for i in range(self.n_particles):
+    @ti.func
+    def _clear_link_forces(self, p0, p1):
+        for i in range(p0, p1):
             self.link_force[i] = ti.Vector([0.0, 0.0])
 
-    @ti.kernel
-    def link_forces(self, spring: ti.template(), damper: ti.template(), exact_rate: ti.template()):
-        """Add the Kelvin–Voigt forces of every link (the spring term, the damper term or both) to
-        ``link_force``; store each link's strain and direction."""
-        for l in range(self.n_links):
+    @ti.func
+    def _link_forces(
+        self, l0, l1, spring: ti.template(), damper: ti.template(), exact_rate: ti.template()
+    ):
+        """Add the Kelvin–Voigt forces of links l0..l1-1 (the spring term, the damper term or
+        both) to ``link_force``; store each link's strain and direction."""
+        for l in range(l0, l1):
             i, j = self.link_ends[l][0], self.link_ends[l][1]
             e, eps = link_frame(self.position[i], self.position[j], self.rest_length[l])
             self.strain[l] = eps
@@ -263,69 +267,68 @@ class CellModel:
             dst[i] += f
             dst[j] -= f
 
-    @ti.kernel
-    def solve_velocities(self):
-        """Overdamped force balance, per cell: (Γ + C) v = Γ u + link_force + external_force, by
+    @ti.func
+    def _solve_velocities(self, c, p0, p1, l0, l1):
+        """Overdamped force balance of cell c: (Γ + C) v = Γ u + link_force + external_force, by
         Jacobi-preconditioned conjugate gradients started from the previous velocities."""
-        for c in range(self.n_cells):
-            p0, p1 = self.particle_start[c], self.particle_start[c + 1]
-            l0, l1 = self.link_start[c], self.link_start[c + 1]
-            self.apply_system(self.velocity, self.cg_ap, p0, p1, l0, l1)
-            rz = 0.0
-            bb = 0.0
+        self.apply_system(self.velocity, self.cg_ap, p0, p1, l0, l1)
+        rz = 0.0
+        bb = 0.0
+        for i in range(p0, p1):
+            b = self.drag[i] * self.fluid_velocity[i] + self.link_force[i]
+            b += self.external_force[i]
+            r = b - self.cg_ap[i]
+            self.cg_r[i] = r
+            self.cg_p[i] = r / self.precond[i]
+            rz += r.dot(r) / self.precond[i]
+            bb += b.dot(b) / self.precond[i]
+        # relative to the right-hand side; to the first residual when b = 0 (solution v = 0)
+        ref = bb if bb > 0.0 else rz
+        target = self._tolerance**2 * ref
+        it = 0
+        while it < self._cg_max_iter and rz > target:
+            self.apply_system(self.cg_p, self.cg_ap, p0, p1, l0, l1)
+            pap = 0.0
             for i in range(p0, p1):
-                b = self.drag[i] * self.fluid_velocity[i] + self.link_force[i]
-                b += self.external_force[i]
-                r = b - self.cg_ap[i]
-                self.cg_r[i] = r
-                self.cg_p[i] = r / self.precond[i]
-                rz += r.dot(r) / self.precond[i]
-                bb += b.dot(b) / self.precond[i]
-            # relative to the right-hand side; to the first residual when b = 0 (solution v = 0)
-            ref = bb if bb > 0.0 else rz
-            target = self._tolerance**2 * ref
-            it = 0
-            while it < self._cg_max_iter and rz > target:
-                self.apply_system(self.cg_p, self.cg_ap, p0, p1, l0, l1)
-                pap = 0.0
-                for i in range(p0, p1):
-                    pap += self.cg_p[i].dot(self.cg_ap[i])
-                if pap <= 0.0:
-                    break
-                alpha = rz / pap
-                rz_new = 0.0
-                for i in range(p0, p1):
-                    self.velocity[i] += alpha * self.cg_p[i]
-                    self.cg_r[i] -= alpha * self.cg_ap[i]
-                    rz_new += self.cg_r[i].dot(self.cg_r[i]) / self.precond[i]
-                beta = rz_new / rz
-                for i in range(p0, p1):
-                    self.cg_p[i] = self.cg_r[i] / self.precond[i] + beta * self.cg_p[i]
-                rz = rz_new
-                it += 1
-            self.cg_iterations[c] = it
-            self.cg_residual[c] = ti.sqrt(rz / ref) if ref > 0.0 else 0.0
+                pap += self.cg_p[i].dot(self.cg_ap[i])
+            if pap <= 0.0:
+                break
+            alpha = rz / pap
+            rz_new = 0.0
+            for i in range(p0, p1):
+                self.velocity[i] += alpha * self.cg_p[i]
+                self.cg_r[i] -= alpha * self.cg_ap[i]
+                rz_new += self.cg_r[i].dot(self.cg_r[i]) / self.precond[i]
+            beta = rz_new / rz
+            for i in range(p0, p1):
+                self.cg_p[i] = self.cg_r[i] / self.precond[i] + beta * self.cg_p[i]
+            rz = rz_new
+            it += 1
+        self.cg_iterations[c] = it
+        self.cg_residual[c] = ti.sqrt(rz / ref) if ref > 0.0 else 0.0
 
-    @ti.kernel
-    def advance_particles(self, overdamped: ti.template()):
-        """Move the particles one step; record the drag force and the strains of this step."""
+    @ti.func
+    def _advance_particles(self, c, p0, p1, l0, l1, overdamped: ti.template()):
+        """Move the particles of cell c one step; record the drag force and the strains."""
         dt = self.time_step[None]
-        for i in range(self.n_particles):
+        for i in range(p0, p1):
             g = self.drag[i]
             if ti.static(not overdamped):
                 m = self.mass[i]
                 force = self.link_force[i] + self.external_force[i] + g * self.fluid_velocity[i]
                 self.velocity[i] = (self.velocity[i] + dt / m * force) / (1.0 + dt * g / m)
+            if self.held[c]:
+                self.velocity[i] = self.held_velocity[c]
             self.drag_force[i] = g * (self.fluid_velocity[i] - self.velocity[i])
             self.position[i] += dt * self.velocity[i]
-        for l in range(self.n_links):
+        for l in range(l0, l1):
             self.strain_prev[l] = self.strain[l]
 
-    @ti.kernel
-    def locate_drag_points(self):
+    @ti.func
+    def _locate_drag_points(self, p0, p1):
         """drag_point = position + offset · outward normal for membrane particles (normal from the
         ring neighbours), the position itself for the others."""
-        for i in range(self.n_particles):
+        for i in range(p0, p1):
             p = self.position[i]
             a = self.ring_prev[i]
             if a >= 0:
@@ -333,8 +336,8 @@ class CellModel:
                 p += self.sample_offset[i] * ti.Vector([t[1], -t[0]]) / t.norm()
             self.drag_point[i] = p
 
-    @ti.kernel
-    def record_strains(self):
+    @ti.func
+    def _record_strains(self):
         """strain and strain_prev = the strains of the current positions (no finite-difference rate
         at the next step)."""
         for l in range(self.n_links):
@@ -344,21 +347,90 @@ class CellModel:
             self.strain_prev[l] = eps
             self.link_direction[l] = e
 
+    @ti.func
+    def advance_cell(self, c):
+        """One step of dt of cell c, serial over its particles and links (a Taichi function for
+        kernels that run it per cell, fused with other stages). A held cell (:meth:`hold`) moves
+        at its prescribed velocity."""
+        p0, p1 = self.particle_start[c], self.particle_start[c + 1]
+        l0, l1 = self.link_start[c], self.link_start[c + 1]
+        self._clear_link_forces(p0, p1)
+        if ti.static(self.overdamped):
+            self._link_forces(l0, l1, True, False, True)
+            if self.held[c]:
+                self.cg_iterations[c] = 0
+                self.cg_residual[c] = 0.0
+            else:
+                self._solve_velocities(c, p0, p1, l0, l1)
+            self._link_forces(l0, l1, False, True, True)
+        else:
+            self._link_forces(l0, l1, True, True, self.exact_rate)
+        self._advance_particles(c, p0, p1, l0, l1, self.overdamped)
+        self._locate_drag_points(p0, p1)
+
+    @ti.func
+    def advance(self):
+        """One step of dt of every cell, in parallel over cells."""
+        for c in range(self.n_cells):
+            self.advance_cell(c)
+
+    @ti.kernel
+    def _step_kernel(self):
+        self.advance()
+
+    @ti.kernel
+    def clear_link_forces(self):
+        self._clear_link_forces(0, self.n_particles)
+
+    @ti.kernel
+    def link_forces(self, spring: ti.template(), damper: ti.template(), exact_rate: ti.template()):
+        """Add the spring term, the damper term or both of every link to ``link_force``."""
+        self._link_forces(0, self.n_links, spring, damper, exact_rate)
+
+    @ti.kernel
+    def locate_drag_points(self):
+        self._locate_drag_points(0, self.n_particles)
+
+    @ti.kernel
+    def record_strains(self):
+        self._record_strains()
+
     # --- stepping ----------------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
         """Advance ``n`` steps of dt with the current fluid_velocity and external_force."""
         for _ in range(n):
-            self.clear_link_forces()
-            if self.overdamped:
-                self.link_forces(True, False, True)
-                self.solve_velocities()
-                self.link_forces(False, True, True)
-            else:
-                self.link_forces(True, True, self.exact_rate)
-            self.advance_particles(self.overdamped)
-            self.locate_drag_points()
-            self.steps += 1
-            self.time_s += self.dynamics.dt_s
+            self._step_kernel()
+            self.count_step()
+
+    def count_step(self) -> None:
+        """Advance the step counter and the clock by one step (after :meth:`advance` ran in a
+        fused kernel)."""
+        self.steps += 1
+        self.time_s += self.dynamics.dt_s
+
+    def hold(self, cell: int, velocity_m_s=(0.0, 0.0)) -> None:
+        """Move ``cell`` rigidly at ``velocity_m_s`` (0: hold it in place) instead of integrating
+        it; the drag it feels is still recorded in ``drag_force``."""
+        self._check_cell(cell)
+        self.held[cell] = 1
+        self.held_velocity[cell] = tuple(float(v) for v in velocity_m_s)
+        s = self.slices[cell].particles
+        vel = self.velocities()
+        vel[s] = velocity_m_s
+        self.set_velocities(vel)
+
+    def release(self, cell: int) -> None:
+        """Integrate ``cell`` again from its current state."""
+        self._check_cell(cell)
+        self.held[cell] = 0
+
+    def is_held(self, cell: int) -> bool:
+        self._check_cell(cell)
+        return bool(self.held[cell])
+
+    def _check_cell(self, cell: int) -> None:
+        if not 0 <= cell < self.n_cells:
+            raise ValueError(f"cell={cell!r}: this model has {self.n_cells} cell(s)")
 
     def set_time_step(self, dt_s: float, check_stability: bool = True) -> None:
         """Change dt (same integrator and strain-rate kind), checked like the first one."""
@@ -391,6 +463,24 @@ class CellModel:
     def set_external_forces(self, forces_n: np.ndarray) -> None:
         """External force on each particle (n, 2) [N]; stays until changed."""
         self.external_force.from_numpy(self._checked(forces_n, "forces_n"))
+
+    def set_drag(self, drag_n_s_m: np.ndarray) -> None:
+        """Replace the drag coefficient of every particle (n,) [N s/m] (and the preconditioner
+        built from it); the overdamped integrator needs drag > 0 or a damped link on each."""
+        drag = np.asarray(drag_n_s_m, dtype=float)
+        if drag.shape != (self.n_particles,) or not np.all(np.isfinite(drag)) or np.any(drag < 0):
+            raise ValueError(
+                f"drag_n_s_m: expected finite values >= 0 of shape ({self.n_particles},)"
+            )
+        lay = self.layout
+        damper = lay.av_n_s / lay.rest_length_m
+        diag = drag.copy()
+        np.add.at(diag, lay.links[:, 0], damper)
+        np.add.at(diag, lay.links[:, 1], damper)
+        if self.overdamped and np.any(diag <= 0):
+            raise ValueError("drag_n_s_m: a particle would have neither drag nor a damped link")
+        self.drag.from_numpy(drag.astype(self._np_real))
+        self.precond.from_numpy(diag.astype(self._np_real))
 
     def set_fluid_velocity(self, velocities_m_s: np.ndarray) -> None:
         """Fluid velocity at each particle's drag point (n, 2) [m/s]; stays until changed."""

@@ -37,6 +37,9 @@ from tirbc.lattice import E, Q
 
 # node types
 FLUID, BOUNDARY, SOLID, PRESCRIBED = 0, 1, 2, 3
+MOVING_BOUNDARY = 4
+"""A fluid node next to a moving body (set and cleared every step by the coupling, never by the
+raster); the coupling's kernel streams and collides it."""
 # incoming-population rules
 PULL, BOUNCE, LINEAR, QUADRATIC, EXTRAPOLATE = 0, 1, 2, 3, 4
 # prescribed-node kinds

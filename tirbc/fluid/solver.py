@@ -107,6 +107,11 @@ class FluidSolver:
         self.b_q = ti.field(real, shape=(nb, 9))
         self.b_uw = ti.Vector.field(2, real, shape=(nb, 9))
         self.b_owner = ti.field(ti.i32, shape=(nb, 9))
+        self.b_index = ti.field(ti.i32, shape=shape)  # row of a node in the boundary list, or -1
+        index = np.full(shape, -1, dtype=np.int32)
+        if r.n_boundary:
+            index[r.b_xy[:, 0], r.b_xy[:, 1]] = np.arange(r.n_boundary, dtype=np.int32)
+        self.b_index.from_numpy(index)
         if r.n_boundary:
             self.b_xy.from_numpy(r.b_xy.astype(np.int32))
             self.b_code.from_numpy(r.b_code.astype(np.int32))
@@ -219,6 +224,15 @@ class FluidSolver:
                 self._apply_prescribed(src, dst)
             self.cur = 1 - self.cur
             self.time += 1
+
+    def buffers(self):
+        """(current, next) population buffers of the coming step."""
+        return self.f[self.cur], self.f[1 - self.cur]
+
+    def swap(self) -> None:
+        """Make the next buffer current and count the step (after a step run stage by stage)."""
+        self.cur = 1 - self.cur
+        self.time += 1
 
     def step_reference(self, n: int = 1) -> None:
         """Advance ``n`` steps with separate stream, boundary, collide and prescribed stages."""
@@ -383,25 +397,39 @@ class FluidSolver:
                 ti.atomic_add(self.owner_torque[owner], rx * fyw - ry * fxw)
         return value
 
+    @ti.func
+    def _bulk_node(self, src: ti.template(), dst: ti.template(), x, y):
+        """Pull, collide and store one fluid node with no boundary link."""
+        f = ti.Vector([0.0] * 9)
+        for i in ti.static(range(9)):
+            sx, sy = self._wrap(x - EX[i], y - EY[i])
+            f[i] = src[sx, sy][i]
+        self._collide_store(dst, x, y, f)
+
     @ti.kernel
     def _collide_stream_bulk(self, src: ti.template(), dst: ti.template()):
         self._clear_owner_forces()
         for x, y in self.flag:
             if self.flag[x, y] == FLUID:
-                f = ti.Vector([0.0] * 9)
-                for i in ti.static(range(9)):
-                    sx, sy = self._wrap(x - EX[i], y - EY[i])
-                    f[i] = src[sx, sy][i]
-                self._collide_store(dst, x, y, f)
+                self._bulk_node(src, dst, x, y)
 
-    @ti.kernel
-    def _collide_stream_boundary(self, src: ti.template(), dst: ti.template()):
+    @ti.func
+    def _boundary_nodes(self, src: ti.template(), dst: ti.template(), skip_taken: ti.template()):
+        """Stream and collide the boundary-node list; with ``skip_taken``, leave out the nodes a
+        moving body has taken over this step (their flag is no longer BOUNDARY)."""
         for k in range(self.n_boundary):
             x, y = self.b_xy[k][0], self.b_xy[k][1]
+            if ti.static(skip_taken):
+                if self.flag[x, y] != BOUNDARY:
+                    continue
             f = ti.Vector([0.0] * 9)
             for i in ti.static(range(9)):
                 f[i] = self._incoming(src, k, x, y, i)
             self._collide_store(dst, x, y, f)
+
+    @ti.kernel
+    def _collide_stream_boundary(self, src: ti.template(), dst: ti.template()):
+        self._boundary_nodes(src, dst, False)
 
     @ti.kernel
     def _stream(self, src: ti.template(), dst: ti.template()):
@@ -429,6 +457,10 @@ class FluidSolver:
 
     @ti.kernel
     def _apply_prescribed(self, src: ti.template(), dst: ti.template()):
+        self._prescribed_nodes(src, dst)
+
+    @ti.func
+    def _prescribed_nodes(self, src: ti.template(), dst: ti.template()):
         for k in range(self.n_prescribed):
             x, y = self.p_xy[k][0], self.p_xy[k][1]
             nx_, ny_ = self.p_nb[k][0], self.p_nb[k][1]

@@ -1,0 +1,166 @@
+"""Two-way coupling of a red cell and the lattice, on small grids (16 nodes per cell diameter).
+
+Bounds, and where they come from:
+
+* rest: f64 round-off. A cell at rest in fluid at rest is an exact steady state of the scheme
+  (equilibrium populations reflect onto themselves at q of any value), so only round-off moves it.
+* mass: each node the membrane covers removes its mass and each refilled node adds one, so the
+  fluid mass plus rho0 per covered node changes at each such event by (rho - rho0) of the node; the
+  drift is bounded by the number of events times the largest density deviation in the fluid,
+  measured in the same run, plus the interpolated bounce-back's own leak. Checked with the
+  momentum-exchange coupling; with the drag coupling the cell slips past the fluid and the
+  interpolated bounce-back leaks more (docs/coupling.md gives the measured drift).
+* Galilean invariance: D2Q9 BGK is Galilean invariant up to O(Ma^2) = 3e-4 at U = 0.01; the moving
+  cell crosses nodes and its force fluctuates with each crossing (measured relative difference of
+  the means over 400 steps: 1.4e-3). Tolerance 1%.
+* free cell: node crossings modulate a free cell's velocity by up to 0.5% (measured); the
+  momentum-exchange cell approaches the stream with a time constant of about 300 steps (measured
+  gap 0.6% after 1200 steps). Tolerance 2% after 1800 steps.
+* Poiseuille centring: the cell is placed on the mid-line of an even channel, where no membrane
+  vertex lies on a node row; the set-up is then mirror-symmetric and the centroid may move off the
+  mid-line only by round-off.
+"""
+
+import numpy as np
+import pytest
+from coupled_cases import cell_velocity_lu, centroid_lu, coupled
+
+from tirbc.coupling import CellForce, CouplingConfig, Refill
+from tirbc.simulation import CouplingError
+
+FORCES = (CellForce.DRAG, CellForce.MOMENTUM_EXCHANGE)
+ROUND_OFF = 1e-12
+
+
+@pytest.mark.parametrize("force", FORCES)
+def test_a_cell_at_rest_in_fluid_at_rest_stays_at_rest(force):
+    sim = coupled(48, 32, 16, (24.3, 16.2), coupling=CouplingConfig(force=force))
+    c0 = centroid_lu(sim)
+    sim.run(200)
+    assert np.abs(sim.velocity()).max() < ROUND_OFF
+    assert np.abs(centroid_lu(sim) - c0).max() < ROUND_OFF
+
+
+@pytest.mark.parametrize("refill", (Refill.EXTRAPOLATION, Refill.EQUILIBRIUM))
+def test_mass_drift_while_a_cell_crosses_a_channel_is_bounded_by_its_cover_and_refill_events(
+    refill,
+):
+    sim = coupled(
+        96,
+        24,
+        16,
+        (30.0, 11.5),
+        channel=True,
+        peak_velocity_lu=0.02,
+        coupling=CouplingConfig(force=CellForce.MOMENTUM_EXCHANGE, refill=refill),
+    )
+
+    def mass_with_covered_nodes():
+        return sim.mass() + sim.covered_mask().sum()
+
+    m0 = mass_with_covered_nodes()
+    deviation = 0.0
+    for _ in range(10):
+        sim.run(100)
+        rho = sim.fluid.density()[~sim.covered_mask()]
+        deviation = max(deviation, float(np.abs(rho - 1.0).max()))
+    stats = sim.coupling_stats()
+    events = stats["nodes_covered"] + stats["nodes_refilled"]
+    assert events > 100  # the cell really moved across nodes
+    drift = abs(mass_with_covered_nodes() - m0)
+    # leak of interpolated bounce-back: 4e-5 per 1000 steps around a static disc (docs/fluid.md),
+    # taken per boundary node of that case (~100) and here ~100 nodes: the same order
+    assert drift <= events * deviation + 1e-3, (drift, events, deviation)
+
+
+def test_galilean_invariance_dragged_cell_and_cell_held_in_a_stream_feel_the_same_force():
+    u = 0.01
+    dragged = coupled(64, 40, 16, (20.3, 20.2))
+    dragged.cells.hold(0, (u * dragged.units.dx_m / dragged.units.dt_s, 0.0))
+    held = coupled(64, 40, 16, (20.3, 20.2), stream_lu=u)
+    held.cells.hold(0, (0.0, 0.0))
+    f_dragged, f_held = [], []
+    for k in range(600):
+        dragged.step()
+        held.step()
+        if k >= 200:
+            f_dragged.append(dragged.momentum_exchange_force(0))
+            f_held.append(held.momentum_exchange_force(0))
+    f_dragged, f_held = np.mean(f_dragged, axis=0), np.mean(f_held, axis=0)
+    assert f_held[0] > 0 and f_dragged[0] < 0
+    assert abs(f_dragged[0] + f_held[0]) <= 0.01 * f_held[0]
+
+
+@pytest.mark.parametrize("force", FORCES)
+def test_a_free_cell_released_in_a_uniform_stream_reaches_the_stream_velocity(force):
+    sim = coupled(64, 40, 16, (20.3, 20.2), stream_lu=0.01, coupling=CouplingConfig(force=force))
+    sim.run(1800)
+    u = sim.velocity()[~sim.covered_mask()].mean(axis=0)
+    v = cell_velocity_lu(sim)
+    assert abs(v[0] - u[0]) <= 0.02 * u[0]
+    assert abs(v[1]) <= 0.02 * u[0]
+
+
+@pytest.mark.parametrize("force", FORCES)
+def test_a_centred_cell_in_poiseuille_flow_stays_centred_and_lags_the_centreline(force):
+    sim = coupled(
+        96,
+        24,
+        16,
+        (30.0, 11.5),
+        channel=True,
+        peak_velocity_lu=0.02,
+        coupling=CouplingConfig(force=force),
+    )
+    c0 = centroid_lu(sim)
+    sim.run(1000)
+    c = centroid_lu(sim)
+    assert abs(c[1] - c0[1]) < 1e-9
+    assert c[0] - c0[0] > 5.0  # it moved
+    v = cell_velocity_lu(sim)
+    assert 0.0 < v[0] < sim.velocity()[:, :, 0].max()
+
+
+@pytest.mark.parametrize("force", FORCES)
+def test_a_cell_held_against_a_stream_is_pushed_downstream(force):
+    sim = coupled(64, 40, 16, (20.3, 20.2), stream_lu=0.01, coupling=CouplingConfig(force=force))
+    sim.cells.hold(0, (0.0, 0.0))
+    sim.run(200)
+    f = sim.hydrodynamic_force(0)
+    assert f[0] > 0.0
+    assert abs(f[1]) < 0.05 * f[0]
+    drag = sim.drag_force(0)
+    assert drag[0] > 0.0
+
+
+def test_momentum_exchange_conserves_the_momentum_of_fluid_and_held_cell():
+    sim = coupled(64, 40, 16, (20.3, 20.2), stream_lu=0.01)
+    sim.cells.hold(0, (0.0, 0.0))
+    sim.run(50)
+    scale = sim.force_scale
+    p0 = np.array(sim.fluid.total_momentum())
+    sim.step()
+    p1 = np.array(sim.fluid.total_momentum())
+    given = sim.link_force(0) / scale  # lattice units: momentum per step
+    assert np.allclose(p1 - p0, -given, rtol=1e-9, atol=1e-13)
+
+
+def test_a_cell_outside_the_channel_is_refused_before_any_step():
+    with pytest.raises(ValueError, match="wall line"):
+        coupled(96, 24, 16, (30.0, 1.0), channel=True, peak_velocity_lu=0.02)
+
+
+def test_a_cell_pushed_into_the_wall_stops_with_a_coupling_error():
+    sim = coupled(96, 24, 16, (30.0, 11.5), channel=True, peak_velocity_lu=0.0)
+    speed = 0.2 * sim.units.dx_m / sim.units.dt_s
+    sim.cells.hold(0, (0.0, -speed))
+    with pytest.raises(CouplingError, match="wall line"):
+        sim.run(200, check_every=10)
+
+
+def test_mismatched_time_steps_are_refused():
+    from tirbc.simulation import Simulation
+
+    sim = coupled(48, 32, 16, (24.3, 16.2))
+    with pytest.raises(ValueError, match="dt_s"):
+        Simulation(sim.fluid, sim.cells, sim.units, CouplingConfig(cell_substeps=2))

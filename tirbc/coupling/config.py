@@ -1,0 +1,78 @@
+"""How a cell and the lattice are coupled: frozen settings, checked when built."""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+from tirbc.fluid.boundaries import Interpolation
+
+
+class Refill(enum.Enum):
+    """How a node that the membrane uncovers gets its populations."""
+
+    EXTRAPOLATION = "extrapolation"
+    """Second-order extrapolation f(x) = 3 f(x+e) - 3 f(x+2e) + f(x+3e) of all nine populations
+    along the lattice direction e that is closest to the membrane's outward normal (the seed;
+    Lallemand & Luo 2003). Falls back to 2 f(x+e) - f(x+2e), then f(x+e), then EQUILIBRIUM when
+    those nodes are not fluid."""
+    EQUILIBRIUM = "equilibrium"
+    """f = f_eq(rho_mean, u_wall): the mean density of the fluid neighbours and the local membrane
+    velocity."""
+
+
+class CellForce(enum.Enum):
+    """Which force the fluid exerts on the membrane particles."""
+
+    DRAG = "drag"
+    """The seed's Stokes drag 3 pi eta d_p (u_f - U) per membrane particle, u_f interpolated
+    (bilinear, fluid nodes only) at the particle's drag point, ``drag_sample_offset`` d_p out along
+    the outward normal. The fluid feels the cell only through the moving boundary."""
+    MOMENTUM_EXCHANGE = "momentum_exchange"
+    """The momentum the fluid gives the membrane's boundary links (and the nodes it covers and
+    uncovers), shared by the two particles of the membrane segment each link crosses: exactly
+    what the fluid loses."""
+
+
+@dataclass(frozen=True)
+class CouplingConfig:
+    """Settings of the two-way coupling.
+
+    Attributes:
+        boundary: interpolation of the bounce-back on membrane links (HALFWAY, LINEAR = Bouzidi
+            linear, QUADRATIC); the moving-wall term uses the membrane velocity where the link
+            crosses the membrane.
+        refill: how uncovered nodes are filled (:class:`Refill`).
+        force: fluid force on the cell (:class:`CellForce`).
+        depth_m: depth of the 2D cell when a lattice force per unit depth becomes a force in
+            newtons (momentum exchange); None: the cell's particle diameter d_p, the depth the
+            seed's 3D drag on a particle of diameter d_p implies [m].
+        cell_substeps: cell steps per fluid step (the cell's dt is the fluid's dt over this).
+        window_growth: the largest bounding box a cell may reach, as a multiple of its rest one
+            (room to deform; loops over the nodes near a cell are sized by it; checked every
+            step).
+    """
+
+    boundary: Interpolation = Interpolation.LINEAR
+    refill: Refill = Refill.EXTRAPOLATION
+    force: CellForce = CellForce.DRAG
+    depth_m: float | None = None
+    cell_substeps: int = 1
+    window_growth: float = 1.6
+
+    def __post_init__(self):
+        for name, kind in (
+            ("boundary", Interpolation),
+            ("refill", Refill),
+            ("force", CellForce),
+        ):
+            if not isinstance(getattr(self, name), kind):
+                raise ValueError(f"{name}={getattr(self, name)!r}: must be a {kind.__name__}")
+        if self.depth_m is not None and not (self.depth_m > 0 and math.isfinite(self.depth_m)):
+            raise ValueError(f"depth_m={self.depth_m!r}: must be None or a finite number > 0")
+        n = self.cell_substeps
+        if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+            raise ValueError(f"cell_substeps={n!r}: must be an integer >= 1")
+        if not (self.window_growth >= 1.0 and math.isfinite(self.window_growth)):
+            raise ValueError(f"window_growth={self.window_growth!r}: must be >= 1")

@@ -1,0 +1,623 @@
+"""The cell membranes as moving boundaries of the lattice (lattice units inside the kernels).
+
+Every step, for each cell, inside its region (its bounding box grown by one node):
+
+1. ``poly`` = membrane particle positions / dx (unwrapped: a cell that crosses a periodic side keeps
+   growing coordinates; a node is lifted to the image nearest the cell's region);
+2. nodes inside a membrane polygon become SOLID; fluid nodes with a link into a cell become
+   MOVING_BOUNDARY and get one row in the link list, with, per incoming direction i, the fraction q
+   of the link x -> x - e_i that lies in the fluid, the membrane velocity where the link crosses
+   the membrane, the two particles of the crossed segment and the fraction t along it;
+3. nodes the membrane has left are refilled (:class:`~tirbc.coupling.config.Refill`); the
+   momentum of a node covered or refilled goes to (or comes from) the nearest membrane segment.
+
+The fluid step then streams and collides the link list with interpolated bounce-back (Bouzidi,
+Firdaouss & Lallemand 2001) and the moving-wall term of Lallemand & Luo (2003), and adds the
+momentum given to each link (Wen et al. 2014) to the segment's two particles, weights 1 - t and t.
+
+A node is never both wall and cell: wall links stay with the wall's rule (the raster's), and only
+links whose upstream node is inside a cell get the membrane's rule. Nodes inside both a cell and an
+obstacle, a cell that reaches an inlet or outlet column or crosses a wall line, and cells that
+overlap are counted as errors and reported by :meth:`MembraneBoundary.errors`.
+"""
+
+import math
+
+import numpy as np
+import taichi as ti
+
+from tirbc import runtime
+from tirbc.coupling.config import CouplingConfig, Refill
+from tirbc.coupling.geometry import NO_SEGMENT, first_crossing, nearest_point
+from tirbc.fluid.boundaries import Interpolation
+from tirbc.fluid.kernels import EX, EY, OP, WT, bouzidi_linear, bouzidi_quadratic, density, feq
+from tirbc.fluid.kernels import momentum as node_momentum
+from tirbc.fluid.rasterize import (
+    BOUNCE,
+    BOUNDARY,
+    FLUID,
+    LINEAR,
+    MOVING_BOUNDARY,
+    PRESCRIBED,
+    QUADRATIC,
+    SOLID,
+)
+from tirbc.fluid.solver import RHO0, FluidSolver
+
+NOT_A_CELL_LINK = -1
+"""Link-list code of a direction whose upstream node is not inside a cell."""
+
+# error kinds counted by the geometry kernel
+WINDOW, OPEN_BOUNDARY, OBSTACLE, CELLS_OVERLAP, WALL, LIST_FULL, FAST = range(7)
+ERROR_TEXT = (
+    "the cell outgrew the region sized for it (raise CouplingConfig.window_growth)",
+    "the cell reached an inlet or outlet column (keep cells two nodes away from open sides)",
+    "the cell overlaps an obstacle",
+    "two cells overlap",
+    "the membrane crossed a wall line (add a repulsive force or a larger gap)",
+    "the moving-boundary list is full",
+    "a membrane point moved more than one node in one step (lower the velocity or the time step)",
+)
+
+
+@ti.data_oriented
+class MembraneBoundary:
+    """Moving-boundary state of the cells of a :class:`~tirbc.cell.model.CellModel` in a
+    :class:`~tirbc.fluid.solver.FluidSolver`.
+
+    Args:
+        fluid: the lattice.
+        cells: the cells (positions in m; lattice node (i, j) sits at (i dx, j dx)).
+        dx_m, dt_s: the lattice spacing [m] and time step [s].
+        config: the coupling settings.
+
+    Fields (lattice units): ``poly``, ``poly_vel`` (n_particles,) vec2: particle positions and
+    velocities; ``ids`` (2, nx, ny): cell covering each node or -1, two buffers (see
+    :meth:`prepare_cell`); ``link_force`` (n_particles,)
+    vec2: momentum exchanged with each particle's segments in the last fluid step;
+    ``transfer_force``: momentum of the nodes covered and refilled at the last update.
+    """
+
+    def __init__(self, fluid: FluidSolver, cells, dx_m: float, dt_s: float, config: CouplingConfig):
+        self.fluid, self.cells, self.config = fluid, cells, config
+        self.nx, self.ny = fluid.nx, fluid.ny
+        self.per_x, self.per_y = fluid.config.periodic_axes()
+        self.inv_dx = 1.0 / dx_m
+        self.velocity_to_lattice = dt_s / dx_m
+        self.velocity_to_si = dx_m / dt_s
+        self.quadratic = config.boundary is Interpolation.QUADRATIC
+        self.halfway = config.boundary is Interpolation.HALFWAY
+        self.extrapolate = config.refill is Refill.EXTRAPOLATION
+        self.n_cells, self.n_particles = cells.n_cells, cells.n_particles
+
+        lay = cells.layout
+        sizes = []
+        for c, net in enumerate(cells.networks):
+            if net.n_membrane == 0:
+                raise ValueError(f"body {c} has no membrane ring: it cannot bound the fluid")
+            ring = net.positions_m[: net.n_membrane] * self.inv_dx
+            sizes.append(np.ptp(ring, axis=0))
+        extent = np.max(sizes, axis=0) * config.window_growth
+        # the region is the bounding box grown by one node on each side, rounded outwards
+        self.window = tuple(int(math.ceil(e)) + 4 for e in extent)
+        for axis, (w, n, periodic) in enumerate(
+            ((self.window[0], self.nx, self.per_x), (self.window[1], self.ny, self.per_y))
+        ):
+            if periodic and w > n:
+                raise ValueError(
+                    f"the cell needs a window of {w} nodes along {'xy'[axis]} but the periodic "
+                    f"domain has {n}: the cell would touch its own periodic image"
+                )
+        perimeter = sum(2 * w for w in self.window)
+        self.capacity = self.n_cells * 3 * perimeter
+
+        real = runtime.real()
+        n, cells_n, shape = self.n_particles, self.n_cells, (self.nx, self.ny)
+        self.poly = ti.Vector.field(2, real, shape=n)
+        self.poly_vel = ti.Vector.field(2, real, shape=n)
+        self.link_force = ti.Vector.field(2, real, shape=n)
+        self.transfer_force = ti.Vector.field(2, real, shape=n)
+        self.last_link_force = ti.Vector.field(2, real, shape=n)
+        self.last_transfer_force = ti.Vector.field(2, real, shape=n)
+        self.start = ti.field(ti.i32, shape=cells_n)
+        self.count = ti.field(ti.i32, shape=cells_n)
+        self.start.from_numpy(lay.particle_start[:-1].astype(np.int32))
+        self.count.from_numpy(lay.membrane_count.astype(np.int32))
+        self.reg_lo = ti.Vector.field(2, ti.i32, shape=cells_n)
+        self.reg_hi = ti.Vector.field(2, ti.i32, shape=cells_n)
+        self.prev_lo = ti.Vector.field(2, ti.i32, shape=cells_n)
+        self.prev_hi = ti.Vector.field(2, ti.i32, shape=cells_n)
+        self.static_flag = ti.field(ti.i32, shape=shape)
+        self.static_flag.from_numpy(fluid.raster.flag.astype(np.int32))
+        self.ids = ti.field(ti.i64, shape=(2,) + shape)
+        self.parity = 0
+        self.scan = ti.field(ti.i32, shape=(cells_n, self.window[0] + 1))
+        self.stamp = ti.field(ti.i32, shape=shape)
+        self.ids.fill(-1)
+        self.update_count = 0
+
+        cap = self.capacity
+        self.n_rows = ti.field(ti.i32, shape=())
+        self.row_of = ti.field(ti.i32, shape=shape)  # link-list row of a moving-boundary node
+        self.row_code = ti.field(ti.i32, shape=(cap, 9))
+        self.row_q = ti.field(real, shape=(cap, 9))
+        self.row_t = ti.field(real, shape=(cap, 9))
+        self.row_uw = ti.Vector.field(2, real, shape=(cap, 9))
+        self.row_ends = ti.Vector.field(2, ti.i32, shape=(cap, 9))
+
+        self.error_count = ti.field(ti.i32, shape=len(ERROR_TEXT))
+        self.error_where = ti.Vector.field(3, ti.i32, shape=len(ERROR_TEXT))  # cell, x, y
+        self.tally = ti.field(ti.f64, shape=4)  # nodes covered, refilled; mass covered, refilled
+        self.first = True
+
+    # ----------------------------------------------------------------- host side
+    def errors(self) -> list[tuple[str, int, tuple[int, int, int]]]:
+        """Errors since the last :meth:`clear_errors`: (text, count, (cell, x, y) of one)."""
+        counts = self.error_count.to_numpy()
+        where = self.error_where.to_numpy()
+        return [
+            (ERROR_TEXT[k], int(counts[k]), tuple(int(v) for v in where[k]))
+            for k in range(len(ERROR_TEXT))
+            if counts[k]
+        ]
+
+    def clear_errors(self) -> None:
+        self.error_count.fill(0)
+
+    def tallies(self) -> dict:
+        """Nodes covered and refilled, and the lattice mass they took and brought, since start."""
+        t = self.tally.to_numpy()
+        return {
+            "nodes_covered": int(t[0]),
+            "nodes_refilled": int(t[1]),
+            "mass_covered": float(t[2]),
+            "mass_refilled": float(t[3]),
+        }
+
+    def link_rows(self) -> int:
+        """Number of moving-boundary nodes at the last update."""
+        return int(self.n_rows[None])
+
+    def covered_mask(self) -> np.ndarray:
+        """(nx, ny) bool: nodes inside a cell."""
+        marks = self.ids.to_numpy()[self.parity]
+        return marks // self.n_cells == self.update_count
+
+    def update(self) -> None:
+        """Classify the nodes for the cells' current positions (and refill uncovered nodes)."""
+        self.update_count += 1
+        self._update(self.fluid.f[self.fluid.cur], self.parity, self.update_count, self.first)
+        self.flip()
+        self.first = False
+
+    def flip(self) -> None:
+        """After an update: this update's marks become the old ones."""
+        self.parity = 1 - self.parity
+
+    # ----------------------------------------------------------------- helpers
+    @ti.func
+    def _error(self, kind: ti.template(), c, x, y):
+        if ti.atomic_add(self.error_count[kind], 1) == 0:
+            self.error_where[kind] = ti.Vector([c, x, y])
+
+    @ti.func
+    def _lattice_node(self, gx, gy):
+        """Lattice indices of the unwrapped node (gx, gy) and whether it lies in the domain."""
+        x, y = gx, gy
+        ok = True
+        if ti.static(self.per_x):
+            x = (gx % self.nx + self.nx) % self.nx
+        elif gx < 0 or gx >= self.nx:
+            ok = False
+        if ti.static(self.per_y):
+            y = (gy % self.ny + self.ny) % self.ny
+        elif gy < 0 or gy >= self.ny:
+            ok = False
+        return x, y, ok
+
+    @ti.func
+    def _image(self, c, x, y):
+        """Coordinates of lattice node (x, y) lifted to the periodic image nearest cell c's window."""
+        gx, gy = x, y
+        if ti.static(self.per_x):
+            o = self.reg_lo[c][0]
+            gx = x + self.nx * ((o - x + self.nx - 1) // self.nx)
+        if ti.static(self.per_y):
+            o = self.reg_lo[c][1]
+            gy = y + self.ny * ((o - y + self.ny - 1) // self.ny)
+        return ti.cast(gx, self.poly.dtype), ti.cast(gy, self.poly.dtype)
+
+    @ti.func
+    def _new(self, p, u, x, y):
+        """Cell marked at (x, y) by the update running now, or -1."""
+        mark = self.ids[1 - p, x, y]
+        c = -1
+        if mark // self.n_cells == u:
+            c = ti.cast(mark % self.n_cells, ti.i32)
+        return c
+
+    @ti.func
+    def _old(self, p, u, x, y):
+        """Cell marked at (x, y) by the previous update, or -1."""
+        mark = self.ids[p, x, y]
+        c = -1
+        if mark // self.n_cells == u - 1:
+            c = ti.cast(mark % self.n_cells, ti.i32)
+        return c
+
+    @ti.func
+    def _open(self, p, u, x, y):
+        """Whether node (x, y) may be read as fluid by an interpolation (in the domain, not solid,
+        not inside a cell now)."""
+        ok = True
+        lx, ly, inside = self._lattice_node(x, y)
+        if not inside:
+            ok = False
+        elif self.static_flag[lx, ly] == SOLID or self._new(p, u, lx, ly) >= 0:
+            ok = False
+        return ok
+
+    @ti.func
+    def _was_fluid(self, p, u, x, y):
+        """Whether node (x, y) held fluid populations before this update."""
+        ok = True
+        lx, ly, inside = self._lattice_node(x, y)
+        if not inside:
+            ok = False
+        elif self.static_flag[lx, ly] == SOLID or self._old(p, u, lx, ly) >= 0:
+            ok = False
+        return ok
+
+    @ti.func
+    def _segment_point(self, c, k, t):
+        """Global particle indices of segment k of cell c and the membrane velocity at t."""
+        a = self.start[c] + k
+        b = self.start[c] + (k + 1) % self.count[c]
+        uw = (1.0 - t) * self.poly_vel[a] + t * self.poly_vel[b]
+        return a, b, uw
+
+    @ti.func
+    def take_forces(self, p0, p1):
+        """Move the link and transfer forces of particles p0..p1-1 to ``last_*`` (what the cell
+        used, for reporting) and clear them for the next step."""
+        for i in range(p0, p1):
+            self.last_link_force[i] = self.link_force[i]
+            self.last_transfer_force[i] = self.transfer_force[i]
+            self.link_force[i] = ti.Vector([0.0, 0.0])
+            self.transfer_force[i] = ti.Vector([0.0, 0.0])
+
+    @ti.func
+    def _give(self, field: ti.template(), a, b, t, m):
+        ti.atomic_add(field[a], (1.0 - t) * m)
+        ti.atomic_add(field[b], t * m)
+
+    # ----------------------------------------------------------------- geometry
+    # Two buffers of cell marks: ids[p] holds the marks of the previous update ("old"), ids[1 - p]
+    # receives this update's ("new"). A mark is update * n_cells + cell, so marks left from
+    # earlier updates read as "no cell" and no buffer needs clearing. The
+    # region of a cell is its bounding box grown by one node: every node inside the cell or with
+    # a link into it lies in it.
+
+    @ti.func
+    def prepare_cell(self, c, p, u, first: ti.template()):
+        """For cell c, serially: its polygon in lattice units and its region; the fixed flags
+        back on the previous region; the new marks of the nodes inside it (scanlines)."""
+        cells = self.cells
+        if c == 0:
+            self.n_rows[None] = 0
+        lo = ti.Vector([1e30, 1e30])
+        hi = ti.Vector([-1e30, -1e30])
+        fastest = 0.0
+        for i in range(cells.particle_start[c], cells.particle_start[c + 1]):
+            q = cells.position[i] * self.inv_dx
+            v = cells.velocity[i] * self.velocity_to_lattice
+            self.poly[i] = q
+            self.poly_vel[i] = v
+            if cells.is_membrane[i]:
+                lo = ti.min(lo, q)
+                hi = ti.max(hi, q)
+                fastest = ti.max(fastest, v.norm())
+        r_lo = ti.Vector([ti.cast(ti.floor(lo[0]), ti.i32), ti.cast(ti.floor(lo[1]), ti.i32)]) - 1
+        r_hi = ti.Vector([ti.cast(ti.ceil(hi[0]), ti.i32), ti.cast(ti.ceil(hi[1]), ti.i32)]) + 1
+        if ti.static(first):
+            self.prev_lo[c], self.prev_hi[c] = r_lo, r_hi
+        else:
+            self.prev_lo[c], self.prev_hi[c] = self.reg_lo[c], self.reg_hi[c]
+        size = r_hi - r_lo + 1
+        if size[0] > self.window[0] or size[1] > self.window[1]:
+            self._error(WINDOW, c, r_lo[0], r_lo[1])
+            r_hi = ti.min(r_hi, r_lo + ti.Vector([self.window[0], self.window[1]]) - 1)
+        self.reg_lo[c], self.reg_hi[c] = r_lo, r_hi
+        if fastest >= 1.0:
+            self._error(FAST, c, r_lo[0], r_lo[1])
+        if ti.static(not self.per_x):
+            if lo[0] < -0.5 or hi[0] > self.nx - 0.5:
+                self._error(WALL, c, r_lo[0], r_lo[1])
+        if ti.static(not self.per_y):
+            if lo[1] < -0.5 or hi[1] > self.ny - 0.5:
+                self._error(WALL, c, r_lo[0], r_lo[1])
+        if ti.static(not first):
+            for gx in range(self.prev_lo[c][0], self.prev_hi[c][0] + 1):
+                for gy in range(self.prev_lo[c][1], self.prev_hi[c][1] + 1):
+                    x, y, ok = self._lattice_node(gx, gy)
+                    if ok:
+                        self.fluid.flag[x, y] = self.static_flag[x, y]
+        self._scan_inside(c, p, u, r_lo, r_hi)
+
+    @ti.func
+    def _scan_inside(self, c, p, u, r_lo, r_hi):
+        """Mark the nodes of the region inside cell c: a node is inside if an odd number of the
+        polygon's crossings of its row lie to its right (the rule of inside_polygon)."""
+        width = r_hi[0] - r_lo[0] + 1
+        p0, m = self.start[c], self.count[c]
+        for gy in range(r_lo[1], r_hi[1] + 1):
+            row_y = ti.cast(gy, self.poly.dtype)
+            for k in range(width + 1):
+                self.scan[c, k] = 0
+            for e in range(m):
+                a = self.poly[p0 + e]
+                b = self.poly[p0 + (e + 1) % m]
+                if (a[1] > row_y) != (b[1] > row_y):
+                    x_cross = a[0] + (row_y - a[1]) * (b[0] - a[0]) / (b[1] - a[1])
+                    n = ti.cast(ti.ceil(x_cross - r_lo[0]), ti.i32)
+                    self.scan[c, ti.min(ti.max(n, 0), width)] += 1
+            crossings = 0
+            for r in range(width):
+                i = width - 1 - r
+                crossings += self.scan[c, i + 1]
+                if crossings % 2 == 1:
+                    x, y, ok = self._lattice_node(r_lo[0] + i, gy)
+                    mark = ti.cast(u, ti.i64) * self.n_cells + c
+                    if ok and ti.atomic_max(self.ids[1 - p, x, y], mark) // self.n_cells == (u):
+                        self._error(CELLS_OVERLAP, c, x, y)
+
+    @ti.func
+    def _mark(self, src: ti.template(), p, u, first: ti.template()):
+        for c, i, j in ti.ndrange(self.n_cells, self.window[0], self.window[1]):
+            o, top = self.reg_lo[c], self.reg_hi[c]
+            if o[0] + i <= top[0] and o[1] + j <= top[1]:
+                x, y, ok = self._lattice_node(o[0] + i, o[1] + j)
+                if ok and ti.atomic_max(self.stamp[x, y], u) < u:
+                    self._mark_node(src, p, u, x, y, first)
+
+    @ti.func
+    def _mark_node(self, src: ti.template(), p, u, x, y, first: ti.template()):
+        s = self.static_flag[x, y]
+        new = self._new(p, u, x, y)
+        old = self._old(p, u, x, y)
+        if new >= 0:
+            if s == PRESCRIBED:
+                self._error(OPEN_BOUNDARY, new, x, y)
+            elif s == SOLID:
+                self._error(OBSTACLE, new, x, y)
+            else:
+                self.fluid.flag[x, y] = SOLID
+                if ti.static(not first):
+                    if old < 0:
+                        self._cover(src, new, x, y)
+        else:
+            near = False
+            for d in ti.static(range(1, 9)):
+                lx, ly, inside = self._lattice_node(x - EX[d], y - EY[d])
+                if inside and self._new(p, u, lx, ly) >= 0:
+                    near = True
+            if near and s == PRESCRIBED:
+                self._error(OPEN_BOUNDARY, 0, x, y)
+            elif s == FLUID or s == BOUNDARY:
+                if old >= 0:
+                    self._refill(src, p, u, old, x, y)
+                if near:
+                    row = ti.atomic_add(self.n_rows[None], 1)
+                    if row < self.capacity:
+                        self._fill_row(p, u, row, x, y)
+                        self.fluid.flag[x, y] = MOVING_BOUNDARY
+                    else:
+                        self._error(LIST_FULL, 0, x, y)
+
+    @ti.func
+    def _cover(self, src: ti.template(), c, x, y):
+        """Node (x, y) has just been covered by cell c: its momentum passes to the membrane."""
+        gx, gy = self._image(c, x, y)
+        k, t, _, _ = nearest_point(gx, gy, self.poly, self.start[c], self.count[c])
+        a, b, _ = self._segment_point(c, k, t)
+        f = src[x, y]
+        self._give(self.transfer_force, a, b, t, node_momentum(f))
+        self.tally[0] += 1.0
+        self.tally[2] += ti.cast(density(f), ti.f64)
+
+    @ti.func
+    def _fill_row(self, p, u, row, x, y):
+        self.row_of[x, y] = row
+        for d in ti.static(range(9)):
+            self.row_code[row, d] = NOT_A_CELL_LINK
+            if ti.static(d > 0):
+                lx, ly, inside = self._lattice_node(x - EX[d], y - EY[d])
+                c = -1
+                if inside:
+                    c = self._new(p, u, lx, ly)
+                if c >= 0:
+                    gx, gy = self._image(c, x, y)
+                    q, k, t = first_crossing(
+                        gx, gy, -EX[d], -EY[d], self.poly, self.start[c], self.count[c]
+                    )
+                    if k == NO_SEGMENT:
+                        k, t, _, _ = nearest_point(
+                            gx - 0.5 * EX[d],
+                            gy - 0.5 * EY[d],
+                            self.poly,
+                            self.start[c],
+                            self.count[c],
+                        )
+                    a, b, uw = self._segment_point(c, k, t)
+                    code = BOUNCE
+                    if ti.static(not self.halfway):
+                        if self._open(p, u, x + EX[d], y + EY[d]):
+                            code = LINEAR
+                            if ti.static(self.quadratic):
+                                if self._open(p, u, x + 2 * EX[d], y + 2 * EY[d]):
+                                    code = QUADRATIC
+                    self.row_code[row, d] = code
+                    self.row_q[row, d] = q
+                    self.row_t[row, d] = t
+                    self.row_uw[row, d] = uw
+                    self.row_ends[row, d] = ti.Vector([a, b])
+
+    @ti.func
+    def _refill(self, src: ti.template(), p, u, c, x, y):
+        gx, gy = self._image(c, x, y)
+        k, t, nx, ny = nearest_point(gx, gy, self.poly, self.start[c], self.count[c])
+        a, b, uw = self._segment_point(c, k, t)
+        f = ti.Vector([0.0] * 9)
+        done = False
+        if ti.static(self.extrapolate):
+            best = -2.0
+            ex, ey = 0, 0
+            for d in ti.static(range(1, 9)):
+                score = (EX[d] * nx + EY[d] * ny) / ti.static(math.hypot(EX[d], EY[d]))
+                if score > best:
+                    best, ex, ey = score, EX[d], EY[d]
+            if self._was_fluid(p, u, x + ex, y + ey):
+                x1, y1, _ = self._lattice_node(x + ex, y + ey)
+                f1 = src[x1, y1]
+                if self._was_fluid(p, u, x + 2 * ex, y + 2 * ey):
+                    x2, y2, _ = self._lattice_node(x + 2 * ex, y + 2 * ey)
+                    f2 = src[x2, y2]
+                    if self._was_fluid(p, u, x + 3 * ex, y + 3 * ey):
+                        x3, y3, _ = self._lattice_node(x + 3 * ex, y + 3 * ey)
+                        f = 3.0 * f1 - 3.0 * f2 + src[x3, y3]
+                    else:
+                        f = 2.0 * f1 - f2
+                else:
+                    f = f1
+                done = density(f) > 0.0
+        if not done:
+            rho_sum = 0.0
+            n_sum = 0
+            for d in ti.static(range(1, 9)):
+                if self._was_fluid(p, u, x + EX[d], y + EY[d]):
+                    lx, ly, _ = self._lattice_node(x + EX[d], y + EY[d])
+                    rho_sum += self.fluid.rho[lx, ly]
+                    n_sum += 1
+            rho_mean = rho_sum / n_sum if n_sum > 0 else RHO0
+            f = feq(rho_mean, uw[0], uw[1])
+        src[x, y] = f
+        rho = density(f)
+        m = node_momentum(f)
+        self.fluid.rho[x, y] = rho
+        self.fluid.vel[x, y] = m / rho
+        # the fluid gains the refilled node's momentum; the membrane gives it
+        self._give(self.transfer_force, a, b, t, -m)
+        self.tally[1] += 1.0
+        self.tally[3] += ti.cast(rho, ti.f64)
+
+    @ti.func
+    def classify(self, src: ti.template(), p, u, first: ti.template()):
+        """Rebuild the flags and the link list and refill (after :meth:`prepare_cell` ran for
+        every cell)."""
+        self._mark(src, p, u, first)
+
+    @ti.kernel
+    def _update(self, src: ti.template(), p: ti.i32, u: ti.i32, first: ti.template()):
+        for c in range(self.n_cells):
+            self.prepare_cell(c, p, u, first)
+        self.classify(src, p, u, first)
+
+    # ----------------------------------------------------------------- fluid stage
+    @ti.func
+    def _moving_node(self, src: ti.template(), dst: ti.template(), x, y):
+        """Stream and collide a node next to a membrane: membrane links by interpolated
+        bounce-back, the node's fixed links (if any) by their own rule, the rest by pulling."""
+        fluid = self.fluid
+        r = self.row_of[x, y]
+        fixed = fluid.b_index[x, y]
+        f = ti.Vector([0.0] * 9)
+        f[0] = src[x, y][0]
+        for d in ti.static(range(1, 9)):
+            code = self.row_code[r, d]
+            if code != NOT_A_CELL_LINK:
+                f[d] = self._membrane_link(src, r, x, y, d, code)
+            elif fixed >= 0:
+                f[d] = fluid._incoming(src, fixed, x, y, d)
+            else:
+                sx, sy = fluid._wrap(x - EX[d], y - EY[d])
+                f[d] = src[sx, sy][d]
+        fluid._collide_store(dst, x, y, f)
+
+    @ti.kernel
+    def fluid_step(self, src: ti.template(), dst: ti.template()):
+        """One lattice step with the membranes as moving boundaries: bulk and moving-boundary
+        nodes in one pass, then the fixed boundary nodes the cells left alone and the prescribed
+        nodes."""
+        fluid = self.fluid
+        fluid._clear_owner_forces()
+        for x, y in fluid.flag:
+            kind = fluid.flag[x, y]
+            if kind == FLUID:
+                fluid._bulk_node(src, dst, x, y)
+            elif kind == MOVING_BOUNDARY:
+                self._moving_node(src, dst, x, y)
+        if ti.static(fluid.n_boundary > 0):
+            fluid._boundary_nodes(src, dst, True)
+        if ti.static(fluid.n_prescribed > 0):
+            fluid._prescribed_nodes(src, dst)
+
+    @ti.func
+    def _membrane_link(self, src: ti.template(), r, x, y, d: ti.template(), code):
+        o = ti.static(OP[d])
+        here = src[x, y]
+        uw = self.row_uw[r, d]
+        q = self.row_q[r, d]
+        wall = 6.0 * WT[d] * RHO0 * (EX[d] * uw[0] + EY[d] * uw[1])
+        value = 0.0
+        if code == BOUNCE:
+            value = here[o] + wall
+        else:
+            x1, y1 = self.fluid._wrap(x + EX[d], y + EY[d])
+            behind = src[x1, y1]
+            if code == LINEAR:
+                value = bouzidi_linear(q, here[o], behind[o], here[d], wall)
+            else:
+                x2, y2 = self.fluid._wrap(x + 2 * EX[d], y + 2 * EY[d])
+                value = bouzidi_quadratic(
+                    q, here[o], behind[o], src[x2, y2][o], here[d], behind[d], wall
+                )
+        # momentum given to the membrane (Wen et al. 2014), less that of the fluid at rest at the
+        # reference density: the solid interior cannot push back, so the ambient pressure
+        # rho0 cs^2 would squeeze every membrane segment (its sum over a closed membrane is 0)
+        rest = WT[d] * RHO0
+        fx = (-EX[d] - uw[0]) * (here[o] - rest) - (EX[d] - uw[0]) * (value - rest)
+        fy = (-EY[d] - uw[1]) * (here[o] - rest) - (EY[d] - uw[1]) * (value - rest)
+        ends = self.row_ends[r, d]
+        self._give(self.link_force, ends[0], ends[1], self.row_t[r, d], ti.Vector([fx, fy]))
+        return value
+
+    # ----------------------------------------------------------------- sampling
+    @ti.func
+    def sample_velocity(self, p):
+        """Fluid velocity at lattice point p: bilinear over the four nodes around it, leaving out
+        solid nodes (cell or obstacle) and renormalising; non-periodic axes are clamped to the
+        domain. Returns (u, found)."""
+        x0 = ti.cast(ti.floor(p[0]), ti.i32)
+        y0 = ti.cast(ti.floor(p[1]), ti.i32)
+        fx = p[0] - x0
+        fy = p[1] - y0
+        acc = ti.Vector([0.0, 0.0])
+        wsum = 0.0
+        for a, b in ti.static(ti.ndrange(2, 2)):
+            w = (fx if a else 1.0 - fx) * (fy if b else 1.0 - fy)
+            x, y = x0 + a, y0 + b
+            if ti.static(self.per_x):
+                x = (x % self.nx + self.nx) % self.nx
+            else:
+                x = ti.min(ti.max(x, 0), self.nx - 1)
+            if ti.static(self.per_y):
+                y = (y % self.ny + self.ny) % self.ny
+            else:
+                y = ti.min(ti.max(y, 0), self.ny - 1)
+            if self.fluid.flag[x, y] != SOLID and w > 0.0:
+                acc += w * self.fluid.vel[x, y]
+                wsum += w
+        u = ti.Vector([0.0, 0.0])
+        if wsum > 0.0:
+            u = acc / wsum
+        return u, wsum > 0.0

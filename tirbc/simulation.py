@@ -1,0 +1,259 @@
+"""Fluid, cells and their coupling, advanced together: ``Simulation.step()``. No I/O here.
+
+One step of the lattice time dt (cell time: ``cell_substeps`` steps of dt / cell_substeps):
+
+1. fluid: stream and collide the bulk; then the fixed boundary nodes, the moving-boundary nodes
+   (interpolated bounce-back on the membrane at its velocity, momentum exchanged with each
+   membrane segment) and the prescribed inlet/outlet nodes;
+2. fluid -> cell: the force on every membrane particle, either the seed's Stokes drag with the
+   fluid velocity interpolated at its drag point, or the momentum exchanged with its segments
+   (:class:`~tirbc.coupling.config.CellForce`);
+3. cell: the cell model's step (links, integrator) moves the particles;
+4. cell -> fluid: the nodes are classified against the new membrane polygons, the link list is
+   rebuilt and uncovered nodes are refilled, ready for the next step.
+
+Step 1 is one kernel and steps 2–4 another: a coupled step launches two kernels, as many as the
+fluid alone.
+
+The momentum-exchange force F (lattice force per unit depth, times the depth) enters the overdamped
+cell model as a drag towards a shifted velocity, u = U + F / gamma: the model's force balance
+gamma (u - U') + F_links = 0 then holds F + F_links = gamma (U' - U), which vanishes as the cell
+settles. gamma is here a relaxation coefficient, not the Stokes drag: it is raised to
+RELAXATION_FACTOR times the lattice's immediate response to a moving membrane, so the take-up is
+stable and takes a few steps.
+
+Lattice node (i, j) sits at (i dx, j dx) in the cells' SI coordinates.
+"""
+
+import numpy as np
+import taichi as ti
+
+from tirbc import runtime
+from tirbc.coupling.config import CellForce, CouplingConfig
+from tirbc.coupling.membrane import MembraneBoundary
+from tirbc.fluid.solver import FluidSolver
+from tirbc.units import LatticeUnits
+
+RELAXATION_FACTOR = 2.0
+"""Momentum-exchange coupling: the drag through which membrane particles take up the lattice force,
+as a multiple of the lattice's immediate response to a moving membrane (stable above 1/2)."""
+
+DT_RELATIVE_TOLERANCE = 1e-9
+"""How closely the cell time step must equal the lattice time step / cell_substeps."""
+
+
+class CouplingError(RuntimeError):
+    """The cells and the lattice no longer fit together (see :data:`membrane.ERROR_TEXT`).
+
+    Attributes: step, cell, location (x, y) of one offending node, reason, count.
+    """
+
+    def __init__(self, step, cell, location, reason, count):
+        self.step, self.cell, self.location, self.reason, self.count = (
+            step,
+            cell,
+            location,
+            reason,
+            count,
+        )
+        super().__init__(
+            f"coupling failed at step {step}: {reason} (cell {cell}, node {location}, "
+            f"{count} time(s))"
+        )
+
+
+@ti.data_oriented
+class Simulation:
+    """A fluid with immersed cells, advanced by :meth:`step`.
+
+    Args:
+        fluid: the lattice (its viscosity, in SI through ``units``, should be the viscosity in the
+            cells' drag, ``CellParams.viscosity_pa_s``).
+        cells: the cells; their time step must be ``units.dt_s / coupling.cell_substeps``.
+        units: lattice <-> SI conversion of the fluid.
+        coupling: :class:`~tirbc.coupling.config.CouplingConfig`.
+
+    Raises:
+        ValueError: mismatched time steps, a cell that does not fit the lattice (outside it,
+            across a wall line, on an inlet or outlet, in an obstacle, overlapping another cell),
+            or momentum-exchange coupling of membrane particles without drag.
+    """
+
+    def __init__(
+        self,
+        fluid: FluidSolver,
+        cells,
+        units: LatticeUnits,
+        coupling: CouplingConfig | None = None,
+    ):
+        if not runtime.is_started():
+            raise RuntimeError("Taichi is not started: call tirbc.runtime.init(...) first")
+        coupling = CouplingConfig() if coupling is None else coupling
+        self.fluid, self.cells, self.units, self.coupling = fluid, cells, units, coupling
+        cell_dt = cells.dynamics.dt_s
+        want = units.dt_s / coupling.cell_substeps
+        if abs(cell_dt - want) > DT_RELATIVE_TOLERANCE * want:
+            raise ValueError(
+                f"cells.dynamics.dt_s={cell_dt!r}: must be units.dt_s / cell_substeps = "
+                f"{units.dt_s!r} / {coupling.cell_substeps} = {want!r}"
+            )
+        lay = cells.layout
+        membrane = lay.is_membrane.astype(bool)
+        if coupling.force is CellForce.MOMENTUM_EXCHANGE and np.any(lay.drag_n_s_m[membrane] <= 0):
+            i = int(np.flatnonzero(membrane & (lay.drag_n_s_m <= 0))[0])
+            raise ValueError(
+                f"particle {i}: drag_n_s_m = {lay.drag_n_s_m[i]!r}; momentum-exchange coupling "
+                "needs a drag > 0 on every membrane particle (it sets how fast the force is taken "
+                "up)"
+            )
+        ring = lay.rest_length_m[self._ring_links()]
+        self.depth_m = (
+            float(coupling.depth_m) if coupling.depth_m is not None else float(ring.mean())
+        )
+        self.force_scale = units.force_per_depth_to_si(1.0) * self.depth_m
+        self.momentum_exchange = coupling.force is CellForce.MOMENTUM_EXCHANGE
+        if self.momentum_exchange:
+            # The lattice answers a membrane moving at U at once with about rho U per unit length
+            # of membrane (the moving-wall term of the normal and diagonal links); the relaxation
+            # drag must exceed half of that or the force take-up oscillates and grows.
+            length_lu = float(ring.mean()) / units.dx_m
+            response = length_lu * units.rho_kg_m3 * units.dx_m**2 * self.depth_m / units.dt_s
+            relax = np.where(
+                membrane, np.maximum(lay.drag_n_s_m, RELAXATION_FACTOR * response), 0.0
+            )
+            cells.set_drag(relax)
+            self.relaxation_drag_n_s_m = float(relax[membrane].max())
+        self.boundary = MembraneBoundary(fluid, cells, units.dx_m, units.dt_s, coupling)
+        self.boundary.update()
+        errors = self.boundary.errors()
+        if errors:
+            text, count, (cell, x, y) = errors[0]
+            raise ValueError(
+                f"the cells do not fit the lattice: {text} (cell {cell}, node ({x}, {y}); "
+                f"{units.dx_m:.3g} m per node, domain {fluid.nx} x {fluid.ny} nodes)"
+            )
+        self.steps = 0
+
+    def _ring_links(self) -> np.ndarray:
+        lay = self.cells.layout
+        i, j = lay.links.T
+        return (lay.ring_next[i] == j) | (lay.ring_prev[i] == j)
+
+    # ------------------------------------------------------------------ stepping
+    @ti.kernel
+    def _advance_cells(self, src: ti.template(), p: ti.i32, update: ti.i32):
+        cells, boundary = self.cells, self.boundary
+        for c in range(cells.n_cells):
+            p0, p1 = cells.particle_start[c], cells.particle_start[c + 1]
+            for i in range(p0, p1):
+                g = cells.drag[i]
+                u = cells.velocity[i]
+                if g > 0.0:
+                    if ti.static(self.momentum_exchange):
+                        force = boundary.link_force[i] + boundary.transfer_force[i]
+                        u += force * self.force_scale / g
+                    else:
+                        point = cells.drag_point[i] * boundary.inv_dx
+                        sampled, found = boundary.sample_velocity(point)
+                        if found:
+                            u = sampled * boundary.velocity_to_si
+                cells.fluid_velocity[i] = u
+            boundary.take_forces(p0, p1)
+            for _ in ti.static(range(self.coupling.cell_substeps)):
+                cells.advance_cell(c)
+            boundary.prepare_cell(c, p, update, False)
+        boundary.classify(src, p, update, False)
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` coupled steps."""
+        fluid = self.fluid
+        for _ in range(n):
+            src, dst = fluid.buffers()
+            self.boundary.fluid_step(src, dst)
+            fluid.swap()
+            boundary = self.boundary
+            boundary.update_count += 1
+            self._advance_cells(fluid.f[fluid.cur], boundary.parity, boundary.update_count)
+            boundary.flip()
+            for _ in range(self.coupling.cell_substeps):
+                self.cells.count_step()
+            self.steps += 1
+
+    def run(self, steps: int, check_every: int = 100, callback=None) -> None:
+        """Advance ``steps`` steps, checking the fluid and the coupling every ``check_every``.
+
+        Args:
+            callback: called as ``callback(simulation)`` after each check.
+
+        Raises:
+            DivergenceError, CouplingError.
+        """
+        if check_every < 1:
+            raise ValueError(f"check_every={check_every!r}: must be >= 1")
+        done = 0
+        while done < steps:
+            n = min(check_every, steps - done)
+            self.step(n)
+            done += n
+            self.check_health()
+            if callback is not None:
+                callback(self)
+
+    def check_health(self) -> None:
+        """Raise DivergenceError (fluid) or CouplingError (cells and lattice) if broken."""
+        self.fluid.check_health()
+        errors = self.boundary.errors()
+        if errors:
+            text, count, (cell, x, y) = errors[0]
+            raise CouplingError(self.steps, cell, (x, y), text, count)
+
+    # ------------------------------------------------------------------ observables
+    @property
+    def time_s(self) -> float:
+        return self.steps * self.units.dt_s
+
+    def _cell_sum(self, per_particle: np.ndarray, cell: int) -> np.ndarray:
+        self.cells._check_cell(cell)
+        return per_particle[self.cells.slices[cell].particles].sum(axis=0)
+
+    def link_force(self, cell: int = 0) -> np.ndarray:
+        """Force (fx, fy) the fluid gave the cell's boundary links in the last step [N]."""
+        return self._cell_sum(self.boundary.last_link_force.to_numpy(), cell) * self.force_scale
+
+    def transfer_force(self, cell: int = 0) -> np.ndarray:
+        """Momentum of the nodes the cell covered (+) and refilled (-) in one update, per step
+        [N] (the update before the last step, the one the cell took up in it)."""
+        return self._cell_sum(self.boundary.last_transfer_force.to_numpy(), cell) * self.force_scale
+
+    def momentum_exchange_force(self, cell: int = 0) -> np.ndarray:
+        """Total momentum-exchange force on the cell: links plus covered and refilled nodes [N]."""
+        return self.link_force(cell) + self.transfer_force(cell)
+
+    def drag_force(self, cell: int = 0) -> np.ndarray:
+        """Sum of the Stokes drag the cell model applied to the cell's particles in the last step
+        [N]."""
+        return self._cell_sum(self.cells.drag_force.to_numpy(), cell)
+
+    def hydrodynamic_force(self, cell: int = 0) -> np.ndarray:
+        """The fluid force the coupling gives the cell: the drag or the momentum exchange [N]."""
+        if self.momentum_exchange:
+            return self.momentum_exchange_force(cell)
+        return self.drag_force(cell)
+
+    def covered_mask(self) -> np.ndarray:
+        """(nx, ny) bool: lattice nodes inside a cell now."""
+        return self.boundary.covered_mask()
+
+    def velocity(self) -> np.ndarray:
+        """Fluid velocity (nx, ny, 2) [lattice units]; 0 inside cells."""
+        u = self.fluid.velocity()
+        u[self.covered_mask()] = 0.0
+        return u
+
+    def mass(self) -> float:
+        """Lattice mass of the fluid (nodes outside cells and obstacles)."""
+        return self.fluid.total_mass()
+
+    def coupling_stats(self) -> dict:
+        """Moving-boundary nodes now; nodes covered and refilled (and their mass) since start."""
+        return {"boundary_nodes": self.boundary.link_rows(), **self.boundary.tallies()}
