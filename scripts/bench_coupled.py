@@ -31,7 +31,7 @@ DX_M = 0.25e-6
 LENGTH_NODES = 120
 
 
-def build(precision: str):
+def build():
     from tirbc.cell.model import CellModel
     from tirbc.cell.network import Placement
     from tirbc.cell.params import CellParams, Dynamics, scaled_for_similarity
@@ -87,7 +87,7 @@ def main(argv=None) -> int:
     info = runtime.init(arch="cpu", precision=args.precision, threads=args.threads)
     import taichi as ti
 
-    sim, plain = build(args.precision)
+    sim, plain = build()
     sim.step(10)
     plain.step(10)
     boundary, fluid, cells = sim.boundary, sim.fluid, sim.cells

@@ -32,6 +32,24 @@ FORCES = (CellForce.DRAG, CellForce.MOMENTUM_EXCHANGE)
 ROUND_OFF = 1e-12
 
 
+def in_channel(coupling=None, peak_velocity_lu=0.02):
+    """A cell on the mid-line of a 96 x 24 periodic channel (no vertex on a node row)."""
+    return coupled(
+        96,
+        24,
+        16,
+        (30.0, 11.5),
+        channel=True,
+        peak_velocity_lu=peak_velocity_lu,
+        coupling=coupling,
+    )
+
+
+def in_box(stream_lu=0.0, coupling=None):
+    """A cell in a 64 x 40 periodic box, the fluid at rest or streaming along x."""
+    return coupled(64, 40, 16, (20.3, 20.2), stream_lu=stream_lu, coupling=coupling)
+
+
 @pytest.mark.parametrize("force", FORCES)
 def test_a_cell_at_rest_in_fluid_at_rest_stays_at_rest(force):
     sim = coupled(48, 32, 16, (24.3, 16.2), coupling=CouplingConfig(force=force))
@@ -45,15 +63,7 @@ def test_a_cell_at_rest_in_fluid_at_rest_stays_at_rest(force):
 def test_mass_drift_while_a_cell_crosses_a_channel_is_bounded_by_its_cover_and_refill_events(
     refill,
 ):
-    sim = coupled(
-        96,
-        24,
-        16,
-        (30.0, 11.5),
-        channel=True,
-        peak_velocity_lu=0.02,
-        coupling=CouplingConfig(force=CellForce.MOMENTUM_EXCHANGE, refill=refill),
-    )
+    sim = in_channel(CouplingConfig(force=CellForce.MOMENTUM_EXCHANGE, refill=refill))
 
     def mass_with_covered_nodes():
         return sim.mass() + sim.covered_mask().sum()
@@ -75,9 +85,9 @@ def test_mass_drift_while_a_cell_crosses_a_channel_is_bounded_by_its_cover_and_r
 
 def test_galilean_invariance_dragged_cell_and_cell_held_in_a_stream_feel_the_same_force():
     u = 0.01
-    dragged = coupled(64, 40, 16, (20.3, 20.2))
+    dragged = in_box()
     dragged.cells.hold(0, (u * dragged.units.dx_m / dragged.units.dt_s, 0.0))
-    held = coupled(64, 40, 16, (20.3, 20.2), stream_lu=u)
+    held = in_box(u)
     held.cells.hold(0, (0.0, 0.0))
     f_dragged, f_held = [], []
     for k in range(600):
@@ -93,7 +103,7 @@ def test_galilean_invariance_dragged_cell_and_cell_held_in_a_stream_feel_the_sam
 
 @pytest.mark.parametrize("force", FORCES)
 def test_a_free_cell_released_in_a_uniform_stream_reaches_the_stream_velocity(force):
-    sim = coupled(64, 40, 16, (20.3, 20.2), stream_lu=0.01, coupling=CouplingConfig(force=force))
+    sim = in_box(0.01, CouplingConfig(force=force))
     sim.run(1800)
     u = sim.velocity()[~sim.covered_mask()].mean(axis=0)
     v = cell_velocity_lu(sim)
@@ -103,15 +113,7 @@ def test_a_free_cell_released_in_a_uniform_stream_reaches_the_stream_velocity(fo
 
 @pytest.mark.parametrize("force", FORCES)
 def test_a_centred_cell_in_poiseuille_flow_stays_centred_and_lags_the_centreline(force):
-    sim = coupled(
-        96,
-        24,
-        16,
-        (30.0, 11.5),
-        channel=True,
-        peak_velocity_lu=0.02,
-        coupling=CouplingConfig(force=force),
-    )
+    sim = in_channel(CouplingConfig(force=force))
     c0 = centroid_lu(sim)
     sim.run(1000)
     c = centroid_lu(sim)
@@ -123,7 +125,7 @@ def test_a_centred_cell_in_poiseuille_flow_stays_centred_and_lags_the_centreline
 
 @pytest.mark.parametrize("force", FORCES)
 def test_a_cell_held_against_a_stream_is_pushed_downstream(force):
-    sim = coupled(64, 40, 16, (20.3, 20.2), stream_lu=0.01, coupling=CouplingConfig(force=force))
+    sim = in_box(0.01, CouplingConfig(force=force))
     sim.cells.hold(0, (0.0, 0.0))
     sim.run(200)
     f = sim.hydrodynamic_force(0)
@@ -134,7 +136,7 @@ def test_a_cell_held_against_a_stream_is_pushed_downstream(force):
 
 
 def test_momentum_exchange_conserves_the_momentum_of_fluid_and_held_cell():
-    sim = coupled(64, 40, 16, (20.3, 20.2), stream_lu=0.01)
+    sim = in_box(0.01)
     sim.cells.hold(0, (0.0, 0.0))
     sim.run(50)
     scale = sim.force_scale
@@ -151,7 +153,7 @@ def test_a_cell_outside_the_channel_is_refused_before_any_step():
 
 
 def test_a_cell_pushed_into_the_wall_stops_with_a_coupling_error():
-    sim = coupled(96, 24, 16, (30.0, 11.5), channel=True, peak_velocity_lu=0.0)
+    sim = in_channel(peak_velocity_lu=0.0)
     speed = 0.2 * sim.units.dx_m / sim.units.dt_s
     sim.cells.hold(0, (0.0, -speed))
     with pytest.raises(CouplingError, match="wall line"):
@@ -164,3 +166,36 @@ def test_mismatched_time_steps_are_refused():
     sim = coupled(48, 32, 16, (24.3, 16.2))
     with pytest.raises(ValueError, match="dt_s"):
         Simulation(sim.fluid, sim.cells, sim.units, CouplingConfig(cell_substeps=2))
+
+
+def test_scanline_classification_matches_the_crossing_number_test_at_every_node():
+    import taichi as ti
+
+    from tirbc.coupling.geometry import inside_polygon
+
+    sim = in_channel()
+    sim.run(30)  # a deformed, moved cell
+    boundary = sim.boundary
+    inside = ti.field(ti.i32, shape=(sim.fluid.nx, sim.fluid.ny))
+
+    @ti.kernel
+    def classify_all():
+        for x, y in inside:
+            inside[x, y] = 0
+            if inside_polygon(
+                ti.cast(x, boundary.poly.dtype),
+                ti.cast(y, boundary.poly.dtype),
+                boundary.poly,
+                boundary.start[0],
+                boundary.count[0],
+            ):
+                inside[x, y] = 1
+
+    classify_all()
+    reference = inside.to_numpy().astype(bool)
+    # the node count of a polygon differs from its area in nodes by less than its perimeter
+    dx = sim.units.dx_m
+    area_nodes = sim.cells.observe(0).area_ratio * sim.cells.networks[0].rest_area_m2 / dx**2
+    perimeter_nodes = np.linalg.norm(np.diff(sim.cells.outline(0), axis=0), axis=1).sum() / dx
+    assert abs(reference.sum() - area_nodes) < perimeter_nodes
+    assert np.array_equal(sim.covered_mask(), reference)

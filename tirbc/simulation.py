@@ -31,6 +31,7 @@ import taichi as ti
 from tirbc import runtime
 from tirbc.coupling.config import CellForce, CouplingConfig
 from tirbc.coupling.membrane import MembraneBoundary
+from tirbc.fluid.diagnostics import run_checked
 from tirbc.fluid.solver import FluidSolver
 from tirbc.units import LatticeUnits
 
@@ -188,16 +189,7 @@ class Simulation:
         Raises:
             DivergenceError, CouplingError.
         """
-        if check_every < 1:
-            raise ValueError(f"check_every={check_every!r}: must be >= 1")
-        done = 0
-        while done < steps:
-            n = min(check_every, steps - done)
-            self.step(n)
-            done += n
-            self.check_health()
-            if callback is not None:
-                callback(self)
+        run_checked(self, steps, check_every, callback)
 
     def check_health(self) -> None:
         """Raise DivergenceError (fluid) or CouplingError (cells and lattice) if broken."""

@@ -121,19 +121,15 @@ class MembraneBoundary:
         self.last_transfer_force = ti.Vector.field(2, real, shape=n)
         self.start = ti.field(ti.i32, shape=cells_n)
         self.count = ti.field(ti.i32, shape=cells_n)
-        self.start.from_numpy(lay.particle_start[:-1].astype(np.int32))
-        self.count.from_numpy(lay.membrane_count.astype(np.int32))
         self.reg_lo = ti.Vector.field(2, ti.i32, shape=cells_n)
         self.reg_hi = ti.Vector.field(2, ti.i32, shape=cells_n)
         self.prev_lo = ti.Vector.field(2, ti.i32, shape=cells_n)
         self.prev_hi = ti.Vector.field(2, ti.i32, shape=cells_n)
         self.static_flag = ti.field(ti.i32, shape=shape)
-        self.static_flag.from_numpy(fluid.raster.flag.astype(np.int32))
         self.ids = ti.field(ti.i64, shape=(2,) + shape)
         self.parity = 0
         self.scan = ti.field(ti.i32, shape=(cells_n, self.window[0] + 1))
         self.stamp = ti.field(ti.i32, shape=shape)
-        self.ids.fill(-1)
         self.update_count = 0
 
         cap = self.capacity
@@ -148,6 +144,15 @@ class MembraneBoundary:
         self.error_count = ti.field(ti.i32, shape=len(ERROR_TEXT))
         self.error_where = ti.Vector.field(3, ti.i32, shape=len(ERROR_TEXT))  # cell, x, y
         self.tally = ti.field(ti.f64, shape=4)  # nodes covered, refilled; mass covered, refilled
+        self.dirs = ti.Vector.field(
+            2, ti.i32, shape=9
+        )  # the lattice velocities, for run-time loops
+        # written only now that every field is declared (one SNode tree, see FluidSolver)
+        self.start.from_numpy(lay.particle_start[:-1].astype(np.int32))
+        self.count.from_numpy(lay.membrane_count.astype(np.int32))
+        self.static_flag.from_numpy(fluid.raster.flag.astype(np.int32))
+        self.ids.fill(-1)
+        self.dirs.from_numpy(np.array([EX, EY], dtype=np.int32).T.copy())
         self.first = True
 
     # ----------------------------------------------------------------- host side
@@ -228,45 +233,42 @@ class MembraneBoundary:
         return ti.cast(gx, self.poly.dtype), ti.cast(gy, self.poly.dtype)
 
     @ti.func
-    def _new(self, p, u, x, y):
-        """Cell marked at (x, y) by the update running now, or -1."""
-        mark = self.ids[1 - p, x, y]
+    def _marked(self, buffer, update, x, y):
+        """Cell that update ``update`` marked at (x, y) in ``buffer``, or -1."""
+        mark = self.ids[buffer, x, y]
         c = -1
-        if mark // self.n_cells == u:
+        if mark // self.n_cells == update:
             c = ti.cast(mark % self.n_cells, ti.i32)
         return c
+
+    @ti.func
+    def _new(self, p, u, x, y):
+        """Cell covering (x, y) at the update running now, or -1."""
+        return self._marked(1 - p, u, x, y)
 
     @ti.func
     def _old(self, p, u, x, y):
-        """Cell marked at (x, y) by the previous update, or -1."""
-        mark = self.ids[p, x, y]
-        c = -1
-        if mark // self.n_cells == u - 1:
-            c = ti.cast(mark % self.n_cells, ti.i32)
-        return c
+        """Cell covering (x, y) at the previous update, or -1."""
+        return self._marked(p, u - 1, x, y)
+
+    @ti.func
+    def _fluid_at(self, buffer, update, x, y):
+        """Whether node (x, y) is in the domain, not solid and not marked by ``update``."""
+        ok = False
+        lx, ly, inside = self._lattice_node(x, y)
+        if inside:
+            ok = self.static_flag[lx, ly] != SOLID and self._marked(buffer, update, lx, ly) < 0
+        return ok
 
     @ti.func
     def _open(self, p, u, x, y):
-        """Whether node (x, y) may be read as fluid by an interpolation (in the domain, not solid,
-        not inside a cell now)."""
-        ok = True
-        lx, ly, inside = self._lattice_node(x, y)
-        if not inside:
-            ok = False
-        elif self.static_flag[lx, ly] == SOLID or self._new(p, u, lx, ly) >= 0:
-            ok = False
-        return ok
+        """Whether node (x, y) may be read as fluid by an interpolation now."""
+        return self._fluid_at(1 - p, u, x, y)
 
     @ti.func
     def _was_fluid(self, p, u, x, y):
         """Whether node (x, y) held fluid populations before this update."""
-        ok = True
-        lx, ly, inside = self._lattice_node(x, y)
-        if not inside:
-            ok = False
-        elif self.static_flag[lx, ly] == SOLID or self._old(p, u, lx, ly) >= 0:
-            ok = False
-        return ok
+        return self._fluid_at(p, u - 1, x, y)
 
     @ti.func
     def _segment_point(self, c, k, t):
@@ -397,8 +399,9 @@ class MembraneBoundary:
                         self._cover(src, new, x, y)
         else:
             near = False
-            for d in ti.static(range(1, 9)):
-                lx, ly, inside = self._lattice_node(x - EX[d], y - EY[d])
+            for d in range(1, 9):
+                e = self.dirs[d]
+                lx, ly, inside = self._lattice_node(x - e[0], y - e[1])
                 if inside and self._new(p, u, lx, ly) >= 0:
                     near = True
             if near and s == PRESCRIBED:
@@ -428,39 +431,38 @@ class MembraneBoundary:
     @ti.func
     def _fill_row(self, p, u, row, x, y):
         self.row_of[x, y] = row
-        for d in ti.static(range(9)):
+        self.row_code[row, 0] = NOT_A_CELL_LINK
+        # a run-time loop over the directions: unrolled, this function is most of the kernel's
+        # compile time
+        for d in range(1, 9):
+            e = self.dirs[d]
             self.row_code[row, d] = NOT_A_CELL_LINK
-            if ti.static(d > 0):
-                lx, ly, inside = self._lattice_node(x - EX[d], y - EY[d])
-                c = -1
-                if inside:
-                    c = self._new(p, u, lx, ly)
-                if c >= 0:
-                    gx, gy = self._image(c, x, y)
-                    q, k, t = first_crossing(
-                        gx, gy, -EX[d], -EY[d], self.poly, self.start[c], self.count[c]
+            lx, ly, inside = self._lattice_node(x - e[0], y - e[1])
+            c = -1
+            if inside:
+                c = self._new(p, u, lx, ly)
+            if c >= 0:
+                gx, gy = self._image(c, x, y)
+                q, k, t = first_crossing(
+                    gx, gy, -e[0], -e[1], self.poly, self.start[c], self.count[c]
+                )
+                if k == NO_SEGMENT:
+                    k, t, _, _ = nearest_point(
+                        gx - 0.5 * e[0], gy - 0.5 * e[1], self.poly, self.start[c], self.count[c]
                     )
-                    if k == NO_SEGMENT:
-                        k, t, _, _ = nearest_point(
-                            gx - 0.5 * EX[d],
-                            gy - 0.5 * EY[d],
-                            self.poly,
-                            self.start[c],
-                            self.count[c],
-                        )
-                    a, b, uw = self._segment_point(c, k, t)
-                    code = BOUNCE
-                    if ti.static(not self.halfway):
-                        if self._open(p, u, x + EX[d], y + EY[d]):
-                            code = LINEAR
-                            if ti.static(self.quadratic):
-                                if self._open(p, u, x + 2 * EX[d], y + 2 * EY[d]):
-                                    code = QUADRATIC
-                    self.row_code[row, d] = code
-                    self.row_q[row, d] = q
-                    self.row_t[row, d] = t
-                    self.row_uw[row, d] = uw
-                    self.row_ends[row, d] = ti.Vector([a, b])
+                a, b, uw = self._segment_point(c, k, t)
+                code = BOUNCE
+                if ti.static(not self.halfway):
+                    if self._open(p, u, x + e[0], y + e[1]):
+                        code = LINEAR
+                        if ti.static(self.quadratic):
+                            if self._open(p, u, x + 2 * e[0], y + 2 * e[1]):
+                                code = QUADRATIC
+                self.row_code[row, d] = code
+                self.row_q[row, d] = q
+                self.row_t[row, d] = t
+                self.row_uw[row, d] = uw
+                self.row_ends[row, d] = ti.Vector([a, b])
 
     @ti.func
     def _refill(self, src: ti.template(), p, u, c, x, y):
@@ -472,10 +474,11 @@ class MembraneBoundary:
         if ti.static(self.extrapolate):
             best = -2.0
             ex, ey = 0, 0
-            for d in ti.static(range(1, 9)):
-                score = (EX[d] * nx + EY[d] * ny) / ti.static(math.hypot(EX[d], EY[d]))
+            for d in range(1, 9):
+                e = self.dirs[d]
+                score = (e[0] * nx + e[1] * ny) / ti.sqrt(ti.cast(e.dot(e), self.poly.dtype))
                 if score > best:
-                    best, ex, ey = score, EX[d], EY[d]
+                    best, ex, ey = score, e[0], e[1]
             if self._was_fluid(p, u, x + ex, y + ey):
                 x1, y1, _ = self._lattice_node(x + ex, y + ey)
                 f1 = src[x1, y1]
@@ -493,9 +496,10 @@ class MembraneBoundary:
         if not done:
             rho_sum = 0.0
             n_sum = 0
-            for d in ti.static(range(1, 9)):
-                if self._was_fluid(p, u, x + EX[d], y + EY[d]):
-                    lx, ly, _ = self._lattice_node(x + EX[d], y + EY[d])
+            for d in range(1, 9):
+                e = self.dirs[d]
+                if self._was_fluid(p, u, x + e[0], y + e[1]):
+                    lx, ly, _ = self._lattice_node(x + e[0], y + e[1])
                     rho_sum += self.fluid.rho[lx, ly]
                     n_sum += 1
             rho_mean = rho_sum / n_sum if n_sum > 0 else RHO0
@@ -534,13 +538,13 @@ class MembraneBoundary:
         f[0] = src[x, y][0]
         for d in ti.static(range(1, 9)):
             code = self.row_code[r, d]
+            sx, sy = fluid._wrap(x - EX[d], y - EY[d])
+            f[d] = src[sx, sy][d]
             if code != NOT_A_CELL_LINK:
                 f[d] = self._membrane_link(src, r, x, y, d, code)
-            elif fixed >= 0:
-                f[d] = fluid._incoming(src, fixed, x, y, d)
-            else:
-                sx, sy = fluid._wrap(x - EX[d], y - EY[d])
-                f[d] = src[sx, sy][d]
+            elif ti.static(fluid.n_boundary > 0):
+                if fixed >= 0:
+                    f[d] = fluid._incoming(src, fixed, x, y, d)
         fluid._collide_store(dst, x, y, f)
 
     @ti.kernel
@@ -568,19 +572,21 @@ class MembraneBoundary:
         uw = self.row_uw[r, d]
         q = self.row_q[r, d]
         wall = 6.0 * WT[d] * RHO0 * (EX[d] * uw[0] + EY[d] * uw[1])
-        value = 0.0
-        if code == BOUNCE:
-            value = here[o] + wall
-        else:
-            x1, y1 = self.fluid._wrap(x + EX[d], y + EY[d])
-            behind = src[x1, y1]
-            if code == LINEAR:
-                value = bouzidi_linear(q, here[o], behind[o], here[d], wall)
-            else:
-                x2, y2 = self.fluid._wrap(x + 2 * EX[d], y + 2 * EY[d])
-                value = bouzidi_quadratic(
-                    q, here[o], behind[o], src[x2, y2][o], here[d], behind[d], wall
-                )
+        value = here[o] + wall
+        if ti.static(not self.halfway):
+            if code != BOUNCE:
+                x1, y1 = self.fluid._wrap(x + EX[d], y + EY[d])
+                behind = src[x1, y1]
+                if ti.static(self.quadratic):
+                    if code == QUADRATIC:
+                        x2, y2 = self.fluid._wrap(x + 2 * EX[d], y + 2 * EY[d])
+                        value = bouzidi_quadratic(
+                            q, here[o], behind[o], src[x2, y2][o], here[d], behind[d], wall
+                        )
+                    else:
+                        value = bouzidi_linear(q, here[o], behind[o], here[d], wall)
+                else:
+                    value = bouzidi_linear(q, here[o], behind[o], here[d], wall)
         # momentum given to the membrane (Wen et al. 2014), less that of the fluid at rest at the
         # reference density: the solid interior cannot push back, so the ambient pressure
         # rho0 cs^2 would squeeze every membrane segment (its sum over a closed membrane is 0)

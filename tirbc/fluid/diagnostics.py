@@ -22,3 +22,18 @@ class DivergenceError(RuntimeError):
         if hint:
             message += f" ({hint})"
         super().__init__(message)
+
+
+def run_checked(target, steps: int, check_every: int, callback=None) -> None:
+    """Advance ``target`` (anything with ``step(n)`` and ``check_health()``) by ``steps`` steps in
+    chunks of ``check_every``, checking its health and calling ``callback(target)`` after each."""
+    if check_every < 1:
+        raise ValueError(f"check_every={check_every!r}: must be >= 1")
+    done = 0
+    while done < steps:
+        n = min(check_every, steps - done)
+        target.step(n)
+        done += n
+        target.check_health()
+        if callback is not None:
+            callback(target)

@@ -22,7 +22,7 @@ import taichi as ti
 from tirbc import runtime
 from tirbc.fluid.boundaries import Side
 from tirbc.fluid.config import FluidConfig
-from tirbc.fluid.diagnostics import DivergenceError
+from tirbc.fluid.diagnostics import DivergenceError, run_checked
 from tirbc.fluid.kernels import (
     EX,
     EY,
@@ -46,6 +46,7 @@ from tirbc.fluid.rasterize import (
     OUTLET_CONVECTIVE,
     OUTLET_PRESSURE,
     PULL,
+    QUADRATIC,
     SOLID,
     rasterize,
     side_owner,
@@ -88,18 +89,21 @@ class FluidSolver:
         r = self.raster
         real = runtime.real()
         shape = (self.nx, self.ny)
+        # Every field is declared before any is written: a write launches a kernel, and fields
+        # declared after it go into a new SNode tree, of which Taichi's LLVM backends allow 512
+        # per process.
         self.f = [ti.Vector.field(9, real, shape=shape) for _ in range(2)]
         self.rho = ti.field(real, shape=shape)
         self.vel = ti.Vector.field(2, real, shape=shape)
         self.flag = ti.field(ti.i32, shape=shape)
-        self.flag.from_numpy(r.flag.astype(np.int32))
 
         self.with_force = config.force_field or any(v != 0 for v in config.body_force)
         self.has_field = bool(config.force_field)
         self.body_force = ti.Vector.field(2, real, shape=())
-        self.body_force[None] = config.body_force
         self.force_density = ti.Vector.field(2, real, shape=shape if self.has_field else (1, 1))
 
+        # the link rules this raster uses: kernels compile only those
+        self.rules = frozenset(int(c) for c in np.unique(r.b_code)) if r.n_boundary else frozenset()
         nb, npres = max(r.n_boundary, 1), max(r.n_prescribed, 1)
         self.n_boundary, self.n_prescribed = r.n_boundary, r.n_prescribed
         self.b_xy = ti.Vector.field(2, ti.i32, shape=nb)
@@ -108,43 +112,44 @@ class FluidSolver:
         self.b_uw = ti.Vector.field(2, real, shape=(nb, 9))
         self.b_owner = ti.field(ti.i32, shape=(nb, 9))
         self.b_index = ti.field(ti.i32, shape=shape)  # row of a node in the boundary list, or -1
-        index = np.full(shape, -1, dtype=np.int32)
-        if r.n_boundary:
-            index[r.b_xy[:, 0], r.b_xy[:, 1]] = np.arange(r.n_boundary, dtype=np.int32)
-        self.b_index.from_numpy(index)
-        if r.n_boundary:
-            self.b_xy.from_numpy(r.b_xy.astype(np.int32))
-            self.b_code.from_numpy(r.b_code.astype(np.int32))
-            self.b_q.from_numpy(r.b_q.astype(runtime.numpy_real()))
-            self.b_uw.from_numpy(r.b_uw.astype(runtime.numpy_real()))
-            self.b_owner.from_numpy(r.b_owner.astype(np.int32))
         self.p_xy = ti.Vector.field(2, ti.i32, shape=npres)
         self.p_nb = ti.Vector.field(2, ti.i32, shape=npres)
         self.p_normal = ti.Vector.field(2, ti.i32, shape=npres)
         self.p_kind = ti.field(ti.i32, shape=npres)
         self.p_u = ti.Vector.field(2, real, shape=npres)
         self.p_rho = ti.field(real, shape=npres)
+        self.inlet_scale = ti.field(real, shape=())
+        self.n_owners = r.n_owners
+        self.owner_force = ti.Vector.field(2, real, shape=self.n_owners)
+        self.owner_torque = ti.field(real, shape=self.n_owners)
+        self.owner_ref = ti.Vector.field(2, real, shape=self.n_owners)
+        self._health = ti.field(ti.i32, shape=2)  # count of bad nodes, first bad node (x * ny + y)
+        self._sums = ti.field(ti.f64, shape=4)  # mass, momentum x, momentum y, max |u|^2
+
+        reals = runtime.numpy_real()
+        self.flag.from_numpy(r.flag.astype(np.int32))
+        self.body_force[None] = config.body_force
+        index = np.full(shape, -1, dtype=np.int32)
+        if r.n_boundary:
+            index[r.b_xy[:, 0], r.b_xy[:, 1]] = np.arange(r.n_boundary, dtype=np.int32)
+            self.b_xy.from_numpy(r.b_xy.astype(np.int32))
+            self.b_code.from_numpy(r.b_code.astype(np.int32))
+            self.b_q.from_numpy(r.b_q.astype(reals))
+            self.b_uw.from_numpy(r.b_uw.astype(reals))
+            self.b_owner.from_numpy(r.b_owner.astype(np.int32))
+        self.b_index.from_numpy(index)
         if r.n_prescribed:
             self.p_xy.from_numpy(r.p_xy.astype(np.int32))
             self.p_nb.from_numpy(r.p_nb.astype(np.int32))
             self.p_normal.from_numpy(r.p_normal.astype(np.int32))
             self.p_kind.from_numpy(r.p_kind.astype(np.int32))
-            self.p_u.from_numpy(r.p_u.astype(runtime.numpy_real()))
-            self.p_rho.from_numpy(r.p_rho.astype(runtime.numpy_real()))
-        self.inlet_scale = ti.field(real, shape=())
+            self.p_u.from_numpy(r.p_u.astype(reals))
+            self.p_rho.from_numpy(r.p_rho.astype(reals))
         self.inlet_scale[None] = 1.0
-
-        self.n_owners = r.n_owners
-        self.owner_force = ti.Vector.field(2, real, shape=self.n_owners)
-        self.owner_torque = ti.field(real, shape=self.n_owners)
-        self.owner_ref = ti.Vector.field(2, real, shape=self.n_owners)
         refs = np.zeros((self.n_owners, 2))
         for k, obstacle in enumerate(config.obstacles()):
             refs[k] = obstacle.shape.reference_point()
-        self.owner_ref.from_numpy(refs.astype(runtime.numpy_real()))
-
-        self._health = ti.field(ti.i32, shape=2)  # count of bad nodes, first bad node (x * ny + y)
-        self._sums = ti.field(ti.f64, shape=4)  # mass, momentum x, momentum y, max |u|^2
+        self.owner_ref.from_numpy(refs.astype(reals))
         self.cur = 0
         self.time = 0
         self.initialize()
@@ -256,16 +261,7 @@ class FluidSolver:
         Raises:
             DivergenceError: populations became NaN or a density non-positive.
         """
-        if check_every < 1:
-            raise ValueError(f"check_every={check_every!r}: must be >= 1")
-        done = 0
-        while done < steps:
-            n = min(check_every, steps - done)
-            self.step(n)
-            done += n
-            self.check_health()
-            if callback is not None:
-                callback(self)
+        run_checked(self, steps, check_every, callback)
 
     # ------------------------------------------------------------------ diagnostics
     def check_health(self) -> None:
@@ -361,7 +357,7 @@ class FluidSolver:
         if code == PULL:
             sx, sy = self._wrap(x - EX[i], y - EY[i])
             value = src[sx, sy][i]
-        elif code == EXTRAPOLATE:
+        elif ti.static(EXTRAPOLATE in self.rules) and code == EXTRAPOLATE:
             # zero-gradient outlet: take what the next node inward receives in this direction
             sx, sy = x - EX[i], y - EY[i]
             ix = 1 if sx < 0 else (-1 if sx >= self.nx else 0)  # inward normal of the outlet
@@ -374,18 +370,20 @@ class FluidSolver:
             uw = self.b_uw[k, i]
             q = self.b_q[k, i]
             wall = 6.0 * WT[i] * RHO0 * (EX[i] * uw[0] + EY[i] * uw[1])
-            if code == BOUNCE:
-                value = here[o] + wall
-            else:
-                x1, y1 = self._wrap(x + EX[i], y + EY[i])
-                behind = src[x1, y1]
-                if code == LINEAR:
-                    value = bouzidi_linear(q, here[o], behind[o], here[i], wall)
-                else:
-                    x2, y2 = self._wrap(x + 2 * EX[i], y + 2 * EY[i])
-                    value = bouzidi_quadratic(
-                        q, here[o], behind[o], src[x2, y2][o], here[i], behind[i], wall
-                    )
+            value = here[o] + wall  # BOUNCE
+            if ti.static(LINEAR in self.rules or QUADRATIC in self.rules):
+                if code != BOUNCE:
+                    x1, y1 = self._wrap(x + EX[i], y + EY[i])
+                    behind = src[x1, y1]
+                    if ti.static(LINEAR in self.rules):
+                        if code == LINEAR:
+                            value = bouzidi_linear(q, here[o], behind[o], here[i], wall)
+                    if ti.static(QUADRATIC in self.rules):
+                        if code == QUADRATIC:
+                            x2, y2 = self._wrap(x + 2 * EX[i], y + 2 * EY[i])
+                            value = bouzidi_quadratic(
+                                q, here[o], behind[o], src[x2, y2][o], here[i], behind[i], wall
+                            )
             owner = self.b_owner[k, i]
             if owner >= 0:
                 # momentum given to the wall: (e_o - u_w) f_o - (e_i - u_w) f_i, e_o = -e_i
