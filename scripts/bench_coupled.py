@@ -7,14 +7,14 @@ then pays its own launch), the coupled step as it runs (two kernels a step):
 
 * fluid only: FluidSolver.step() of a solver with no cell;
 * fluid + membrane links: the coupled fluid kernel (bulk, moving-boundary and fixed boundary nodes);
-* geometry + refill: classification, link fractions q, link list, refill of uncovered nodes;
+* membrane links: the moving-boundary nodes alone (a kernel of their own, for the split);
+* geometry + refill: classification, link fractions q, link list, refill of uncovered nodes (the
+  refill touches a node every few steps and is not timed apart);
 * cell: forces and integration of the cell model.
 
 Usage: python scripts/bench_coupled.py [--steps N] [--precision f32|f64] [--threads N]
 The last line printed is one JSON object.
 """
-
-from __future__ import annotations
 
 import argparse
 import json
@@ -92,9 +92,21 @@ def main(argv=None) -> int:
     plain.step(10)
     boundary, fluid, cells = sim.boundary, sim.fluid, sim.cells
 
+    from tirbc.fluid.rasterize import MOVING_BOUNDARY
+
+    @ti.kernel
+    def membrane_links(src: ti.template(), dst: ti.template()):
+        for x, y in fluid.flag:
+            if fluid.flag[x, y] == MOVING_BOUNDARY:
+                boundary._moving_node(src, dst, x, y)
+
     def fluid_stage():
         src, dst = fluid.buffers()
         boundary.fluid_step(src, dst)
+
+    def membrane_stage():
+        src, dst = fluid.buffers()
+        membrane_links(src, dst)
 
     def geometry_stage():
         boundary.update_count += 1
@@ -105,6 +117,7 @@ def main(argv=None) -> int:
         "fluid_only_ms": lambda: plain.step(),
         "coupled_ms": lambda: sim.step(),
         "fluid_and_membrane_links_ms": fluid_stage,
+        "membrane_links_ms": membrane_stage,
         "geometry_and_refill_ms": geometry_stage,
         "cell_ms": lambda: cells._step_kernel(),
     }
@@ -117,9 +130,10 @@ def main(argv=None) -> int:
     for name, value in best.items():
         print(f"  {name:30s} {value * 1e3:8.1f} µs")
     print(f"  coupled / fluid only           {ratio:8.2f}")
+    refilled = sim.coupling_stats()["nodes_refilled"] / max(sim.steps, 1)
     print(
         f"  moving-boundary nodes {boundary.link_rows()}, nodes per cell region "
-        f"{np.prod(boundary.window)} at most"
+        f"{np.prod(boundary.window)} at most, {refilled:.2f} nodes refilled per step"
     )
     result = {
         **{k: round(v, 4) for k, v in best.items()},

@@ -199,3 +199,10 @@ def test_scanline_classification_matches_the_crossing_number_test_at_every_node(
     perimeter_nodes = np.linalg.norm(np.diff(sim.cells.outline(0), axis=0), axis=1).sum() / dx
     assert abs(reference.sum() - area_nodes) < perimeter_nodes
     assert np.array_equal(sim.covered_mask(), reference)
+
+
+def test_momentum_exchange_on_halfway_links_is_refused():
+    from tirbc.fluid.boundaries import Interpolation
+
+    with pytest.raises(ValueError, match="HALFWAY"):
+        CouplingConfig(force=CellForce.MOMENTUM_EXCHANGE, boundary=Interpolation.HALFWAY)

@@ -44,7 +44,9 @@ class CouplingConfig:
             linear, QUADRATIC); the moving-wall term uses the membrane velocity where the link
             crosses the membrane.
         refill: how uncovered nodes are filled (:class:`Refill`).
-        force: fluid force on the cell (:class:`CellForce`).
+        force: fluid force on the cell (:class:`CellForce`). Momentum exchange by default: it
+            keeps the fluid mass and the cell's area (docs/coupling.md); the seed's drag with an
+            interpolated bounce-back lets the cell shrink and the fluid lose mass.
         depth_m: depth of the 2D cell when a lattice force per unit depth becomes a force in
             newtons (momentum exchange); None: the cell's particle diameter d_p, the depth the
             seed's 3D drag on a particle of diameter d_p implies [m].
@@ -56,7 +58,7 @@ class CouplingConfig:
 
     boundary: Interpolation = Interpolation.LINEAR
     refill: Refill = Refill.EXTRAPOLATION
-    force: CellForce = CellForce.DRAG
+    force: CellForce = CellForce.MOMENTUM_EXCHANGE
     depth_m: float | None = None
     cell_substeps: int = 1
     window_growth: float = 1.6
@@ -69,6 +71,12 @@ class CouplingConfig:
         ):
             if not isinstance(getattr(self, name), kind):
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be a {kind.__name__}")
+        if self.force is CellForce.MOMENTUM_EXCHANGE and self.boundary is Interpolation.HALFWAY:
+            raise ValueError(
+                "force=MOMENTUM_EXCHANGE with boundary=HALFWAY: unstable (in a 96 x 24 channel the "
+                "membrane's deformation modes grew until the run diverged within 150 steps); use "
+                "Interpolation.LINEAR or QUADRATIC, or force=DRAG"
+            )
         if self.depth_m is not None and not (self.depth_m > 0 and math.isfinite(self.depth_m)):
             raise ValueError(f"depth_m={self.depth_m!r}: must be None or a finite number > 0")
         n = self.cell_substeps
