@@ -63,7 +63,10 @@ def test_a_cell_at_rest_in_fluid_at_rest_stays_at_rest(force):
 def test_mass_drift_while_a_cell_crosses_a_channel_is_bounded_by_its_cover_and_refill_events(
     refill,
 ):
-    sim = in_channel(CouplingConfig(force=CellForce.MOMENTUM_EXCHANGE, refill=refill))
+    # the raw leak of covering and refilling, without the run's mass restoration
+    sim = in_channel(
+        CouplingConfig(force=CellForce.MOMENTUM_EXCHANGE, refill=refill, conserve_mass=False)
+    )
 
     def mass_with_covered_nodes():
         return sim.mass() + sim.covered_mask().sum()

@@ -31,6 +31,7 @@ import taichi as ti
 from tirbc import runtime
 from tirbc.coupling.config import CellForce, CouplingConfig
 from tirbc.coupling.membrane import MembraneBoundary
+from tirbc.fluid.boundaries import Outlet, PressureOutlet, VelocityInlet
 from tirbc.fluid.diagnostics import run_checked
 from tirbc.fluid.solver import FluidSolver
 from tirbc.units import LatticeUnits
@@ -38,6 +39,9 @@ from tirbc.units import LatticeUnits
 RELAXATION_FACTOR = 2.0
 """Momentum-exchange coupling: the drag through which membrane particles take up the lattice force,
 as a multiple of the lattice's immediate response to a moving membrane (stable above 1/2)."""
+
+RESTORE_MASS_EVERY = 100
+"""Steps between two restorations of the fluid's mass (closed domains, see restore_mass)."""
 
 DT_RELATIVE_TOLERANCE = 1e-9
 """How closely the cell time step must equal the lattice time step / cell_substeps."""
@@ -73,6 +77,8 @@ class Simulation:
         cells: the cells; their time step must be ``units.dt_s / coupling.cell_substeps``.
         units: lattice <-> SI conversion of the fluid.
         coupling: :class:`~tirbc.coupling.config.CouplingConfig`.
+        wall_forces: a :class:`~tirbc.cell.wall.WallForces` (contact, bonds, drive) applied before
+            every cell step, or None.
 
     Raises:
         ValueError: mismatched time steps, a cell that does not fit the lattice (outside it,
@@ -86,11 +92,16 @@ class Simulation:
         cells,
         units: LatticeUnits,
         coupling: CouplingConfig | None = None,
+        wall_forces=None,
     ):
         if not runtime.is_started():
             raise RuntimeError("Taichi is not started: call tirbc.runtime.init(...) first")
         coupling = CouplingConfig() if coupling is None else coupling
         self.fluid, self.cells, self.units, self.coupling = fluid, cells, units, coupling
+        if wall_forces is not None and wall_forces.cells is not cells:
+            raise ValueError("wall_forces: built for another cell model")
+        self.wall_forces = wall_forces
+        self.has_wall_forces = wall_forces is not None
         cell_dt = cells.dynamics.dt_s
         want = units.dt_s / coupling.cell_substeps
         if abs(cell_dt - want) > DT_RELATIVE_TOLERANCE * want:
@@ -133,7 +144,28 @@ class Simulation:
                 f"the cells do not fit the lattice: {text} (cell {cell}, node ({x}, {y}); "
                 f"{units.dx_m:.3g} m per node, domain {fluid.nx} x {fluid.ny} nodes)"
             )
+        closed = not any(
+            isinstance(b, VelocityInlet | Outlet | PressureOutlet) for b in fluid.config.boundaries
+        )
+        if coupling.conserve_mass and not closed:
+            raise ValueError(
+                "conserve_mass=True: the domain has an inlet or outlet, through which the "
+                "fluid's mass changes by itself; leave conserve_mass None or False"
+            )
+        self.conserve_mass = closed if coupling.conserve_mass is None else coupling.conserve_mass
+        self.mass_target = fluid.total_mass()
+        self.mass_restored = 0.0
         self.steps = 0
+
+    def attach_wall_forces(self, wall_forces) -> None:
+        """Add wall forces (:class:`~tirbc.cell.wall.WallForces`) after construction, when they
+        depend on the coupling's drag; only before the first step."""
+        if self.steps > 0 or self.has_wall_forces:
+            raise RuntimeError("attach_wall_forces: only once, before the first step")
+        if wall_forces.cells is not self.cells:
+            raise ValueError("wall_forces: built for another cell model")
+        self.wall_forces = wall_forces
+        self.has_wall_forces = True
 
     def _ring_links(self) -> np.ndarray:
         lay = self.cells.layout
@@ -144,6 +176,8 @@ class Simulation:
     @ti.kernel
     def _advance_cells(self, src: ti.template(), p: ti.i32, update: ti.i32):
         cells, boundary = self.cells, self.boundary
+        if ti.static(self.has_wall_forces):
+            self.wall_forces.apply_func()
         for c in range(cells.n_cells):
             p0, p1 = cells.particle_start[c], cells.particle_start[c + 1]
             for i in range(p0, p1):
@@ -151,7 +185,7 @@ class Simulation:
                 u = cells.velocity[i]
                 if g > 0.0:
                     if ti.static(self.momentum_exchange):
-                        force = boundary.link_force[i] + boundary.transfer_force[i]
+                        force = boundary.used_force(i)
                         u += force * self.force_scale / g
                     else:
                         point = cells.drag_point[i] * boundary.inv_dx
@@ -160,6 +194,7 @@ class Simulation:
                             u = sampled * boundary.velocity_to_si
                 cells.fluid_velocity[i] = u
             boundary.take_forces(p0, p1)
+            boundary.take_reference_density(c)
             for _ in ti.static(range(self.coupling.cell_substeps)):
                 cells.advance_cell(c)
             boundary.prepare_cell(c, p, update, False)
@@ -179,6 +214,8 @@ class Simulation:
             for _ in range(self.coupling.cell_substeps):
                 self.cells.count_step()
             self.steps += 1
+            if self.conserve_mass and self.steps % RESTORE_MASS_EVERY == 0:
+                self.restore_mass()
 
     def run(self, steps: int, check_every: int = 100, callback=None) -> None:
         """Advance ``steps`` steps, checking the fluid and the coupling every ``check_every``.
@@ -190,6 +227,29 @@ class Simulation:
             DivergenceError, CouplingError.
         """
         run_checked(self, steps, check_every, callback)
+
+    def restore_mass(self) -> float:
+        """Give the fluid back the mass it had when the simulation was built, spread evenly over
+        its nodes as a density change at rest; returns the mass added (lattice units). With mass
+        conservation on, :meth:`step` calls it every RESTORE_MASS_EVERY steps.
+
+        Covering a node removes its mass and refilling one creates mass by extrapolation; the
+        two do not cancel (in the channel scene the mean density fell by 1e-4 in 5e4 steps).
+        The cell has no fluid inside, and the momentum exchange takes rho0 cs^2 as the pressure
+        inside it, so such a drift is a uniform pressure difference across the membrane, in
+        that scene several times the viscous stresses, which the area-unconstrained network
+        answers by swelling or shrinking.
+        """
+        totals = self.fluid.totals()
+        added = self.mass_target - totals["mass"]
+        self.fluid.add_mass(added, totals["nodes"])
+        if totals["nodes"]:
+            # the cells' reference densities move with the fluid's, or the shift would push on
+            # every membrane for one step
+            ref = self.boundary.ref_rho
+            ref.from_numpy(ref.to_numpy() + added / totals["nodes"])
+        self.mass_restored += added
+        return added
 
     def check_health(self) -> None:
         """Raise DivergenceError (fluid) or CouplingError (cells and lattice) if broken."""
@@ -225,6 +285,15 @@ class Simulation:
         """Sum of the Stokes drag the cell model applied to the cell's particles in the last step
         [N]."""
         return self._cell_sum(self.cells.drag_force.to_numpy(), cell)
+
+    def hydrodynamic_forces(self) -> np.ndarray:
+        """(n_particles, 2) the fluid force the coupling gave each particle in the last step
+        [N]."""
+        if self.momentum_exchange:
+            b = self.boundary
+            f = b.last_link_force.to_numpy() + b.last_transfer_force.to_numpy()
+            return f.astype(float) * self.force_scale
+        return self.cells.drag_force.to_numpy().astype(float)
 
     def hydrodynamic_force(self, cell: int = 0) -> np.ndarray:
         """The fluid force the coupling gives the cell: the drag or the momentum exchange [N]."""

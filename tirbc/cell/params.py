@@ -52,6 +52,22 @@ scale. It is an estimate to start from; a scene fits the scale to one observable
 deformation index at one flow rate) and reports the fitted value.
 """
 
+MEMBRANE_AREA_MODULUS_N_M = 300e-6
+"""Area expansion modulus of the membrane, the low end of the 300-500 µN/m the seed quotes (Rawicz
+et al. 2000; Evans 1983) [N/m]."""
+
+AREA_MODULUS_FORCE_SCALE = PaperUnits(
+    newton_per_paper_force=MEMBRANE_AREA_MODULUS_N_M
+    * particle_spacing(EvansFung(), 20)
+    / SEED_KS_MEMBRANE_PAPER
+)
+"""About 1.83e-16 N per paper force unit: the seed's calibrated membrane Ks = 1.58e6 read as
+K_A d_p with K_A = 300 µN/m. The scenes' default: 50 times stiffer than
+:data:`SHEAR_MODULUS_FORCE_SCALE`, under which the force that drives a cell at the seed's 1 mm/s
+crushes every cell of its impact study flat (docs/scenes.md gives the reasons for the choice); a
+calibration fits the scale to one observable.
+"""
+
 
 class Integrator(enum.Enum):
     """Time integration of the particles."""

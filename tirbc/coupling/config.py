@@ -54,6 +54,11 @@ class CouplingConfig:
         window_growth: the largest bounding box a cell may reach, as a multiple of its rest one
             (room to deform; loops over the nodes near a cell are sized by it; checked every
             step).
+        conserve_mass: after each check of a run, give the fluid back the mass that covering and
+            refilling nodes took or added, spread evenly as a density change at rest. None: do it
+            when the domain is closed (walls and periodic sides only), where the fluid's mass is
+            otherwise conserved exactly. Without it, the mean density drifts and the pressure
+            offset inflates or squeezes a cell, whose area no constraint holds (docs/scenes.md).
     """
 
     boundary: Interpolation = Interpolation.LINEAR
@@ -62,6 +67,7 @@ class CouplingConfig:
     depth_m: float | None = None
     cell_substeps: int = 1
     window_growth: float = 1.6
+    conserve_mass: bool | None = None
 
     def __post_init__(self):
         for name, kind in (
@@ -84,3 +90,5 @@ class CouplingConfig:
             raise ValueError(f"cell_substeps={n!r}: must be an integer >= 1")
         if not (self.window_growth >= 1.0 and math.isfinite(self.window_growth)):
             raise ValueError(f"window_growth={self.window_growth!r}: must be >= 1")
+        if self.conserve_mass not in (None, True, False):
+            raise ValueError(f"conserve_mass={self.conserve_mass!r}: must be None, True or False")

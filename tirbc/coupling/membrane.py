@@ -119,6 +119,7 @@ class MembraneBoundary:
         self.transfer_force = ti.Vector.field(2, real, shape=n)
         self.last_link_force = ti.Vector.field(2, real, shape=n)
         self.last_transfer_force = ti.Vector.field(2, real, shape=n)
+        self.prev_link_force = ti.Vector.field(2, real, shape=n)
         self.start = ti.field(ti.i32, shape=cells_n)
         self.count = ti.field(ti.i32, shape=cells_n)
         self.reg_lo = ti.Vector.field(2, ti.i32, shape=cells_n)
@@ -147,12 +148,18 @@ class MembraneBoundary:
         self.dirs = ti.Vector.field(
             2, ti.i32, shape=9
         )  # the lattice velocities, for run-time loops
+        # reference density of each cell's interior: the mean density at its membrane links,
+        # summed during a fluid step and taken up by the next cell step
+        self.ref_rho = ti.field(real, shape=cells_n)
+        self.ref_sum = ti.field(ti.f64, shape=cells_n)
+        self.ref_links = ti.field(ti.f64, shape=cells_n)
         # written only now that every field is declared (one SNode tree, see FluidSolver)
         self.start.from_numpy(lay.particle_start[:-1].astype(np.int32))
         self.count.from_numpy(lay.membrane_count.astype(np.int32))
         self.static_flag.from_numpy(fluid.raster.flag.astype(np.int32))
         self.ids.fill(-1)
         self.dirs.from_numpy(np.array([EX, EY], dtype=np.int32).T.copy())
+        self.ref_rho.fill(RHO0)
         self.first = True
 
     # ----------------------------------------------------------------- host side
@@ -279,14 +286,36 @@ class MembraneBoundary:
         return a, b, uw
 
     @ti.func
+    def used_force(self, i):
+        """The momentum-exchange force particle i takes up this step (lattice units): its
+        transfer force plus its link force averaged over this step and the last.
+
+        A film one node thin between a membrane and a wall carries a mode that flips sign every
+        step (populations bounce between the two in a two-step round trip); its force on the
+        cell is several times the mean force (measured in the impact scene: 2e-11 N against a
+        mean of 5e-12 N) and shook the cell by about its own speed. The two-step average removes
+        that mode exactly and delays the rest by half a step."""
+        return 0.5 * (self.link_force[i] + self.prev_link_force[i]) + self.transfer_force[i]
+
+    @ti.func
     def take_forces(self, p0, p1):
-        """Move the link and transfer forces of particles p0..p1-1 to ``last_*`` (what the cell
-        used, for reporting) and clear them for the next step."""
+        """Move the link and transfer forces of particles p0..p1-1 to ``last_*`` (for
+        reporting) and clear them for the next step."""
         for i in range(p0, p1):
+            self.prev_link_force[i] = self.link_force[i]
             self.last_link_force[i] = self.link_force[i]
             self.last_transfer_force[i] = self.transfer_force[i]
             self.link_force[i] = ti.Vector([0.0, 0.0])
             self.transfer_force[i] = ti.Vector([0.0, 0.0])
+
+    @ti.func
+    def take_reference_density(self, c):
+        """Cell c's interior reference density becomes the mean density at its membrane links
+        in the last fluid step (unchanged if it had none)."""
+        if self.ref_links[c] > 0:
+            self.ref_rho[c] = self.ref_sum[c] / self.ref_links[c]
+        self.ref_sum[c] = 0.0
+        self.ref_links[c] = 0.0
 
     @ti.func
     def _give(self, field: ti.template(), a, b, t, m):
@@ -588,12 +617,18 @@ class MembraneBoundary:
                 else:
                     value = bouzidi_linear(q, here[o], behind[o], here[d], wall)
         # momentum given to the membrane (Wen et al. 2014), less that of the fluid at rest at the
-        # reference density: the solid interior cannot push back, so the ambient pressure
-        # rho0 cs^2 would squeeze every membrane segment (its sum over a closed membrane is 0)
-        rest = WT[d] * RHO0
+        # cell's reference density. The solid interior cannot push back, so a uniform pressure
+        # would squeeze or inflate every membrane segment (its sum over a closed membrane is 0);
+        # the reference is the mean density at the cell's links, so only the pressure
+        # differences around the cell act, whatever the lattice's mean density (docs/coupling.md)
+        ends = self.row_ends[r, d]
+        c = self.cells.cell_of[ends[0]]
+        rho_here = here.sum()
+        ti.atomic_add(self.ref_sum[c], ti.cast(rho_here, ti.f64))
+        ti.atomic_add(self.ref_links[c], 1.0)
+        rest = WT[d] * self.ref_rho[c]
         fx = (-EX[d] - uw[0]) * (here[o] - rest) - (EX[d] - uw[0]) * (value - rest)
         fy = (-EY[d] - uw[1]) * (here[o] - rest) - (EY[d] - uw[1]) * (value - rest)
-        ends = self.row_ends[r, d]
         self._give(self.link_force, ends[0], ends[1], self.row_t[r, d], ti.Vector([fx, fy]))
         return value
 

@@ -124,7 +124,7 @@ class FluidSolver:
         self.owner_torque = ti.field(real, shape=self.n_owners)
         self.owner_ref = ti.Vector.field(2, real, shape=self.n_owners)
         self._health = ti.field(ti.i32, shape=2)  # count of bad nodes, first bad node (x * ny + y)
-        self._sums = ti.field(ti.f64, shape=4)  # mass, momentum x, momentum y, max |u|^2
+        self._sums = ti.field(ti.f64, shape=5)  # mass, momentum x, y, max |u|^2, nodes
 
         reals = runtime.numpy_real()
         self.flag.from_numpy(r.flag.astype(np.int32))
@@ -286,8 +286,13 @@ class FluidSolver:
     def totals(self) -> dict:
         """Mass sum(f), momentum sum(rho u) and max Mach over non-solid nodes (float64 sums)."""
         self._reduce(self.f[self.cur])
-        mass, mx, my, umax2 = self._sums.to_numpy()
-        return {"mass": mass, "momentum": (mx, my), "max_mach": float(np.sqrt(umax2)) / CS}
+        mass, mx, my, umax2, nodes = self._sums.to_numpy()
+        return {
+            "mass": mass,
+            "momentum": (mx, my),
+            "max_mach": float(np.sqrt(umax2)) / CS,
+            "nodes": int(nodes),
+        }
 
     def total_mass(self) -> float:
         return self.totals()["mass"]
@@ -517,7 +522,7 @@ class FluidSolver:
 
     @ti.kernel
     def _reduce(self, src: ti.template()):
-        for j in range(4):
+        for j in range(5):
             self._sums[j] = 0.0
         for x, y in self.flag:
             if self.flag[x, y] != SOLID:
@@ -528,6 +533,23 @@ class FluidSolver:
                 self._sums[1] += ti.cast(rho * u[0], ti.f64)
                 self._sums[2] += ti.cast(rho * u[1], ti.f64)
                 ti.atomic_max(self._sums[3], ti.cast(u.dot(u), ti.f64))
+                self._sums[4] += 1.0
+
+    @ti.kernel
+    def _shift_density(self, src: ti.template(), delta: ti.f64):
+        for x, y in self.flag:
+            if self.flag[x, y] != SOLID:
+                for i in ti.static(range(9)):
+                    src[x, y][i] += WT[i] * delta
+
+    def add_mass(self, mass: float, nodes: int | None = None) -> None:
+        """Spread ``mass`` (lattice units) evenly over the non-solid nodes, as a density change
+        at rest (w_i delta on each population): momentum is unchanged. ``nodes``: their number,
+        if known from :meth:`totals`."""
+        if nodes is None:
+            nodes = self.totals()["nodes"]
+        if nodes:
+            self._shift_density(self.f[self.cur], float(mass) / nodes)
 
 
 __all__ = ["FluidSolver", "DivergenceError"]

@@ -1,0 +1,200 @@
+"""The scenes as a user runs them: ``python scenes/<name>.py`` in a subprocess with tiny settings.
+
+Each run must leave well-formed outputs (as many PNG frames as the summary says, all the same size,
+a GIF with those frames, an MP4, a CSV with the scene's columns and one row per sample, a summary
+and a config). Bad input must exit with code 2 and one message naming the parameter, before Taichi
+starts, with no traceback.
+"""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import imageio.v2 as imageio
+import imageio.v3 as iio
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+TINY = [
+    "--resolution", "10", "--max-steps", "40", "--every", "20", "--sample-every", "10",
+    "--image-width", "320", "--no-settle", "--quiet",
+]  # fmt: skip
+"""Ten nodes per cell diameter, 40 steps, a frame every 20 steps and a CSV row every 10."""
+
+SCENES = {
+    "impact": ([], ("E_max", "E_min", "t_E_min_s", "E_final")),
+    "channel": (["--width-um", "12"], ("deformation_index", "cell_velocity_um_s")),
+    "detachment": (["--width-um", "12"], ("u_p_max_um_s", "detached", "u_first_break_um_s")),
+}
+"""Scene -> (extra options, summary keys it must report). The channel and detachment runs widen the
+channel so that ten nodes per diameter leave room between the cell and the walls."""
+
+
+def run_scene(name, *args, timeout=600):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run(
+        [sys.executable, str(ROOT / "scenes" / f"{name}.py"), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+        env=env,
+    )
+
+
+@pytest.fixture(scope="module", params=sorted(SCENES))
+def tiny_run(request, tmp_path_factory):
+    name = request.param
+    out = tmp_path_factory.mktemp(name)
+    extra, keys = SCENES[name]
+    result = run_scene(name, *TINY, *extra, "--out", str(out), "--vtk")
+    return name, out, keys, result
+
+
+def test_a_tiny_run_exits_cleanly(tiny_run):
+    name, out, _, result = tiny_run
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "Traceback" not in result.stderr
+
+
+def test_frames_gif_and_mp4_hold_the_same_frames(tiny_run):
+    name, out, _, result = tiny_run
+    summary = json.loads((out / "summary.json").read_text())
+    pngs = sorted((out / "frames").glob("frame_*.png"))
+    # a frame at step 0, 20 and 40
+    assert summary["outputs"]["frames"] == len(pngs) == 3
+    shapes = {iio.imread(p).shape for p in pngs}
+    assert len(shapes) == 1
+    h, w, c = shapes.pop()
+    assert (w, c) == (320, 3) and h % 16 == 0 and h > 0
+    gif = iio.imread(out / f"{name}.gif", index=None)
+    assert gif.shape[0] == len(pngs)
+    reader = imageio.get_reader(out / f"{name}.mp4", format="FFMPEG")
+    try:
+        movie = [frame for frame in reader]
+    finally:
+        reader.close()
+    assert len(movie) == len(pngs)
+    assert movie[0].shape[:2] == (h, w)
+
+
+def test_csv_has_the_scene_columns_and_a_row_per_sample(tiny_run):
+    name, out, _, result = tiny_run
+    module = __import__(f"tirbc.scenes.{name}", fromlist=["x"])
+    scene = next(v for v in vars(module).values() if getattr(v, "NAME", None) == name)
+    with open(out / "series.csv") as fh:
+        rows = list(csv.reader(fh))
+    assert tuple(rows[0]) == scene.COLUMNS
+    assert [int(r[0]) for r in rows[1:]] == [0, 10, 20, 30, 40]
+
+
+def test_summary_and_config_say_what_ran(tiny_run):
+    name, out, keys, result = tiny_run
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "max_steps" and summary["steps"] == 40
+    for key in keys:
+        assert key in summary, key
+    config = json.loads((out / "config.json").read_text())
+    assert config["numerics"]["resolution"] == 10.0
+    assert config["derived"]["dt_s"] > 0 and config["derived"]["reynolds_model"] > 0
+    assert "ks_membrane" in config["numerics"]
+
+
+def test_vtk_files_are_readable(tiny_run):
+    meshio = pytest.importorskip("meshio")
+    name, out, _, result = tiny_run
+    fluid = sorted((out / "vtk").glob("fluid_*.vtu"))
+    cells = sorted((out / "vtk").glob("cells_*.vtu"))
+    assert len(fluid) == len(cells) == 3
+    mesh = meshio.read(fluid[-1])
+    assert mesh.point_data["velocity"].shape == (len(mesh.points), 3)
+    cell_mesh = meshio.read(cells[-1])
+    assert len(cell_mesh.points) == 23
+
+
+@pytest.mark.parametrize(
+    "name, args, flag",
+    [
+        ("impact", ["--ks-membrane", "-1"], "--ks-membrane"),
+        ("impact", ["--tau", "0.5"], "--tau"),
+        ("impact", ["--speed-um-s", "fast"], "--speed-um-s"),
+        ("channel", ["--width-um", "7"], "--width-um"),
+        ("detachment", ["--break-nm", "5"], "--break-nm"),
+        ("channel", ["--out", "/proc/no-such-folder"], "output folder"),
+    ],
+)
+def test_bad_input_exits_2_with_one_message_naming_the_parameter(name, args, flag):
+    result = run_scene(name, *args, "--quiet", timeout=120)
+    assert result.returncode == 2, result.stderr
+    assert flag in result.stderr
+    assert "Traceback" not in result.stderr
+    assert "Starting on arch" not in result.stdout + result.stderr  # refused before ti.init
+
+
+def test_help_lists_every_parameter_with_its_unit():
+    result = run_scene("detachment", "--help", timeout=120)
+    assert result.returncode == 0
+    from tirbc.scenes.detachment import Detachment
+
+    for p in Detachment.PARAMS:
+        assert p.flag in result.stdout, p.flag
+    assert "[nm]" in result.stdout and "[µm/s per ms]" in result.stdout
+
+
+def test_a_config_file_sets_parameters_and_the_command_line_overrides_it(tmp_path):
+    from tirbc.scenes.impact import Impact
+    from tirbc.scenes.params import build_parser, resolve
+
+    toml = tmp_path / "run.toml"
+    toml.write_text('speed-um-s = 500.0\ntau = 0.8\nfield = "vorticity"\n')
+    parser = build_parser("impact", "", Impact.PARAMS)
+    values = resolve(Impact.PARAMS, parser.parse_args(["--config", str(toml), "--tau", "0.9"]))
+    assert values["speed_um_s"] == 500.0 and values["field"] == "vorticity"
+    assert values["tau"] == 0.9
+    bad = tmp_path / "bad.toml"
+    bad.write_text("no_such_parameter = 1\n")
+    result = run_scene("impact", "--config", str(bad), timeout=120)
+    assert result.returncode == 2 and "no_such_parameter" in result.stderr
+
+
+def _impact(tmp_path, ks, av):
+    out = tmp_path / f"impact_{ks:g}_{av:g}"
+    cell = ["--ks-membrane", str(ks), "--ks-cytosol", str(ks)]
+    cell += ["--av-membrane", str(av), "--av-cytosol", str(av)]
+    result = run_scene("impact", *cell, "--frames", "0", "--quiet", "--out", str(out))
+    assert result.returncode == 0, result.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "settled"
+    with open(out / "series.csv") as fh:
+        area = [float(r["area_ratio"]) for r in csv.DictReader(fh)]
+    tail = area[-max(10, len(area) // 10) :]
+    mean = sum(tail) / len(tail)
+    noise = (sum((a - mean) ** 2 for a in tail) / len(tail)) ** 0.5
+    return summary["E_min"], summary["E_max"], noise
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "sweep",
+    [
+        [(5e5, 100.0), (1e6, 100.0), (2e6, 100.0)],  # the seed's Fig. 8: Ks at Av = 100
+        [(5e5, 10.0), (5e5, 50.0), (5e5, 100.0)],  # the seed's Fig. 7: Av at Ks = 5e5
+    ],
+    ids=["Ks", "Av"],
+)
+def test_impact_E_max_moves_towards_1_as_the_cell_stiffens(tmp_path, sweep):
+    """Each step of the sweep must bring E_max closer to 1 by more than twice the noise of E
+    measured at the end of either run (the scatter of the area of the cell at rest on the wall,
+    from cover and refill events: up to 7e-4 here).
+
+    E_min is not checked: the resting shape has two branches (the dimple bowed up, or snapped
+    through towards the wall; the network has no bending stiffness), and the Ks = 2e6 cell takes
+    the second, so E_min is not monotone in Ks (docs/scenes.md)."""
+    runs = [_impact(tmp_path, ks, av) for ks, av in sweep]
+    for (_, max_a, noise_a), (_, max_b, noise_b) in zip(runs, runs[1:], strict=False):
+        floor = 2 * max(noise_a, noise_b)
+        assert (max_a - 1) - (max_b - 1) > floor, runs

@@ -1,0 +1,198 @@
+"""Forces between cells and a straight wall, and a steady drive: frictionless contact, adhesive
+bonds that break, and a constant force on every particle.
+
+All in SI (m, N), like the cell model. The wall is the line y = ``wall_y_m`` with the fluid above it
+(the lattice's bottom half-way wall sits half a node below the first row of nodes).
+
+Contact: a membrane particle closer to the wall than ``contact_range_m`` is pushed away along the
+wall normal with k_c (range - gap); nothing acts along the wall. The lattice cannot resolve a gap
+below one node, so without it a cell driven at a wall would cross the wall line.
+
+Bonds (adhesion, the seed's cell-wall connections): a bond joins a membrane particle to an anchor on
+the wall, a linear spring of rest length L0 and stiffness k_b, force -k_b (L - L0) along it. A bond
+longer than ``break_length_m`` breaks for good, at the start of the step that finds it so.
+
+Drive: a constant force on each particle (n, 2) [N], e.g. a uniform push on the whole cell.
+
+:meth:`WallForces.apply` writes the sum into the cell model's ``external_force``; the coupled step
+calls it before every cell step.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import taichi as ti
+
+from tirbc import runtime
+
+
+@dataclass(frozen=True)
+class Contact:
+    """Frictionless wall contact.
+
+    Attributes:
+        range_m: distance from the wall below which a membrane particle is pushed off [m].
+        stiffness_n_m: k_c, force per unit of penetration into that range [N/m].
+    """
+
+    range_m: float
+    stiffness_n_m: float
+
+    def __post_init__(self):
+        for name in ("range_m", "stiffness_n_m"):
+            value = getattr(self, name)
+            if not (value > 0) or not math.isfinite(value):
+                raise ValueError(f"Contact.{name}={value!r}: must be a finite number > 0")
+
+
+@dataclass(frozen=True)
+class Bond:
+    """One adhesive bond from membrane particle ``particle`` (global index) to a wall anchor.
+
+    Attributes:
+        particle: the particle's index in the cell model.
+        anchor_m: (x, y) of the anchor [m].
+        rest_length_m: L0 [m].
+        break_length_m: L_gr; the bond breaks when longer [m].
+        stiffness_n_m: k_b [N/m].
+    """
+
+    particle: int
+    anchor_m: tuple[float, float]
+    rest_length_m: float
+    break_length_m: float
+    stiffness_n_m: float
+
+    def __post_init__(self):
+        for name in ("rest_length_m", "break_length_m", "stiffness_n_m"):
+            value = getattr(self, name)
+            if not (value > 0) or not math.isfinite(value):
+                raise ValueError(f"Bond.{name}={value!r}: must be a finite number > 0")
+        if self.break_length_m <= self.rest_length_m:
+            raise ValueError(
+                f"Bond.break_length_m={self.break_length_m!r}: must exceed rest_length_m="
+                f"{self.rest_length_m!r}"
+            )
+
+
+@ti.data_oriented
+class WallForces:
+    """Contact, bonds and drive for every particle of ``cells`` (a CellModel).
+
+    Args:
+        cells: the cell model whose ``external_force`` this object owns from now on.
+        wall_y_m: height of the wall line [m].
+        contact: a :class:`Contact`, or None for no contact force.
+        bonds: :class:`Bond` s (may be empty).
+        drive_n: (n_particles, 2) constant force [N], or None.
+    """
+
+    def __init__(self, cells, wall_y_m: float, contact=None, bonds=(), drive_n=None):
+        self.cells = cells
+        self.wall_y_m = float(wall_y_m)
+        self.contact = contact
+        self.has_contact = contact is not None
+        bonds = tuple(bonds)
+        n = cells.n_particles
+        for b in bonds:
+            if not 0 <= b.particle < n or not cells.layout.is_membrane[b.particle]:
+                raise ValueError(f"Bond.particle={b.particle!r}: not a membrane particle")
+        self.bonds = bonds
+        self.n_bonds = len(bonds)
+        real = runtime.real()
+        m = max(self.n_bonds, 1)
+        self.drive = ti.Vector.field(2, real, shape=n)
+        self.bond_particle = ti.field(ti.i32, shape=m)
+        self.bond_anchor = ti.Vector.field(2, real, shape=m)
+        self.bond_rest = ti.field(real, shape=m)
+        self.bond_break = ti.field(real, shape=m)
+        self.bond_k = ti.field(real, shape=m)
+        self.bond_intact = ti.field(ti.i32, shape=m)
+        self.bond_length = ti.field(real, shape=m)
+        self.contact_force = ti.field(real, shape=())
+        self.contact_k = ti.field(real, shape=())
+        drive = np.zeros((n, 2)) if drive_n is None else np.asarray(drive_n, dtype=float)
+        if drive.shape != (n, 2) or not np.all(np.isfinite(drive)):
+            raise ValueError(f"drive_n: must be a finite ({n}, 2) array, got shape {drive.shape}")
+        self.drive.from_numpy(drive.astype(runtime.numpy_real()))
+        if self.n_bonds:
+            self.bond_particle.from_numpy(np.array([b.particle for b in bonds], dtype=np.int32))
+            self.bond_anchor.from_numpy(
+                np.array([b.anchor_m for b in bonds], dtype=runtime.numpy_real())
+            )
+            for field, name in (
+                (self.bond_rest, "rest_length_m"),
+                (self.bond_break, "break_length_m"),
+                (self.bond_k, "stiffness_n_m"),
+            ):
+                field.from_numpy(np.array([getattr(b, name) for b in bonds], runtime.numpy_real()))
+            self.bond_intact.fill(1)
+        self.contact_range = self.contact.range_m if self.contact is not None else 0.0
+        self.contact_k[None] = self.contact.stiffness_n_m if self.contact is not None else 0.0
+
+    @ti.func
+    def apply_func(self):
+        cells = self.cells
+        self.contact_force[None] = 0.0
+        for i in range(cells.n_particles):
+            force = self.drive[i]
+            if ti.static(self.has_contact):
+                if cells.is_membrane[i]:
+                    gap = cells.position[i][1] - self.wall_y_m
+                    if gap < self.contact_range:
+                        push = self.contact_k[None] * (self.contact_range - gap)
+                        force[1] += push
+                        self.contact_force[None] += push
+            cells.external_force[i] = force
+        if ti.static(self.n_bonds > 0):
+            for b in range(self.n_bonds):
+                if self.bond_intact[b]:
+                    p = self.bond_particle[b]
+                    d = cells.position[p] - self.bond_anchor[b]
+                    length = d.norm()
+                    self.bond_length[b] = length
+                    if length > self.bond_break[b]:
+                        self.bond_intact[b] = 0
+                    else:
+                        tension = self.bond_k[b] * (length - self.bond_rest[b])
+                        cells.external_force[p] -= tension * d / length
+
+    @ti.kernel
+    def apply(self):
+        self.apply_func()
+
+    # --- state (numpy, SI) -------------------------------------------------------------------
+    def set_drive(self, drive_n: np.ndarray) -> None:
+        """Replace the constant force on each particle (n, 2) [N]."""
+        drive = np.asarray(drive_n, dtype=float)
+        if drive.shape != (self.cells.n_particles, 2):
+            raise ValueError(f"drive_n: shape {drive.shape}, need ({self.cells.n_particles}, 2)")
+        self.drive.from_numpy(drive.astype(runtime.numpy_real()))
+
+    def set_contact_stiffness(self, stiffness_n_m: float) -> None:
+        """Change k_c of the contact [N/m] (>= 0)."""
+        if self.contact is None:
+            raise ValueError("set_contact_stiffness: these wall forces have no contact")
+        if not (stiffness_n_m >= 0) or not math.isfinite(stiffness_n_m):
+            raise ValueError(f"stiffness_n_m={stiffness_n_m!r}: must be a finite number >= 0")
+        self.contact_k[None] = float(stiffness_n_m)
+
+    def intact(self) -> np.ndarray:
+        """(n_bonds,) bool: bonds not yet broken."""
+        return self.bond_intact.to_numpy()[: self.n_bonds].astype(bool)
+
+    def lengths_m(self) -> np.ndarray:
+        """(n_bonds,) bond lengths at the last apply [m] (a broken bond keeps its last length)."""
+        return self.bond_length.to_numpy()[: self.n_bonds].astype(float)
+
+    def anchors_m(self) -> np.ndarray:
+        """(n_bonds, 2) anchor points [m]."""
+        return np.array([b.anchor_m for b in self.bonds], dtype=float).reshape(-1, 2)
+
+    def particles(self) -> np.ndarray:
+        return np.array([b.particle for b in self.bonds], dtype=int)
+
+    def total_contact_force_n(self) -> float:
+        """Sum of the wall-normal contact forces at the last apply [N]."""
+        return float(self.contact_force[None])

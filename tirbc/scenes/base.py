@@ -1,0 +1,155 @@
+"""What the three scenes share: the similarity-scaled lattice, the cell from paper-unit
+parameters, and the :class:`Scene` contract the runner drives.
+
+A scene (a subclass) builds a :class:`~tirbc.simulation.Simulation` from its parameter values,
+samples its observables into rows, says when they have settled and sums the run up. The runner
+(:mod:`tirbc.scenes.runner`) does the rest: command line, output files, frames, progress.
+"""
+
+import math
+
+import numpy as np
+
+from tirbc.cell.geometry import EvansFung
+from tirbc.cell.params import AREA_MODULUS_FORCE_SCALE, CellParams, scaled_for_similarity
+from tirbc.coupling import CellForce, CouplingConfig
+from tirbc.scenes.params import SceneInputError
+from tirbc.scenes.render import FrameState
+from tirbc.units import FlowScaling, PaperUnits, nu_from_tau, similar_flow
+
+CELL_DIAMETER_M = 2 * EvansFung().radius_m
+"""The seed's cell diameter, 7.82 µm [m]."""
+
+CELL_THICKNESS_M = 2 * float(
+    EvansFung().half_thickness(np.linspace(0, EvansFung().radius_m, 2001)).max()
+)
+"""Largest thickness of the rest shape (at the rim), about 2.6 µm [m]."""  # fmt: skip
+
+
+def flow_scaling(values: dict, velocity_m_s: float) -> FlowScaling:
+    """Lattice units and similarity factor for a flow of ``velocity_m_s`` past the cell, at the
+    scene's resolution (nodes per cell diameter), tau and model Reynolds number
+    Re = U D / nu_model (so the lattice velocity is Re nu_lu / N)."""
+    n, tau, re = values["resolution"], values["tau"], values["reynolds"]
+    velocity_lu = re * nu_from_tau(tau) / n
+    try:
+        return similar_flow(
+            length_m=CELL_DIAMETER_M,
+            velocity_m_s=velocity_m_s,
+            nodes_per_length=n,
+            velocity_lu=velocity_lu,
+            tau=tau,
+        )
+    except ValueError as err:
+        raise SceneInputError(
+            f"--reynolds={re}, --tau={tau}, --resolution={n}: {err} (the physical flow's Re is "
+            f"{velocity_m_s * CELL_DIAMETER_M / 1.2e-6:.3g}; the model's must not be lower)"
+        ) from None
+
+
+def cell_params(values: dict, flow: FlowScaling) -> CellParams:
+    """The cell in paper units from the scene's values, scaled with the lattice (viscosity, Ks,
+    Av divided by the similarity factor; the paper numbers stay visible)."""
+    scale = values["force_scale"]
+    units = AREA_MODULUS_FORCE_SCALE if scale is None else PaperUnits(scale)
+    params = CellParams(
+        ks_membrane_paper=values["ks_membrane"],
+        av_membrane_paper=values["av_membrane"],
+        ks_cytosol_paper=values["ks_cytosol"],
+        av_cytosol_paper=values["av_cytosol"],
+        paper_units=units,
+    )
+    return scaled_for_similarity(params, flow.similarity)
+
+
+def coupling_config(values: dict) -> CouplingConfig:
+    force = CellForce(values["coupling"])
+    return CouplingConfig(force=force)
+
+
+def lattice_summary(flow: FlowScaling, nx: int, ny: int) -> dict:
+    """The derived lattice, for config.json."""
+    u = flow.units
+    return {
+        "nx": nx,
+        "ny": ny,
+        "dx_m": u.dx_m,
+        "dt_s": u.dt_s,
+        "tau": flow.tau,
+        "velocity_lu": flow.velocity_lu,
+        "mach": flow.velocity_lu / math.sqrt(1 / 3),
+        "similarity_factor": flow.similarity.factor,
+        "reynolds_physical": flow.reynolds_physical,
+        "reynolds_model": flow.reynolds_model,
+    }
+
+
+def range_over(log, column: str, since_time_s: float) -> float:
+    """max - min of ``column`` over the rows at or after ``since_time_s`` (inf if fewer than 3)."""
+    t = log.column("time_s")
+    x = log.column(column)[t >= since_time_s]
+    if len(x) < 3:
+        return math.inf
+    return float(x.max() - x.min())
+
+
+class Scene:
+    """One runnable scene. Subclasses set the class attributes and fill, in ``__init__``:
+    ``sim``, ``view`` (a :class:`~tirbc.scenes.render.Scene2D`), ``derived`` (dict for
+    config.json), ``expected_steps`` (the default run's length, for frame spacing and the progress
+    bar), ``max_steps`` and ``sample_every``; ``wall`` (WallForces) if bonds are drawn."""
+
+    NAME = "scene"
+    TITLE = "scene"
+    PARAMS: tuple = ()
+    COLUMNS: tuple[str, ...] = ("step", "time_s")
+    wall = None
+
+    @classmethod
+    def check(cls, values: dict) -> None:
+        """Checks on the values alone, before Taichi starts; raise SceneInputError."""
+
+    def before_chunk(self) -> None:
+        """Called before each stretch of steps between samples (ramps, phase changes)."""
+
+    def next_event_step(self) -> int | None:
+        """The next step at which the scene must get control (before_chunk), or None; the
+        runner never steps past it, so the physics does not depend on the output cadence."""
+        return None
+
+    def sample(self) -> dict:
+        raise NotImplementedError
+
+    def settled(self, log) -> bool:
+        return False
+
+    def label(self, row: dict) -> str:
+        return ""
+
+    def summary(self, log) -> dict:
+        return {}
+
+    def frame_state(self, label: str = "") -> FrameState:
+        sim = self.sim
+        cells = sim.cells
+        pos = cells.positions()
+        lay = cells.layout
+        parts = []
+        for s in cells.slices:
+            p0 = s.particles.start
+            links = lay.links[s.links] - p0
+            parts.append(
+                {
+                    "membrane_m": pos[s.membrane],
+                    "particles_m": pos[s.particles],
+                    "links": links,
+                }
+            )
+        u = sim.velocity() * (sim.units.dx_m / sim.units.dt_s)
+        state = FrameState(
+            time_s=sim.time_s, velocity_m_s=u, covered=sim.covered_mask(), cells=parts, label=label
+        )
+        if self.wall is not None and self.wall.n_bonds:
+            state.bond_anchors_m = self.wall.anchors_m()
+            state.bond_intact = self.wall.intact()
+        return state

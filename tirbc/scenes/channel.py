@@ -1,0 +1,213 @@
+"""Channel: a red cell carried by plasma through a 9.3 µm channel (the seed's Figs. 9-11, after
+Tsukada et al. 2001); reports the deformation index DI = L / D when the shape has settled.
+
+Physics. Plane Poiseuille flow between two walls 9.3 µm apart, periodic along the channel and
+driven by a uniform body force (a pressure gradient) whose cell-free mean velocity is ``--velocity``.
+A periodic channel a few cells long stands for the seed's long channel with a plug inlet and an
+open outlet: far from both, the flow is the same fully developed profile, and the cell never meets
+an inlet. The cell starts at its rest shape on the mid-line, its diameter across the channel (a cell
+entering a capillary narrower than itself turns so), in the undisturbed profile. It is carried
+along, bends into a parachute and settles to a steady shape in the frame moving with it.
+DI = L / D: its length along the flow over its width across it (the seed's Fig. 9), sampled in
+time; the run stops when DI has varied by less than 1% (``SETTLE_DI_RANGE``) over the last window
+(the time the cell takes to travel its diameter). Reported: the settled DI, the cell's speed,
+the DI history (series.csv).
+
+Dimensionless numbers kept (similarity scaling): the capillary number eta U / Ks, the link relaxation
+time over the flow time (Av/Ks)/(D/U), the confinement D / W = 0.84, all exactly; the Reynolds
+number is raised to ``--reynolds`` (physical Re 6e-4 at 0.1 mm/s).
+
+Defaults: the seed's calibrated cell (membrane Ks = 1.58e6, Av = 52.6; cytosol Ks = 2.38e5,
+Av = 11.3, paper units) at 0.1 mm/s (Fig. 10). The paper-to-SI force scale is the uncalibrated
+shear-modulus estimate unless ``--force-scale`` is given.
+
+Cost of the default run: 31 nodes per cell diameter (dx = 0.25 µm, 3 nodes between the cell's rim
+and each wall), a 124 x 37 lattice, 5.8e4 steps (two settle windows), 25 s on 2 CPU cores (f64)
+with 56 frames. At 1 mm/s and above the bent cell creeps and the run takes 9e4 steps, 35 s.
+"""
+
+import math
+
+import numpy as np
+
+from tirbc.cell.model import CellModel
+from tirbc.cell.network import Placement
+from tirbc.cell.params import Dynamics
+from tirbc.fluid.boundaries import Axis, Periodic, Side, Wall
+from tirbc.fluid.config import FluidConfig
+from tirbc.fluid.solver import FluidSolver
+from tirbc.scenes.base import (
+    CELL_DIAMETER_M,
+    Scene,
+    cell_params,
+    coupling_config,
+    flow_scaling,
+    lattice_summary,
+    range_over,
+)
+from tirbc.scenes.params import COMMON, SceneInputError, positive, with_defaults
+from tirbc.scenes.render import Scene2D
+from tirbc.simulation import Simulation
+from tirbc.units import nu_from_tau
+
+UM = 1e-6
+
+SETTLE_DI_RANGE = 0.01
+"""Settled: DI varies by less than this fraction of itself over the last settle window."""
+MIN_GAP_NODES = 2.0
+"""Nodes needed between the cell and each wall at the start."""
+
+
+class Channel(Scene):
+    """A red cell carried through a 9.3 µm channel; reports the deformation index DI (seed Figs.
+    9-11)."""
+
+    NAME = "channel"
+    TITLE = "channel"
+    PARAMS = with_defaults(COMMON, resolution=31.0) + (
+        positive("velocity_um_s", 100.0, "µm/s", "mean flow velocity of the cell-free channel"),
+        positive("width_um", 9.3, "µm", "channel width (wall to wall)"),
+        positive("length", 4.0, "cell diameters", "channel length (periodic)", high=50.0),
+        positive("max_time_ms", 400.0, "ms", "stop after this physical time if not settled"),
+        positive("settle_window", 1.0, "cell diameters of travel", "DI must hold still over this travel"),
+    )  # fmt: skip
+    COLUMNS = (
+        "step",
+        "time_s",
+        "deformation_index",
+        "length_um",
+        "width_um",
+        "area_ratio",
+        "centroid_x_um",
+        "centroid_y_um",
+        "velocity_x_um_s",
+        "max_strain",
+    )
+
+    @classmethod
+    def check(cls, v):
+        n = v["resolution"]
+        dx = CELL_DIAMETER_M / n
+        ny = int(round(v["width_um"] * UM / dx))
+        gap = 0.5 * (ny - n)
+        if gap < MIN_GAP_NODES:
+            raise SceneInputError(
+                f"--width-um={v['width_um']}: the cell (7.82 µm across) leaves {gap:.1f} nodes to "
+                f"each wall at --resolution={n}; need >= {MIN_GAP_NODES} (widen the channel or "
+                "raise the resolution)"
+            )
+
+    def __init__(self, v):
+        self.values = v
+        speed = v["velocity_um_s"] * UM
+        flow = flow_scaling(v, speed)
+        units = flow.units
+        dx = units.dx_m
+        params = cell_params(v, flow)
+        n = v["resolution"]
+        ny = int(round(v["width_um"] * UM / dx))
+        nx = max(int(math.ceil(v["length"] * n)), 8)
+        nu = nu_from_tau(v["tau"])
+        mean_lu = units.velocity_to_lattice(speed)
+        g = 12.0 * nu * mean_lu / ny**2  # plane Poiseuille: mean = g W^2 / (12 nu)
+        fluid = FluidSolver(
+            FluidConfig(
+                nx=nx,
+                ny=ny,
+                tau=v["tau"],
+                boundaries=(Periodic(Axis.X), Wall(Side.BOTTOM), Wall(Side.TOP)),
+                body_force=(g, 0.0),
+            )
+        )
+        u = np.zeros((nx, ny, 2))
+        y = np.arange(ny) + 0.5
+        u[:, :, 0] = 6.0 * mean_lu * y * (ny - y) / ny**2
+        fluid.initialize(u=u)
+        center = (0.3 * nx * dx, (0.5 * ny - 0.5) * dx)
+        cells = CellModel.from_cells(
+            params, [Placement(center_m=center, angle_rad=0.5 * math.pi)], Dynamics(dt_s=units.dt_s)
+        )
+        self.sim = Simulation(fluid, cells, units, coupling_config(v))
+        self.rest_area = cells.observe(0).area_m2
+        self.speed = speed
+        self.max_steps = int(v["max_time_ms"] * 1e-3 / units.dt_s)
+        self.settle_window_s = v["settle_window"] * CELL_DIAMETER_M / speed
+        development = 1.0 * n**2 / nu  # the cell's disturbance spreads over D in ~ D^2 / nu
+        self.expected_steps = min(
+            self.max_steps, int(development + 2 * self.settle_window_s / units.dt_s)
+        )
+        self.sample_every = max(1, self.expected_steps // 400)
+        self.view = Scene2D(
+            nx=nx,
+            ny=ny,
+            dx_m=dx,
+            walls=("bottom", "top"),
+            periodic_x=True,
+            field=v["field"],
+            scale=1.6 * v["velocity_um_s"] if v["field"] == "speed" else 8 * speed / (ny * dx),
+            title="channel",
+        )
+        self.derived = {
+            **lattice_summary(flow, nx, ny),
+            "body_force_lu": g,
+            "mean_velocity_lu": mean_lu,
+            "max_steps": self.max_steps,
+            "settle_window_s": self.settle_window_s,
+            "capillary_number": params.viscosity_pa_s * speed / params.ks_membrane_n,
+            "force_scale_n_per_paper": params.paper_units.newton_per_paper_force
+            * flow.similarity.factor,
+        }
+
+    def sample(self) -> dict:
+        sim = self.sim
+        cells = sim.cells
+        obs = cells.observe(0)
+        ring = cells.positions()[cells.slices[0].membrane]
+        length = float(np.ptp(ring[:, 0]))
+        width = float(np.ptp(ring[:, 1]))
+        return {
+            "step": sim.steps,
+            "time_s": sim.time_s,
+            "deformation_index": obs.deformation_index,
+            "length_um": length / UM,
+            "width_um": width / UM,
+            "area_ratio": obs.area_m2 / self.rest_area,
+            "centroid_x_um": obs.centroid_m[0] / UM,
+            "centroid_y_um": obs.centroid_m[1] / UM,
+            "velocity_x_um_s": obs.velocity_m_s[0] / UM,
+            "max_strain": obs.max_abs_strain,
+        }
+
+    def settled(self, log) -> bool:
+        t = log.rows[-1]["time_s"]
+        if t < 2 * self.settle_window_s:
+            return False
+        spread = range_over(log, "deformation_index", t - self.settle_window_s)
+        return spread < SETTLE_DI_RANGE * log.rows[-1]["deformation_index"]
+
+    def label(self, row) -> str:
+        return f"DI = {row['deformation_index']:.3f}  v = {row['velocity_x_um_s']:6.1f} µm/s"
+
+    def summary(self, log) -> dict:
+        last = log.rows[-1]
+        t = log.column("time_s")
+        window = t >= t[-1] - self.settle_window_s
+        return {
+            "deformation_index": last["deformation_index"],
+            "deformation_index_window_range": float(
+                np.ptp(log.column("deformation_index")[window])
+            ),
+            "cell_velocity_um_s": float(np.mean(log.column("velocity_x_um_s")[window])),
+            "mean_flow_velocity_um_s": self.values["velocity_um_s"],
+            "area_ratio": last["area_ratio"],
+            "ks_membrane_paper": self.values["ks_membrane"],
+            "av_membrane_paper": self.values["av_membrane"],
+            "ks_cytosol_paper": self.values["ks_cytosol"],
+            "av_cytosol_paper": self.values["av_cytosol"],
+        }
+
+
+def main(argv=None) -> int:
+    from tirbc.scenes.runner import main as run
+
+    return run(Channel, argv)

@@ -1,0 +1,281 @@
+"""Detachment: a red cell bound to a capillary wall is torn off by a flow that grows until its
+bonds break (the seed's Fig. 12 and Table 1); reports u_p,max, the flow velocity at detachment.
+
+Physics. The cell lies flat on the bottom wall of a 9.3 µm channel (periodic along it), its two
+rims, the lowest points of its rest shape, L0 = 10 nm above the wall. Each rim particle is tied to
+the point of the wall below it by a bond: a linear spring of rest length L0 and stiffness k_b that
+breaks for good when longer than L_gr = 20 nm (the seed, after Yoon and You 2016). The seed does
+not say how many bonds there are, how stiff they are or how the flow grows; here: one bond per rim
+(the two points where a resting cell touches the wall), k_b = ``--bond-stiffness``, and a
+uniform body force ramped linearly in time so that the mean velocity of the cell-free channel
+grows at ``--ramp`` (slowly enough that the flow is steady at each instant: the ramp takes many of
+the model's viscous times). A frictionless contact force keeps the membrane from closing the last
+few nanometres. The cell is detached when its last bond breaks; u_p,max is the mean velocity of
+the cell-free channel at that instant (also reported: at the first break).
+
+A 10 nm gap is far below a lattice node (0.25 µm): the lattice sees the cell lying on the wall,
+sharing boundary links with it; the bonds live in the cell model, which resolves nanometres.
+
+Dimensionless numbers kept (similarity scaling): capillary number, relaxation-time ratio, and the
+bond stiffness relative to the links (k_b is scaled with Ks); the Reynolds number is raised to
+``--reynolds`` at the reference velocity ``--velocity-ref``.
+
+The seed's stiffer cells need a higher velocity (its "elastic" row 38.5, "stiff" row 47.8 µm/s).
+Default: the seed's row "0" cell. ``--bond-stiffness`` is a free constant: its default is set so that row "0" lets go near
+the seed's 42.3 µm/s (u_p,max scales as k_b), one number fitted on one row. In tirbc the stiffer
+cells let go *earlier*, the opposite of the seed's claim (docs/scenes.md says why).
+
+Cost of the default run: a 124 x 37 lattice, 5.2e4 steps (233 ms of physical time), 25 s on
+2 CPU cores (f64) with 60 frames.
+"""
+
+import math
+
+import numpy as np
+
+from tirbc.cell.model import CellModel
+from tirbc.cell.network import Placement
+from tirbc.cell.params import Dynamics
+from tirbc.cell.wall import Bond, Contact, WallForces
+from tirbc.fluid.boundaries import Axis, Periodic, Side, Wall
+from tirbc.fluid.config import FluidConfig
+from tirbc.fluid.solver import FluidSolver
+from tirbc.scenes.base import (
+    CELL_DIAMETER_M,
+    Scene,
+    cell_params,
+    coupling_config,
+    flow_scaling,
+    lattice_summary,
+)
+from tirbc.scenes.params import COMMON, Param, SceneInputError, positive, with_defaults
+from tirbc.scenes.render import Scene2D
+from tirbc.simulation import Simulation
+from tirbc.units import nu_from_tau
+
+UM, NM = 1e-6, 1e-9
+
+CONTACT_RELAXATION_STEPS = 8.0
+"""The contact spring relaxes under a particle's drag in this many steps (stiffest stable)."""
+RAMP_EVERY = 20
+"""Steps between two updates of the ramped body force."""
+AFTER_DETACHMENT = 0.5
+"""Keep running for this many cell diameters of travel after the last bond broke (frames)."""
+
+
+class Detachment(Scene):
+    """A red cell bound to a capillary wall, torn off by a growing flow; reports u_p,max (seed
+    Table 1)."""
+
+    NAME = "detachment"
+    TITLE = "detachment"
+    PARAMS = with_defaults(COMMON, resolution=31.0) + (
+        positive("gap_nm", 10.0, "nm", "L0: gap between the rims and the wall, the bonds' rest length"),
+        positive("break_nm", 20.0, "nm", "L_gr: a bond longer than this breaks"),
+        positive("bond_stiffness", 4.6e-5, "N/m", "k_b of each bond (physical, before similarity scaling)"),
+        Param("bond_reach_um", 0.0, "µm", "bond every membrane particle of the lower side this close to the lowest one (0: the two rims)", low=0.0, high=2.0),
+        positive("ramp", 0.25, "µm/s per ms", "growth rate of the mean flow velocity"),
+        positive("velocity_ref", 60.0, "µm/s", "velocity that sets the lattice time step (the end of the expected ramp)"),
+        positive("width_um", 9.3, "µm", "channel width (wall to wall)"),
+        positive("length", 4.0, "cell diameters", "channel length (periodic)", high=50.0),
+        positive("max_velocity", 200.0, "µm/s", "stop the ramp here if the cell still holds"),
+    )  # fmt: skip
+    COLUMNS = (
+        "step",
+        "time_s",
+        "mean_velocity_um_s",
+        "bonds_intact",
+        "bond_stretch_max_nm",
+        "bond_upstream_nm",
+        "bond_downstream_nm",
+        "centroid_x_um",
+        "centroid_y_um",
+        "velocity_x_um_s",
+        "deformation_index",
+        "area_ratio",
+        "hydro_force_x_n",
+    )
+
+    @classmethod
+    def check(cls, v):
+        if v["coupling"] == "drag":
+            raise SceneInputError(
+                "--coupling=drag: the seed's drag coupling is not stable next to a wall in this "
+                "scene (measured: the bonded cell on the wall (the fluid diverged within 400 steps at the defaults)); use --coupling=momentum_exchange"
+            )
+        if v["break_nm"] <= v["gap_nm"]:
+            raise SceneInputError(
+                f"--break-nm={v['break_nm']}: must exceed --gap-nm={v['gap_nm']} (a bond must "
+                "stretch before it breaks)"
+            )
+        if v["width_um"] * UM < 1.5 * CELL_DIAMETER_M / 2:
+            raise SceneInputError(
+                f"--width-um={v['width_um']}: too narrow for a cell lying on the wall"
+            )
+
+    def __init__(self, v):
+        self.values = v
+        ref = v["velocity_ref"] * UM
+        flow = flow_scaling(v, ref)
+        units = flow.units
+        dx, dt = units.dx_m, units.dt_s
+        params = cell_params(v, flow)
+        n = v["resolution"]
+        ny = int(round(v["width_um"] * UM / dx))
+        nx = max(int(math.ceil(v["length"] * n)), 8)
+        self.nu_lu = nu_from_tau(v["tau"])
+        self.ny = ny
+        fluid = FluidSolver(
+            FluidConfig(
+                nx=nx,
+                ny=ny,
+                tau=v["tau"],
+                boundaries=(Periodic(Axis.X), Wall(Side.BOTTOM), Wall(Side.TOP)),
+                body_force=(1e-30, 0.0),
+            )
+        )
+        wall_y = -0.5 * dx
+        cells = CellModel.from_cells(
+            params, [Placement(center_m=(0.35 * nx * dx, 0.5 * ny * dx))], Dynamics(dt_s=dt)
+        )
+        s = cells.slices[0]
+        pos = cells.positions()
+        ring = pos[s.membrane]
+        lowest = ring[:, 1].min()
+        gap = v["gap_nm"] * NM
+        pos += np.array([0.0, wall_y + gap - lowest])
+        cells.set_positions(pos)
+        ring = pos[s.membrane]
+        reach = v["bond_reach_um"] * UM + 1e-3 * gap
+        rims = np.flatnonzero(ring[:, 1] - ring[:, 1].min() < reach) + s.membrane.start
+        if len(rims) < 1:
+            raise SceneInputError("no membrane particle touches the wall")
+        k_b = flow.similarity.stiffness(v["bond_stiffness"])
+        stretch = (v["break_nm"] - v["gap_nm"]) * NM
+        bonds = [
+            Bond(
+                particle=int(i),
+                anchor_m=(float(pos[i, 0]), wall_y),
+                rest_length_m=float(pos[i, 1] - wall_y),
+                break_length_m=float(pos[i, 1] - wall_y) + stretch,
+                stiffness_n_m=k_b,
+            )
+            for i in rims
+        ]
+        # the drag a membrane particle has in the coupling (set by Simulation) bounds the
+        # stiffness an explicit step can take: the wall forces come after the simulation
+        self.sim = Simulation(fluid, cells, units, coupling_config(v))
+        membrane = cells.layout.is_membrane.astype(bool)
+        gamma = float(cells.drag.to_numpy()[membrane].min())
+        limit = gamma / (CONTACT_RELAXATION_STEPS * dt)
+        if k_b > limit:
+            raise SceneInputError(
+                f"--bond-stiffness={v['bond_stiffness']}: {k_b:.3g} N/m in the scaled model, "
+                f"above the {limit:.3g} N/m an explicit cell step takes at dt = {dt:.3g} s; "
+                "lower it, or raise --reynolds (a larger dt is not the fix: lower dt by raising "
+                "--resolution)"
+            )
+        contact = Contact(range_m=0.5 * gap, stiffness_n_m=limit)
+        self.wall = WallForces(cells, wall_y, contact, bonds)
+        self.sim.attach_wall_forces(self.wall)
+        self.units, self.flow, self.params = units, flow, params
+        self.rest_area = cells.observe(0).area_m2
+        self.ramp_m_s2 = v["ramp"] * UM / 1e-3
+        self.max_steps = int(v["max_velocity"] * UM / self.ramp_m_s2 / dt)
+        self.expected_steps = min(self.max_steps, int(ref / self.ramp_m_s2 / dt))
+        self.sample_every = max(1, self.expected_steps // 500)
+        self.after_s = AFTER_DETACHMENT * CELL_DIAMETER_M / ref
+        self.first_break = None
+        self.detached = None
+        self.upstream = int(rims[np.argmin(pos[rims, 0])])
+        self.view = Scene2D(
+            nx=nx,
+            ny=ny,
+            dx_m=dx,
+            walls=("bottom", "top"),
+            periodic_x=True,
+            field=v["field"],
+            scale=1.6 * v["velocity_ref"] if v["field"] == "speed" else 8 * ref / (ny * dx),
+            title="detachment",
+        )
+        self.derived = {
+            **lattice_summary(flow, nx, ny),
+            "bonds": len(bonds),
+            "bond_particles": [int(i) for i in rims],
+            "bond_stiffness_model_n_m": k_b,
+            "bond_stiffness_limit_model_n_m": limit,
+            "ramp_m_s2": self.ramp_m_s2,
+            "viscous_time_model_s": (ny**2 / self.nu_lu) * dt,
+            "ramp_time_to_ref_s": ref / self.ramp_m_s2,
+            "max_steps": self.max_steps,
+        }
+
+    def mean_velocity(self) -> float:
+        """Mean velocity of the cell-free channel at the current body force [m/s]: the ramp at
+        the last multiple of RAMP_EVERY steps (the force is a staircase of that step)."""
+        steps = (self.sim.steps // RAMP_EVERY) * RAMP_EVERY
+        return self.ramp_m_s2 * steps * self.units.dt_s
+
+    def next_event_step(self):
+        return (self.sim.steps // RAMP_EVERY + 1) * RAMP_EVERY
+
+    def before_chunk(self):
+        mean_lu = self.units.velocity_to_lattice(self.mean_velocity())
+        self.sim.fluid.set_body_force(12.0 * self.nu_lu * mean_lu / self.ny**2, 0.0)
+
+    def sample(self) -> dict:
+        sim = self.sim
+        obs = sim.cells.observe(0)
+        wall = self.wall
+        intact = wall.intact()
+        lengths = wall.lengths_m()
+        stretch = (lengths - np.array([b.rest_length_m for b in wall.bonds])) / NM
+        parts = wall.particles()
+        up = stretch[parts == self.upstream]
+        down = stretch[parts != self.upstream]
+        u = self.mean_velocity() / UM
+        if self.first_break is None and not intact.all():
+            self.first_break = u
+        if self.detached is None and not intact.any():
+            self.detached = (u, sim.time_s)
+        return {
+            "step": sim.steps,
+            "time_s": sim.time_s,
+            "mean_velocity_um_s": u,
+            "bonds_intact": int(intact.sum()),
+            "bond_stretch_max_nm": float(stretch[intact].max()) if intact.any() else math.nan,
+            "bond_upstream_nm": float(up[0]) if len(up) else math.nan,
+            "bond_downstream_nm": float(down[0]) if len(down) else math.nan,
+            "centroid_x_um": obs.centroid_m[0] / UM,
+            "centroid_y_um": obs.centroid_m[1] / UM,
+            "velocity_x_um_s": obs.velocity_m_s[0] / UM,
+            "deformation_index": obs.deformation_index,
+            "area_ratio": obs.area_m2 / self.rest_area,
+            "hydro_force_x_n": float(sim.hydrodynamic_force(0)[0]),
+        }
+
+    def settled(self, log) -> bool:
+        return self.detached is not None and self.sim.time_s - self.detached[1] > self.after_s
+
+    def label(self, row) -> str:
+        return f"u = {row['mean_velocity_um_s']:5.1f} µm/s  bonds {row['bonds_intact']}"
+
+    def summary(self, log) -> dict:
+        return {
+            "u_p_max_um_s": self.detached[0] if self.detached else None,
+            "detached": self.detached is not None,
+            "u_first_break_um_s": self.first_break,
+            "bonds": self.wall.n_bonds,
+            "bond_stiffness_n_m": self.values["bond_stiffness"],
+            "ramp_um_s_per_ms": self.values["ramp"],
+            "ks_membrane_paper": self.values["ks_membrane"],
+            "av_membrane_paper": self.values["av_membrane"],
+            "ks_cytosol_paper": self.values["ks_cytosol"],
+            "av_cytosol_paper": self.values["av_cytosol"],
+        }
+
+
+def main(argv=None) -> int:
+    from tirbc.scenes.runner import main as run
+
+    return run(Detachment, argv)

@@ -1,0 +1,285 @@
+"""Impact: a red cell driven at 1000 µm/s onto a flat wall (the seed's section 5, Figs. 6-8).
+
+Physics. A cell lies flat (its diameter parallel to the wall) in plasma at rest, a gap above the
+bottom wall of a box that is periodic along the wall and closed by a second wall above. It is first
+moved rigidly towards the wall at the impact speed U for a launch time, long enough for the flow
+around it to develop; the force the fluid then gives each particle is its share of the drag at U.
+From then on the cell is free and driven by the opposite of those forces, particle by particle, so
+that in free flight at U it carries no internal load, as if a uniform stream carried it: it keeps
+near U until the wall slows it, is pressed against the wall, flattens, and comes
+to rest when its links carry the drive. Contact is a frictionless repulsion of membrane particles
+within half a node of the wall (the lattice cannot resolve a thinner film). Reported: the cell's
+2D area P over time and E_max = P_max / P0, E_min = P_min / P0 (the seed's measure), with the time
+of each and the resting shape.
+
+Dimensionless numbers kept (similarity scaling, :mod:`tirbc.units`): the capillary number
+eta U / Ks and the link relaxation time Av/Ks over the flow time D/U, both exactly; the Reynolds
+number is raised to ``--reynolds`` (0.2 by default, physical 7e-3 at 1 mm/s; the flow is still
+viscous-dominated; its effect on E is a measured number in the accuracy study, not assumed).
+
+The seed's Fig. 6 cell (Ks = 2.5e5, Av = 10 for all links, paper units) is the default; Figs. 7 and
+8 sweep Av at Ks = 5e5 and Ks at Av = 100 (``scripts/scene_trends.py``). The force scale from paper
+units to newtons is the uncalibrated shear-modulus estimate unless ``--force-scale`` is given.
+
+Cost of the default run: 12 nodes per diameter, a 36 x 26 lattice, about 6e3 steps (11 ms of
+physical time), 10 s on 2 CPU cores (f64) with 53 frames, plus 10-20 s of compilation on a first
+run. The settle window (the approach time, 2 ms) is what the film under the cell needs to drain.
+"""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from tirbc.cell.model import CellModel
+from tirbc.cell.network import Placement
+from tirbc.cell.params import Dynamics
+from tirbc.cell.wall import Contact, WallForces
+from tirbc.fluid.boundaries import Axis, Periodic, Side, Wall
+from tirbc.fluid.config import FluidConfig
+from tirbc.fluid.solver import FluidSolver
+from tirbc.scenes.base import (
+    CELL_DIAMETER_M,
+    CELL_THICKNESS_M,
+    Scene,
+    cell_params,
+    coupling_config,
+    flow_scaling,
+    lattice_summary,
+    range_over,
+)
+from tirbc.scenes.params import COMMON, SceneInputError, positive, with_defaults
+from tirbc.scenes.render import Scene2D
+from tirbc.simulation import Simulation
+
+UM = 1e-6
+
+SETTLE_AREA_RANGE = 5e-4
+"""Settled: E varies by less than this over the last settle window (the approach time gap / U,
+over which the film under the cell drains)."""
+SETTLE_SPEED_FRACTION = 0.01
+"""... and the cell moves slower than this fraction of the impact speed."""
+WINDOW_GROWTH = 2.5
+"""Room for the flattened cell: its bounding box may grow to this multiple of the rest one."""
+CONTACT_RANGE_NODES = 0.5
+"""Contact acts within this distance of the wall [nodes]."""
+CONTACT_PENETRATION = 0.5
+"""The contact stiffness lets the whole drive on one particle push it this fraction of the range
+into it."""
+CONTACT_RELAXATION_STEPS = 8.0
+"""... but no stiffer than a particle's drag relaxing the contact spring in this many steps
+(explicit Euler of the overdamped update is stable above 1/2 step)."""
+
+
+class Impact(Scene):
+    """A red cell driven at 1000 µm/s onto a wall; reports E_max and E_min (seed Figs. 6-8)."""
+
+    NAME = "impact"
+    TITLE = "impact"
+    PARAMS = with_defaults(
+        COMMON, ks_membrane=2.5e5, av_membrane=10.0, ks_cytosol=2.5e5, av_cytosol=10.0
+    ) + (
+        positive("speed_um_s", 1000.0, "µm/s", "impact speed U the cell is launched and driven at"),
+        positive("gap_um", 2.0, "µm", "initial gap between the cell's lowest point and the wall"),
+        positive("launch_time", 0.3, "D²/nu", "launch: the cell is moved at U for this many viscous times of the model"),
+        positive("width", 3.0, "cell diameters", "box length along the wall (periodic)", high=50.0),
+        positive("headroom", 1.5, "cell diameters", "fluid above the cell up to the top wall", high=50.0),
+        positive("max_time_us", 40000.0, "µs", "stop after this physical time if not settled"),
+    )  # fmt: skip
+    COLUMNS = (
+        "step",
+        "time_s",
+        "phase",
+        "area_ratio",
+        "deformation_index",
+        "centroid_y_um",
+        "gap_um",
+        "velocity_y_um_s",
+        "drive_n",
+        "contact_force_n",
+        "hydro_force_y_n",
+        "max_strain",
+    )
+
+    @classmethod
+    def check(cls, v):
+        if v["coupling"] == "drag":
+            raise SceneInputError(
+                "--coupling=drag: the seed's drag coupling is not stable next to a wall in this "
+                "scene (measured: the cell stopped against the wall (diverged about 2500 steps after contact at the defaults)); use --coupling=momentum_exchange"
+            )
+        if v["width"] * 1.0 < 1.2:
+            raise SceneInputError(f"--width={v['width']}: the box must be >= 1.2 cell diameters")
+
+    def __init__(self, v):
+        self.values = v
+        speed = v["speed_um_s"] * UM
+        flow = flow_scaling(v, speed)
+        units = flow.units
+        dx = units.dx_m
+        params = cell_params(v, flow)
+        n = v["resolution"]
+        nx = max(int(math.ceil(v["width"] * n)), 8)
+        height_m = v["gap_um"] * UM + CELL_THICKNESS_M + v["headroom"] * CELL_DIAMETER_M
+        ny = int(math.ceil(height_m / dx))
+        wall_y = -0.5 * dx
+        fluid = FluidSolver(
+            FluidConfig(
+                nx=nx,
+                ny=ny,
+                tau=v["tau"],
+                boundaries=(Periodic(Axis.X), Wall(Side.BOTTOM), Wall(Side.TOP)),
+            )
+        )
+        center = (0.5 * (nx - 1) * dx, wall_y + v["gap_um"] * UM + 0.5 * CELL_THICKNESS_M)
+        cells = CellModel.from_cells(
+            params, [Placement(center_m=center)], Dynamics(dt_s=units.dt_s)
+        )
+        lowest = cells.positions()[cells.slices[0].membrane][:, 1].min()
+        cells.set_positions(cells.positions() + np.array([0.0, wall_y + v["gap_um"] * UM - lowest]))
+        # drive and contact stiffness are set when the launch ends
+        self.wall = WallForces(cells, wall_y, Contact(CONTACT_RANGE_NODES * units.dx_m, 1.0))
+        self.wall.set_contact_stiffness(0.0)
+        coupling = replace(coupling_config(v), window_growth=WINDOW_GROWTH)
+        self.sim = Simulation(fluid, cells, units, coupling, wall_forces=self.wall)
+        self.flow, self.params, self.wall_y, self.speed = flow, params, wall_y, speed
+        nu_lu = (v["tau"] - 0.5) / 3
+        self.launch_steps = max(1, int(round(v["launch_time"] * n**2 / nu_lu)))
+        self.max_steps = max(self.launch_steps + 1, int(v["max_time_us"] * UM / units.dt_s))
+        tau_cell = max(params.tau_membrane_s, params.tau_cytosol_s)
+        approach = v["gap_um"] * UM / speed
+        self.settle_window_s = max(approach, tau_cell, 20 * units.dt_s)
+        self.expected_steps = min(
+            self.max_steps,
+            self.launch_steps + int((6 * approach + 4 * tau_cell) / units.dt_s),
+        )
+        self.sample_every = max(1, self.expected_steps // 400)
+        self.view = Scene2D(
+            nx=nx,
+            ny=ny,
+            dx_m=dx,
+            walls=("bottom", "top"),
+            periodic_x=True,
+            field=v["field"],
+            scale=1.5 * v["speed_um_s"] if v["field"] == "speed" else 4 * speed / CELL_DIAMETER_M,
+            title="impact",
+        )
+        self.released_at = None
+        self.contact_at = None
+        self.drive_n = 0.0
+        self.rest_area = cells.observe(0).area_m2
+        cells.hold(0, (0.0, -speed))
+        self.average_steps = max(1, self.launch_steps // 4)
+        self.derived = {
+            **lattice_summary(flow, nx, ny),
+            "launch_steps": self.launch_steps,
+            "max_steps": self.max_steps,
+            "settle_window_s": self.settle_window_s,
+            "cell_relaxation_time_s": tau_cell,
+            "capillary_number": params.viscosity_pa_s * speed / params.ks_membrane_n,
+            "force_scale_n_per_paper": params.paper_units.newton_per_paper_force
+            * flow.similarity.factor,
+            "wall_y_m": wall_y,
+        }
+
+    # ------------------------------------------------------------------ phases
+    def next_event_step(self):
+        return self.launch_steps - self.average_steps if self.released_at is None else None
+
+    def before_chunk(self):
+        sim = self.sim
+        if self.released_at is None and sim.steps >= self.launch_steps - self.average_steps:
+            forces = []
+            while sim.steps < self.launch_steps or not forces:
+                sim.step(1)
+                forces.append(sim.hydrodynamic_forces())
+            sim.check_health()
+            self._release(np.mean(forces, axis=0))
+
+    def _release(self, launch_force):
+        """End of the launch: the drive is minus the mean hydrodynamic force on each particle
+        over the launch's last quarter, and the cell is set free with drive and wall contact."""
+        sim = self.sim
+        cells = sim.cells
+        per = -launch_force
+        drive = float(-per[:, 1].sum())
+        self.drive_n = drive
+        dx = sim.units.dx_m
+        contact_range = CONTACT_RANGE_NODES * dx
+        k = drive / (CONTACT_PENETRATION * contact_range)
+        membrane = cells.layout.is_membrane.astype(bool)
+        gamma = float(cells.drag.to_numpy()[membrane].min())  # the coupling's drag, as set
+        k = min(k, gamma / (CONTACT_RELAXATION_STEPS * sim.units.dt_s))
+        self.wall.set_drive(per)
+        self.wall.set_contact_stiffness(k)
+        cells.release(0)
+        self.released_at = sim.steps
+        self.derived["drive_n"] = drive
+        self.derived["contact_stiffness_n_m"] = k
+
+    # ------------------------------------------------------------------ observables
+    def sample(self) -> dict:
+        sim = self.sim
+        cells = sim.cells
+        obs = cells.observe(0)
+        ring = cells.positions()[cells.slices[0].membrane]
+        gap = float(ring[:, 1].min() - self.wall_y)
+        hydro = sim.hydrodynamic_force(0)
+        contact = self.wall.total_contact_force_n()
+        if self.released_at is not None and self.contact_at is None and contact > 0:
+            self.contact_at = sim.time_s
+        return {
+            "step": sim.steps,
+            "time_s": sim.time_s,
+            "phase": "launch" if self.released_at is None else "free",
+            "area_ratio": obs.area_m2 / self.rest_area,
+            "deformation_index": obs.deformation_index,
+            "centroid_y_um": (obs.centroid_m[1] - self.wall_y) / UM,
+            "gap_um": gap / UM,
+            "velocity_y_um_s": obs.velocity_m_s[1] / UM,
+            "drive_n": self.drive_n,
+            "contact_force_n": contact,
+            "hydro_force_y_n": float(hydro[1]),
+            "max_strain": obs.max_abs_strain,
+        }
+
+    def settled(self, log) -> bool:
+        if self.contact_at is None:
+            return False
+        t = log.rows[-1]["time_s"]
+        if t - self.contact_at < self.settle_window_s:
+            return False
+        slow = (
+            abs(log.rows[-1]["velocity_y_um_s"]) < SETTLE_SPEED_FRACTION * self.values["speed_um_s"]
+        )
+        return slow and range_over(log, "area_ratio", t - self.settle_window_s) < SETTLE_AREA_RANGE
+
+    def label(self, row) -> str:
+        return f"E = {row['area_ratio']:.4f}  gap = {row['gap_um']:5.2f} µm"
+
+    def summary(self, log) -> dict:
+        e = log.column("area_ratio")
+        t = log.column("time_s")
+        i_max, i_min = int(np.argmax(e)), int(np.argmin(e))
+        last = log.rows[-1]
+        return {
+            "E_max": float(e[i_max]),
+            "E_min": float(e[i_min]),
+            "t_E_max_s": float(t[i_max]),
+            "t_E_min_s": float(t[i_min]),
+            "E_final": last["area_ratio"],
+            "deformation_index_final": last["deformation_index"],
+            "impact_speed_um_s": self.values["speed_um_s"],
+            "drive_n": self.drive_n,
+            "contact_time_s": self.contact_at,
+            "ks_membrane_paper": self.values["ks_membrane"],
+            "av_membrane_paper": self.values["av_membrane"],
+            "ks_cytosol_paper": self.values["ks_cytosol"],
+            "av_cytosol_paper": self.values["av_cytosol"],
+        }
+
+
+def main(argv=None) -> int:
+    from tirbc.scenes.runner import main as run
+
+    return run(Impact, argv)

@@ -1,0 +1,124 @@
+"""What a scene leaves behind, written as the run goes and each file whole (temp file + rename):
+
+<out>/config.json      the effective parameters and the derived lattice (before the first step)
+<out>/series.csv       observables over time, rewritten whole every few seconds
+<out>/frames/frame_NNNNN.png
+<out>/<scene>.gif, <scene>.mp4   assembled from the PNGs at the end (also after a failure)
+<out>/vtk/fluid_NNNNN.vtu, cells_NNNNN.vtu   with --vtk
+<out>/summary.json     the result and how the run ended
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from tirbc.io_utils import atomic_write_bytes, atomic_write_text
+
+
+def _plain(value):
+    """JSON-safe: numpy scalars and arrays to Python, non-finite floats to None, enums to
+    values."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.generic):
+        return _plain(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if hasattr(value, "value") and hasattr(type(value), "__members__"):
+        return value.value
+    return value
+
+
+def write_json(path, data: dict) -> None:
+    atomic_write_text(path, json.dumps(_plain(data), indent=2, sort_keys=False) + "\n")
+
+
+class SeriesLog:
+    """Rows of observables (dicts with the same keys) kept in memory and written whole to a CSV
+    (temp file + rename) at most every ``interval_s`` seconds while rows come in, and by
+    :meth:`flush` at the end."""
+
+    def __init__(self, path, columns: tuple[str, ...], interval_s: float = 2.0):
+        self.path = Path(path)
+        self.columns = tuple(columns)
+        self.rows: list[dict] = []
+        self.interval_s = interval_s
+        self._written = -math.inf
+
+    def append(self, row: dict) -> None:
+        missing = set(self.columns) - set(row)
+        if missing:
+            raise KeyError(f"row lacks columns {sorted(missing)}")
+        self.rows.append({c: row[c] for c in self.columns})
+        if time.monotonic() - self._written >= self.interval_s:
+            self.flush()
+
+    def flush(self) -> None:
+        buffer = io.StringIO()
+        writer = csv.writer(buffer, lineterminator="\n")
+        writer.writerow(self.columns)
+        for row in self.rows:
+            writer.writerow(
+                [f"{v:.9g}" if isinstance(v, float) else v for v in (row[c] for c in self.columns)]
+            )
+        atomic_write_text(self.path, buffer.getvalue())
+        self._written = time.monotonic()
+
+    def column(self, name: str) -> np.ndarray:
+        return np.array([row[name] for row in self.rows], dtype=float)
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+
+def frame_path(folder: Path, index: int) -> Path:
+    return Path(folder) / f"frame_{index:05d}.png"
+
+
+def write_png(path, image: np.ndarray) -> None:
+    """Write an (H, W, 3) uint8 image as PNG, whole."""
+    import imageio.v3 as iio
+
+    atomic_write_bytes(path, iio.imwrite("<bytes>", image, extension=".png"))
+
+
+def assemble_animations(frames: list[Path], gif_path, mp4_path, fps: int) -> dict:
+    """Write an animated GIF and an H.264 MP4 of the PNG ``frames``; returns which were written.
+
+    The MP4 needs the ffmpeg binary of ``imageio-ffmpeg`` (a dependency of tirbc); frames are the
+    same size, a multiple of 16 pixels (see the renderer), as H.264 players expect.
+    """
+    import imageio.v2 as imageio
+    import imageio.v3 as iio
+
+    written = {"gif": False, "mp4": False}
+    if not frames:
+        return written
+    images = [iio.imread(p) for p in frames]
+    gif_path, mp4_path = Path(gif_path), Path(mp4_path)
+    gif = iio.imwrite("<bytes>", images, extension=".gif", duration=1000.0 / fps, loop=0)
+    atomic_write_bytes(gif_path, gif)
+    written["gif"] = True
+    tmp = mp4_path.with_name(f".{mp4_path.stem}.tmp.mp4")
+    writer = imageio.get_writer(
+        tmp, fps=fps, codec="libx264", quality=7, macro_block_size=16, ffmpeg_log_level="error"
+    )
+    try:
+        for image in images:
+            writer.append_data(image)
+    finally:
+        writer.close()
+    tmp.replace(mp4_path)
+    written["mp4"] = True
+    return written

@@ -1,0 +1,218 @@
+"""Scene parameters: one table per scene, with units, defaults and limits; read from defaults, then a
+TOML file (``--config``), then the command line, each overriding the one before.
+
+A :class:`Param` names its unit and its limits, so ``--help`` lists every parameter with its unit
+and a value beyond a limit is refused, naming the parameter, the value and the limit, before any
+work starts (:class:`SceneInputError`, exit code 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+
+class SceneInputError(ValueError):
+    """A parameter a scene cannot run with; the message names it, its value and the limit."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """One scene parameter.
+
+    Attributes:
+        name: identifier (``ks_membrane``); the flag is ``--ks-membrane``, the TOML key either form.
+        default: value used when neither the TOML file nor the command line sets it; its type
+            (float, int, str, bool) is the parameter's type. None: optional, no value.
+        unit: unit shown in ``--help`` ("µm/s", "paper units", "-" for dimensionless).
+        help: one line on what it does.
+        low, high: limits; ``low_open`` / ``high_open`` make them strict (value > low).
+        choices: allowed values of a str parameter.
+        kind: the type when ``default`` is None.
+    """
+
+    name: str
+    default: object
+    unit: str
+    help: str
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple[str, ...] | None = None
+    kind: type | None = None
+
+    @property
+    def flag(self) -> str:
+        return "--" + self.name.replace("_", "-")
+
+    @property
+    def type(self) -> type:
+        return self.kind if self.kind is not None else type(self.default)
+
+    def convert(self, value):
+        """``value`` as this parameter's type, or SceneInputError."""
+        kind = self.type
+        if value is None:
+            return None
+        try:
+            if kind is bool:
+                if isinstance(value, bool):
+                    return value
+                text = str(value).strip().lower()
+                if text in ("1", "true", "yes", "on"):
+                    return True
+                if text in ("0", "false", "no", "off"):
+                    return False
+                raise ValueError
+            if kind is int:
+                if isinstance(value, float) and not value.is_integer():
+                    raise ValueError
+                return int(value)
+            if kind is float:
+                return float(value)
+            return str(value)
+        except (TypeError, ValueError):
+            raise SceneInputError(
+                f"{self.flag}={value!r}: must be a {kind.__name__} ({self.unit})"
+            ) from None
+
+    def check(self, value) -> None:
+        """Raise SceneInputError when ``value`` is outside the limits or choices."""
+        if value is None or isinstance(value, bool):
+            return
+        if self.choices is not None and value not in self.choices:
+            raise SceneInputError(
+                f"{self.flag}={value!r}: must be one of {', '.join(self.choices)}"
+            )
+        if isinstance(value, int | float):
+            if not math.isfinite(value):
+                raise SceneInputError(f"{self.flag}={value!r}: must be finite")
+            unit = "" if self.unit in ("-", "") else f" {self.unit}"
+            if self.low is not None:
+                bad = value <= self.low if self.low_open else value < self.low
+                if bad:
+                    op = ">" if self.low_open else ">="
+                    raise SceneInputError(f"{self.flag}={value!r}: must be {op} {self.low}{unit}")
+            if self.high is not None:
+                bad = value >= self.high if self.high_open else value > self.high
+                if bad:
+                    op = "<" if self.high_open else "<="
+                    raise SceneInputError(f"{self.flag}={value!r}: must be {op} {self.high}{unit}")
+
+
+def positive(name, default, unit, help, **kw) -> Param:
+    return Param(name, default, unit, help, low=0.0, low_open=True, **kw)
+
+
+COMMON = (
+    Param("arch", "cpu", "-", "Taichi backend", choices=("cpu", "cuda", "vulkan", "auto")),
+    Param("precision", "f64", "-", "floating-point precision of all fields", choices=("f32", "f64")),
+    Param("threads", None, "-", "CPU threads (default: all cores)", low=1, kind=int),
+    Param("out", None, "path", "output folder (default: results/<scene>)", kind=str),
+    Param("frames", 60, "-", "frames to render over the expected run (0: none)", low=0),
+    Param("every", None, "steps", "steps between frames (overrides --frames)", low=1, kind=int),
+    Param("sample_every", None, "steps", "steps between rows of the CSV (default: scene's)", low=1, kind=int),
+    Param("max_steps", None, "steps", "stop after this many steps even if not settled", low=1, kind=int),
+    Param("settle", True, "-", "stop when the observable has settled (false: run to --max-steps)"),
+    Param("field", "speed", "-", "flow field drawn behind the cell", choices=("speed", "vorticity")),
+    Param("image_width", 800, "px", "width of the frames", low=160, high=4096),
+    Param("fps", 15, "1/s", "frame rate of the GIF and MP4", low=1, high=120),
+    Param("vtk", False, "-", "also write VTK files (fluid and cells) at each frame"),
+    Param("gui", False, "-", "show the frames in a live window (needs a display)"),
+    Param("quiet", False, "-", "no progress bar"),
+    positive("resolution", 12.0, "nodes per cell diameter", "lattice resolution: nodes across the 7.82 µm cell", high=200.0),
+    Param("tau", 1.0, "-", "BGK relaxation time", low=0.5, low_open=True, high=5.0),
+    positive("reynolds", 0.2, "-", "model Reynolds number U D / nu of the similarity-scaled lattice (D: cell diameter)", high=10.0),
+    positive("ks_membrane", 1.58e6, "paper units", "membrane link stiffness Ks (the seed's 'N')"),
+    Param("av_membrane", 52.6, "paper units", "membrane link damping Av (the seed's 'N s')", low=0.0),
+    positive("ks_cytosol", 2.38e5, "paper units", "cytosol link stiffness Ks"),
+    Param("av_cytosol", 11.3, "paper units", "cytosol link damping Av", low=0.0),
+    positive("force_scale", None, "N per paper unit", "newtons per paper force unit (default: 1.83e-16, the area-modulus reading of the seed's Ks)", kind=float),
+    Param("coupling", "momentum_exchange", "-", "fluid force on the cell", choices=("momentum_exchange", "drag")),
+)  # fmt: skip
+"""Parameters every scene takes."""
+
+COMMON_NAMES = frozenset(p.name for p in COMMON)
+
+
+def with_defaults(params: tuple[Param, ...], **defaults) -> tuple[Param, ...]:
+    """``params`` with some defaults replaced (a scene's own choice of a common parameter)."""
+    from dataclasses import replace
+
+    unknown = set(defaults) - {p.name for p in params}
+    if unknown:
+        raise KeyError(f"unknown parameters {sorted(unknown)}")
+    return tuple(replace(p, default=defaults[p.name]) if p.name in defaults else p for p in params)
+
+
+def build_parser(prog: str, description: str, params: tuple[Param, ...]) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog=prog,
+        description=description,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--config", metavar="FILE.toml", help="TOML file of parameter values (names as below)"
+    )
+    for p in params:
+        unit = "" if p.unit in ("-", "") else f" [{p.unit}]"
+        default = "" if p.default is None else f" (default: {p.default})"
+        choices = f" {{{','.join(p.choices)}}}" if p.choices else ""
+        if p.type is bool:
+            parser.add_argument(
+                p.flag,
+                dest=p.name,
+                action=argparse.BooleanOptionalAction,
+                default=None,
+                help=f"{p.help}{default}",
+            )
+        else:
+            parser.add_argument(
+                p.flag,
+                dest=p.name,
+                default=None,
+                metavar=p.type.__name__.upper(),
+                help=f"{p.help}{unit}{choices}{default}",
+            )
+    return parser
+
+
+def resolve(params: tuple[Param, ...], args: argparse.Namespace) -> dict:
+    """The effective values: defaults, then ``args.config`` (TOML), then the command line; each
+    converted and checked.
+
+    Raises:
+        SceneInputError: an unreadable or unknown TOML entry, a value of the wrong type or beyond a
+            limit.
+    """
+    values = {p.name: p.default for p in params}
+    by_name = {p.name: p for p in params}
+    if args.config:
+        path = Path(args.config)
+        try:
+            table = tomllib.loads(path.read_text())
+        except OSError as err:
+            raise SceneInputError(
+                f"--config={str(path)!r}: cannot read: {err.strerror or err}"
+            ) from None
+        except tomllib.TOMLDecodeError as err:
+            raise SceneInputError(f"--config={str(path)!r}: not valid TOML: {err}") from None
+        for key, value in table.items():
+            name = key.replace("-", "_")
+            if name not in by_name:
+                raise SceneInputError(
+                    f"--config={str(path)!r}: unknown parameter {key!r} (see --help)"
+                )
+            values[name] = by_name[name].convert(value)
+    for p in params:
+        given = getattr(args, p.name, None)
+        if given is not None:
+            values[p.name] = p.convert(given)
+    for p in params:
+        values[p.name] = p.convert(values[p.name])
+        p.check(values[p.name])
+    return values
