@@ -46,9 +46,11 @@ def run(scene: str, out: Path, args: list[str]) -> dict:
     started = time.perf_counter()
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     result = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env)
+    path = out / "summary.json"
+    summary = json.loads(path.read_text()) if path.exists() else {}
     if result.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed:\n{result.stderr[-2000:]}")
-    summary = json.loads((out / "summary.json").read_text())
+        print(f"{' '.join(cmd)} failed:\n{result.stderr[-2000:]}", file=sys.stderr)
+        summary.setdefault("status", f"exit {result.returncode}")
     summary["wall_s"] = time.perf_counter() - started
     return summary
 
@@ -60,26 +62,38 @@ def cell_args(ks_mem, ks_cyt, av_mem, av_cyt) -> list[str]:
     ]  # fmt: skip
 
 
+def write_csv(rows, path) -> None:
+    keys = sorted({k for r in rows for k in r})
+    lines = [",".join(keys)] + [",".join(str(r.get(k, "")) for k in keys) for r in rows]
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
 def increasing(values) -> bool:
+    if None in values:
+        return False
     return all(b > a for a, b in zip(values, values[1:], strict=False))
 
 
 def grows(values, tolerance) -> bool:
     """Never falls by more than ``tolerance`` (relative) from one value to the next, and ends
     higher than it starts by more than that."""
+    if None in values:
+        return False
     steps_ok = all(b > a * (1 - tolerance) for a, b in zip(values, values[1:], strict=False))
     return steps_ok and values[-1] > values[0] * (1 + tolerance)
 
 
 def towards_one(values) -> bool:
     """|v - 1| falls strictly along the sweep."""
+    if None in values:
+        return False
     return all(abs(b - 1) < abs(a - 1) for a, b in zip(values, values[1:], strict=False))
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="results/trends", help="output folder")
-    parser.add_argument("--quick", action="store_true", help="coarser impact and detachment runs")
+    parser.add_argument("--quick", action="store_true", help="coarser detachment runs")
     a = parser.parse_args(argv)
     try:
         out = ensure_writable_dir(a.out)
@@ -94,19 +108,24 @@ def main(argv=None) -> int:
                      "wall_s": round(summary["wall_s"], 1), **values})  # fmt: skip
         print(f"{group:12s} {label:14s} {values}  ({summary['status']}, {summary['wall_s']:.0f} s)",
               flush=True)  # fmt: skip
+        write_csv(rows, out / "trends.csv")
 
     for ks in IMPACT_KS:
         s = run("impact", out / f"impact_ks_{ks:g}", cell_args(ks, ks, 100.0, 100.0))
-        record("impact_ks", f"Ks={ks:g}", "impact", s, x=ks, E_min=s["E_min"], E_max=s["E_max"])
+        record(
+            "impact_ks", f"Ks={ks:g}", "impact", s, x=ks, E_min=s.get("E_min"), E_max=s.get("E_max")
+        )
     for av in IMPACT_AV:
         s = run("impact", out / f"impact_av_{av:g}", cell_args(5e5, 5e5, av, av))
-        record("impact_av", f"Av={av:g}", "impact", s, x=av, E_min=s["E_min"], E_max=s["E_max"])
+        record(
+            "impact_av", f"Av={av:g}", "impact", s, x=av, E_min=s.get("E_min"), E_max=s.get("E_max")
+        )
     for u in CHANNEL_VELOCITIES:
         s = run("channel", out / f"channel_{u:g}", ["--velocity-um-s", str(u)])
-        record("channel", f"U={u:g}", "channel", s, x=u, DI=s["deformation_index"])
+        record("channel", f"U={u:g}", "channel", s, x=u, DI=s.get("deformation_index"))
     for name, cell in DETACHMENT_CELLS.items():
         s = run("detachment", out / f"detachment_{name}", [*cell_args(*cell), *coarse])
-        record("detachment", name, "detachment", s, x=cell[0], u_p_max=s["u_p_max_um_s"],
+        record("detachment", name, "detachment", s, x=cell[0], u_p_max=s.get("u_p_max_um_s"),
                u_p_max_seed=SEED_U_P_MAX[name])  # fmt: skip
 
     def column(group, key):
@@ -124,9 +143,6 @@ def main(argv=None) -> int:
             and column("detachment", "u_p_max")[2] > column("detachment", "u_p_max")[0]
         ),
     }
-    keys = sorted({k for r in rows for k in r})
-    lines = [",".join(keys)] + [",".join(str(r.get(k, "")) for k in keys) for r in rows]
-    atomic_write_text(out / "trends.csv", "\n".join(lines) + "\n")
     _figure(rows, out / "trends.png")
     result = {"checks": checks, "rows": rows, "all_hold": all(checks.values())}
     atomic_write_text(out / "trends.json", json.dumps(result, indent=2) + "\n")

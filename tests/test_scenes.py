@@ -101,7 +101,7 @@ def test_summary_and_config_say_what_ran(tiny_run):
     config = json.loads((out / "config.json").read_text())
     assert config["numerics"]["resolution"] == 10.0
     assert config["derived"]["dt_s"] > 0 and config["derived"]["reynolds_model"] > 0
-    assert "ks_membrane" in config["numerics"]
+    assert config["numerics"]["max_steps"] == 40 and config["parameters"]
 
 
 def test_vtk_files_are_readable(tiny_run):
@@ -124,7 +124,9 @@ def test_vtk_files_are_readable(tiny_run):
         ("impact", ["--speed-um-s", "fast"], "--speed-um-s"),
         ("channel", ["--width-um", "7"], "--width-um"),
         ("detachment", ["--break-nm", "5"], "--break-nm"),
-        ("channel", ["--out", "/proc/no-such-folder"], "output folder"),
+        ("channel", ["--out", "/proc/no-such-folder"], "--out"),
+        ("impact", ["--frames", "0", "--vtk"], "--vtk"),
+        ("impact", ["--launch-time", "20"], "--launch-time"),
     ],
 )
 def test_bad_input_exits_2_with_one_message_naming_the_parameter(name, args, flag):
@@ -140,9 +142,11 @@ def test_help_lists_every_parameter_with_its_unit():
     assert result.returncode == 0
     from tirbc.scenes.detachment import Detachment
 
+    text = " ".join(result.stdout.split())  # argparse wraps lines
     for p in Detachment.PARAMS:
-        assert p.flag in result.stdout, p.flag
-    assert "[nm]" in result.stdout and "[µm/s per ms]" in result.stdout
+        assert p.flag in text, p.flag
+        if p.unit not in ("-", ""):
+            assert f"[{p.unit}]" in text, (p.flag, p.unit)
 
 
 def test_a_config_file_sets_parameters_and_the_command_line_overrides_it(tmp_path):

@@ -235,10 +235,8 @@ class Simulation:
 
         Covering a node removes its mass and refilling one creates mass by extrapolation; the
         two do not cancel (in the channel scene the mean density fell by 1e-4 in 5e4 steps).
-        The cell has no fluid inside, and the momentum exchange takes rho0 cs^2 as the pressure
-        inside it, so such a drift is a uniform pressure difference across the membrane, in
-        that scene several times the viscous stresses, which the area-unconstrained network
-        answers by swelling or shrinking.
+        The cells' interior reference densities are shifted with the fluid's, so the correction
+        itself does not push on a membrane.
         """
         totals = self.fluid.totals()
         added = self.mass_target - totals["mass"]
@@ -287,19 +285,18 @@ class Simulation:
         return self._cell_sum(self.cells.drag_force.to_numpy(), cell)
 
     def hydrodynamic_forces(self) -> np.ndarray:
-        """(n_particles, 2) the fluid force the coupling gave each particle in the last step
-        [N]."""
+        """(n_particles, 2) the fluid force each particle took up in the last step [N]: the
+        drag, or the momentum exchange as the cell used it (link force averaged over two steps,
+        see ``MembraneBoundary.used_force``)."""
         if self.momentum_exchange:
-            b = self.boundary
-            f = b.last_link_force.to_numpy() + b.last_transfer_force.to_numpy()
+            f = self.boundary.last_used_force.to_numpy()
             return f.astype(float) * self.force_scale
         return self.cells.drag_force.to_numpy().astype(float)
 
     def hydrodynamic_force(self, cell: int = 0) -> np.ndarray:
-        """The fluid force the coupling gives the cell: the drag or the momentum exchange [N]."""
-        if self.momentum_exchange:
-            return self.momentum_exchange_force(cell)
-        return self.drag_force(cell)
+        """The fluid force the cell took up in the last step [N] (sum of
+        :meth:`hydrodynamic_forces` over its particles)."""
+        return self._cell_sum(self.hydrodynamic_forces(), cell)
 
     def covered_mask(self) -> np.ndarray:
         """(nx, ny) bool: lattice nodes inside a cell now."""

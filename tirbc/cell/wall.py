@@ -112,6 +112,7 @@ class WallForces:
         self.bond_length = ti.field(real, shape=m)
         self.contact_force = ti.field(real, shape=())
         self.contact_k = ti.field(real, shape=())
+        self.contact_range = ti.field(real, shape=())
         drive = np.zeros((n, 2)) if drive_n is None else np.asarray(drive_n, dtype=float)
         if drive.shape != (n, 2) or not np.all(np.isfinite(drive)):
             raise ValueError(f"drive_n: must be a finite ({n}, 2) array, got shape {drive.shape}")
@@ -128,7 +129,7 @@ class WallForces:
             ):
                 field.from_numpy(np.array([getattr(b, name) for b in bonds], runtime.numpy_real()))
             self.bond_intact.fill(1)
-        self.contact_range = self.contact.range_m if self.contact is not None else 0.0
+        self.contact_range[None] = self.contact.range_m if self.contact is not None else 0.0
         self.contact_k[None] = self.contact.stiffness_n_m if self.contact is not None else 0.0
 
     @ti.func
@@ -140,8 +141,8 @@ class WallForces:
             if ti.static(self.has_contact):
                 if cells.is_membrane[i]:
                     gap = cells.position[i][1] - self.wall_y_m
-                    if gap < self.contact_range:
-                        push = self.contact_k[None] * (self.contact_range - gap)
+                    if gap < self.contact_range[None]:
+                        push = self.contact_k[None] * (self.contact_range[None] - gap)
                         force[1] += push
                         self.contact_force[None] += push
             cells.external_force[i] = force
@@ -169,6 +170,14 @@ class WallForces:
         if drive.shape != (self.cells.n_particles, 2):
             raise ValueError(f"drive_n: shape {drive.shape}, need ({self.cells.n_particles}, 2)")
         self.drive.from_numpy(drive.astype(runtime.numpy_real()))
+
+    def set_contact_range(self, range_m: float) -> None:
+        """Change the distance from the wall within which the contact acts [m] (> 0)."""
+        if self.contact is None:
+            raise ValueError("set_contact_range: these wall forces have no contact")
+        if not (range_m > 0) or not math.isfinite(range_m):
+            raise ValueError(f"range_m={range_m!r}: must be a finite number > 0")
+        self.contact_range[None] = float(range_m)
 
     def set_contact_stiffness(self, stiffness_n_m: float) -> None:
         """Change k_c of the contact [N/m] (>= 0)."""

@@ -54,11 +54,10 @@ class CouplingConfig:
         window_growth: the largest bounding box a cell may reach, as a multiple of its rest one
             (room to deform; loops over the nodes near a cell are sized by it; checked every
             step).
-        conserve_mass: after each check of a run, give the fluid back the mass that covering and
-            refilling nodes took or added, spread evenly as a density change at rest. None: do it
+        conserve_mass: every ``RESTORE_MASS_EVERY`` (100) steps, give the fluid back the mass that
+            covering and refilling nodes took or added, spread evenly as a density change at rest. None: do it
             when the domain is closed (walls and periodic sides only), where the fluid's mass is
-            otherwise conserved exactly. Without it, the mean density drifts and the pressure
-            offset inflates or squeezes a cell, whose area no constraint holds (docs/scenes.md).
+            otherwise conserved exactly (docs/coupling.md).
     """
 
     boundary: Interpolation = Interpolation.LINEAR

@@ -120,6 +120,7 @@ class MembraneBoundary:
         self.last_link_force = ti.Vector.field(2, real, shape=n)
         self.last_transfer_force = ti.Vector.field(2, real, shape=n)
         self.prev_link_force = ti.Vector.field(2, real, shape=n)
+        self.last_used_force = ti.Vector.field(2, real, shape=n)
         self.start = ti.field(ti.i32, shape=cells_n)
         self.count = ti.field(ti.i32, shape=cells_n)
         self.reg_lo = ti.Vector.field(2, ti.i32, shape=cells_n)
@@ -302,6 +303,7 @@ class MembraneBoundary:
         """Move the link and transfer forces of particles p0..p1-1 to ``last_*`` (for
         reporting) and clear them for the next step."""
         for i in range(p0, p1):
+            self.last_used_force[i] = self.used_force(i)
             self.prev_link_force[i] = self.link_force[i]
             self.last_link_force[i] = self.link_force[i]
             self.last_transfer_force[i] = self.transfer_force[i]

@@ -67,6 +67,20 @@ def coupling_config(values: dict) -> CouplingConfig:
     return CouplingConfig(force=force)
 
 
+def build_simulation(values: dict, fluid, cells, units, coupling, wall_forces=None):
+    """The Simulation, with a cell that does not fit the lattice reported as bad input naming
+    the parameters that set the fit."""
+    from tirbc.simulation import Simulation
+
+    try:
+        return Simulation(fluid, cells, units, coupling, wall_forces=wall_forces)
+    except ValueError as err:
+        raise SceneInputError(
+            f"--resolution={values['resolution']}: {err}; change the resolution or the scene's "
+            "geometry (gap, width, length)"
+        ) from None
+
+
 def lattice_summary(flow: FlowScaling, nx: int, ny: int) -> dict:
     """The derived lattice, for config.json."""
     u = flow.units

@@ -18,8 +18,9 @@ time over the flow time (Av/Ks)/(D/U), the confinement D / W = 0.84, all exactly
 number is raised to ``--reynolds`` (physical Re 6e-4 at 0.1 mm/s).
 
 Defaults: the seed's calibrated cell (membrane Ks = 1.58e6, Av = 52.6; cytosol Ks = 2.38e5,
-Av = 11.3, paper units) at 0.1 mm/s (Fig. 10). The paper-to-SI force scale is the uncalibrated
-shear-modulus estimate unless ``--force-scale`` is given.
+Av = 11.3, paper units) at 0.1 mm/s (Fig. 10). Paper units become newtons with the area-modulus
+reading of the seed's Ks (uncalibrated) unless ``--force-scale`` is given; under it this cell keeps
+its rest shape up to about 0.7 mm/s (docs/scenes.md).
 
 Cost of the default run: 31 nodes per cell diameter (dx = 0.25 µm, 3 nodes between the cell's rim
 and each wall), a 124 x 37 lattice, 5.8e4 steps (two settle windows), 25 s on 2 CPU cores (f64)
@@ -39,6 +40,7 @@ from tirbc.fluid.solver import FluidSolver
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
     Scene,
+    build_simulation,
     cell_params,
     coupling_config,
     flow_scaling,
@@ -47,7 +49,6 @@ from tirbc.scenes.base import (
 )
 from tirbc.scenes.params import COMMON, SceneInputError, positive, with_defaults
 from tirbc.scenes.render import Scene2D
-from tirbc.simulation import Simulation
 from tirbc.units import nu_from_tau
 
 UM = 1e-6
@@ -127,7 +128,7 @@ class Channel(Scene):
         cells = CellModel.from_cells(
             params, [Placement(center_m=center, angle_rad=0.5 * math.pi)], Dynamics(dt_s=units.dt_s)
         )
-        self.sim = Simulation(fluid, cells, units, coupling_config(v))
+        self.sim = build_simulation(v, fluid, cells, units, coupling_config(v))
         self.rest_area = cells.observe(0).area_m2
         self.speed = speed
         self.max_steps = int(v["max_time_ms"] * 1e-3 / units.dt_s)

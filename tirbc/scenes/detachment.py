@@ -10,7 +10,7 @@ not say how many bonds there are, how stiff they are or how the flow grows; here
 uniform body force ramped linearly in time so that the mean velocity of the cell-free channel
 grows at ``--ramp`` (slowly enough that the flow is steady at each instant: the ramp takes many of
 the model's viscous times). A frictionless contact force keeps the membrane from closing the last
-few nanometres. The cell is detached when its last bond breaks; u_p,max is the mean velocity of
+few nanometres (half a node once the cell is free). The cell is detached when its last bond breaks; u_p,max is the mean velocity of
 the cell-free channel at that instant (also reported: at the first break).
 
 A 10 nm gap is far below a lattice node (0.25 µm): the lattice sees the cell lying on the wall,
@@ -43,6 +43,7 @@ from tirbc.fluid.solver import FluidSolver
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
     Scene,
+    build_simulation,
     cell_params,
     coupling_config,
     flow_scaling,
@@ -50,7 +51,6 @@ from tirbc.scenes.base import (
 )
 from tirbc.scenes.params import COMMON, Param, SceneInputError, positive, with_defaults
 from tirbc.scenes.render import Scene2D
-from tirbc.simulation import Simulation
 from tirbc.units import nu_from_tau
 
 UM, NM = 1e-6, 1e-9
@@ -149,7 +149,7 @@ class Detachment(Scene):
         reach = v["bond_reach_um"] * UM + 1e-3 * gap
         rims = np.flatnonzero(ring[:, 1] - ring[:, 1].min() < reach) + s.membrane.start
         if len(rims) < 1:
-            raise SceneInputError("no membrane particle touches the wall")
+            raise SceneInputError(f"--gap-nm={v['gap_nm']}: no membrane particle touches the wall")
         k_b = flow.similarity.stiffness(v["bond_stiffness"])
         stretch = (v["break_nm"] - v["gap_nm"]) * NM
         bonds = [
@@ -164,7 +164,7 @@ class Detachment(Scene):
         ]
         # the drag a membrane particle has in the coupling (set by Simulation) bounds the
         # stiffness an explicit step can take: the wall forces come after the simulation
-        self.sim = Simulation(fluid, cells, units, coupling_config(v))
+        self.sim = build_simulation(v, fluid, cells, units, coupling_config(v))
         membrane = cells.layout.is_membrane.astype(bool)
         gamma = float(cells.drag.to_numpy()[membrane].min())
         limit = gamma / (CONTACT_RELAXATION_STEPS * dt)
@@ -220,6 +220,7 @@ class Detachment(Scene):
         return (self.sim.steps // RAMP_EVERY + 1) * RAMP_EVERY
 
     def before_chunk(self):
+        self._note_breaks()
         mean_lu = self.units.velocity_to_lattice(self.mean_velocity())
         self.sim.fluid.set_body_force(12.0 * self.nu_lu * mean_lu / self.ny**2, 0.0)
 
@@ -234,10 +235,7 @@ class Detachment(Scene):
         up = stretch[parts == self.upstream]
         down = stretch[parts != self.upstream]
         u = self.mean_velocity() / UM
-        if self.first_break is None and not intact.all():
-            self.first_break = u
-        if self.detached is None and not intact.any():
-            self.detached = (u, sim.time_s)
+        self._note_breaks()
         return {
             "step": sim.steps,
             "time_s": sim.time_s,
@@ -253,6 +251,18 @@ class Detachment(Scene):
             "area_ratio": obs.area_m2 / self.rest_area,
             "hydro_force_x_n": float(sim.hydrodynamic_force(0)[0]),
         }
+
+    def _note_breaks(self) -> None:
+        """Record the ramp's velocity when the first and the last bond are found broken (checked
+        every RAMP_EVERY steps, whatever the sampling)."""
+        intact = self.wall.intact()
+        u = self.mean_velocity() / UM
+        if self.first_break is None and not intact.all():
+            self.first_break = u
+        if self.detached is None and not intact.any():
+            self.detached = (u, self.sim.time_s)
+            # free now: keep the membrane half a node off the wall, as in the impact scene
+            self.wall.set_contact_range(0.5 * self.units.dx_m)
 
     def settled(self, log) -> bool:
         return self.detached is not None and self.sim.time_s - self.detached[1] > self.after_s

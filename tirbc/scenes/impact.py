@@ -18,8 +18,9 @@ number is raised to ``--reynolds`` (0.2 by default, physical 7e-3 at 1 mm/s; the
 viscous-dominated; its effect on E is a measured number in the accuracy study, not assumed).
 
 The seed's Fig. 6 cell (Ks = 2.5e5, Av = 10 for all links, paper units) is the default; Figs. 7 and
-8 sweep Av at Ks = 5e5 and Ks at Av = 100 (``scripts/scene_trends.py``). The force scale from paper
-units to newtons is the uncalibrated shear-modulus estimate unless ``--force-scale`` is given.
+8 sweep Av at Ks = 5e5 and Ks at Av = 100 (``scripts/scene_trends.py``). Paper units become
+newtons with the area-modulus reading of the seed's Ks (``AREA_MODULUS_FORCE_SCALE``, uncalibrated)
+unless ``--force-scale`` is given.
 
 Cost of the default run: 12 nodes per diameter, a 36 x 26 lattice, about 6e3 steps (11 ms of
 physical time), 10 s on 2 CPU cores (f64) with 53 frames, plus 10-20 s of compilation on a first
@@ -42,6 +43,7 @@ from tirbc.scenes.base import (
     CELL_DIAMETER_M,
     CELL_THICKNESS_M,
     Scene,
+    build_simulation,
     cell_params,
     coupling_config,
     flow_scaling,
@@ -50,7 +52,6 @@ from tirbc.scenes.base import (
 )
 from tirbc.scenes.params import COMMON, SceneInputError, positive, with_defaults
 from tirbc.scenes.render import Scene2D
-from tirbc.simulation import Simulation
 
 UM = 1e-6
 
@@ -108,6 +109,13 @@ class Impact(Scene):
                 "--coupling=drag: the seed's drag coupling is not stable next to a wall in this "
                 "scene (measured: the cell stopped against the wall (diverged about 2500 steps after contact at the defaults)); use --coupling=momentum_exchange"
             )
+        travel = v["launch_time"] * v["reynolds"] * CELL_DIAMETER_M  # N^2/nu steps at Re nu/N
+        if travel > 0.5 * v["gap_um"] * UM:
+            raise SceneInputError(
+                f"--launch-time={v['launch_time']} at --reynolds={v['reynolds']}: the launch moves "
+                f"the cell {travel / UM:.2f} µm, more than half of --gap-um={v['gap_um']}; lower "
+                "either or widen the gap"
+            )
         if v["width"] * 1.0 < 1.2:
             raise SceneInputError(f"--width={v['width']}: the box must be >= 1.2 cell diameters")
 
@@ -141,7 +149,7 @@ class Impact(Scene):
         self.wall = WallForces(cells, wall_y, Contact(CONTACT_RANGE_NODES * units.dx_m, 1.0))
         self.wall.set_contact_stiffness(0.0)
         coupling = replace(coupling_config(v), window_growth=WINDOW_GROWTH)
-        self.sim = Simulation(fluid, cells, units, coupling, wall_forces=self.wall)
+        self.sim = build_simulation(v, fluid, cells, units, coupling, wall_forces=self.wall)
         self.flow, self.params, self.wall_y, self.speed = flow, params, wall_y, speed
         nu_lu = (v["tau"] - 0.5) / 3
         self.launch_steps = max(1, int(round(v["launch_time"] * n**2 / nu_lu)))

@@ -93,32 +93,43 @@ def write_png(path, image: np.ndarray) -> None:
     atomic_write_bytes(path, iio.imwrite("<bytes>", image, extension=".png"))
 
 
-def assemble_animations(frames: list[Path], gif_path, mp4_path, fps: int) -> dict:
-    """Write an animated GIF and an H.264 MP4 of the PNG ``frames``; returns which were written.
+def assemble_animations(frames: list[Path], gif_path, mp4_path, fps: int):
+    """Write an animated GIF and an H.264 MP4 of the PNG ``frames``.
 
-    The MP4 needs the ffmpeg binary of ``imageio-ffmpeg`` (a dependency of tirbc); frames are the
-    same size, a multiple of 16 pixels (see the renderer), as H.264 players expect.
+    Returns ({"gif": written?, "mp4": written?}, {format: error text} for those that failed);
+    one failing does not stop the other. The MP4 needs the ffmpeg binary of ``imageio-ffmpeg`` (a
+    dependency of tirbc); frames are the same size, a multiple of 16 pixels (see the renderer), as
+    H.264 players expect.
     """
     import imageio.v2 as imageio
     import imageio.v3 as iio
 
     written = {"gif": False, "mp4": False}
+    failures: dict[str, str] = {}
     if not frames:
-        return written
+        return written, failures
     images = [iio.imread(p) for p in frames]
     gif_path, mp4_path = Path(gif_path), Path(mp4_path)
-    gif = iio.imwrite("<bytes>", images, extension=".gif", duration=1000.0 / fps, loop=0)
-    atomic_write_bytes(gif_path, gif)
-    written["gif"] = True
-    tmp = mp4_path.with_name(f".{mp4_path.stem}.tmp.mp4")
-    writer = imageio.get_writer(
-        tmp, fps=fps, codec="libx264", quality=7, macro_block_size=16, ffmpeg_log_level="error"
-    )
     try:
-        for image in images:
-            writer.append_data(image)
+        gif = iio.imwrite("<bytes>", images, extension=".gif", duration=1000.0 / fps, loop=0)
+        atomic_write_bytes(gif_path, gif)
+        written["gif"] = True
+    except Exception as err:
+        failures["gif"] = f"{type(err).__name__}: {err}"
+    tmp = mp4_path.with_name(f".{mp4_path.stem}.tmp.mp4")
+    try:
+        writer = imageio.get_writer(
+            tmp, fps=fps, codec="libx264", quality=7, macro_block_size=16, ffmpeg_log_level="error"
+        )
+        try:
+            for image in images:
+                writer.append_data(image)
+        finally:
+            writer.close()
+        tmp.replace(mp4_path)
+        written["mp4"] = True
+    except Exception as err:
+        failures["mp4"] = f"{type(err).__name__}: {err}"
     finally:
-        writer.close()
-    tmp.replace(mp4_path)
-    written["mp4"] = True
-    return written
+        tmp.unlink(missing_ok=True)
+    return written, failures

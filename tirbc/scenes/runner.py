@@ -5,7 +5,7 @@ before Taichi starts where the check allows), start Taichi, build the scene, wri
 then step in stretches between samples and frames: sample a CSV row, render a frame, report
 progress, stop when the scene says its observable has settled or at ``--max-steps``. However the
 run ends (settled, step limit, divergence, Ctrl-C) the frames so far are assembled into a GIF and
-an MP4 and summary.json says how it ended. Exit codes: 0 done, 1 the run failed, 2 bad input.
+an MP4 and summary.json says how it ended. Exit codes: 0 done, 1 the run failed, 2 bad input, 130 stopped by Ctrl-C.
 """
 
 import logging
@@ -54,6 +54,18 @@ class _Window:
         return self.gui.running
 
 
+def _wrapped_positions(sim, periodic_x: bool) -> np.ndarray:
+    """Particle positions (n, 2) [m] with each cell moved by whole periods into the domain."""
+    pos = sim.cells.positions()
+    if periodic_x:
+        period = sim.fluid.nx * sim.units.dx_m
+        x0 = -0.5 * sim.units.dx_m
+        for s in sim.cells.slices:
+            centre = pos[s.membrane, 0].mean()
+            pos[s.particles, 0] -= np.floor((centre - x0) / period) * period
+    return pos
+
+
 def main(scene_cls, argv=None) -> int:
     prog = f"scenes/{scene_cls.NAME}.py"
     parser = build_parser(prog, scene_cls.__doc__ or "", scene_cls.PARAMS)
@@ -62,7 +74,16 @@ def main(scene_cls, argv=None) -> int:
         values = resolve(scene_cls.PARAMS, args)
         out = Path(values["out"] or Path("results") / scene_cls.NAME)
         values["out"] = str(out)
-        ensure_writable_dir(out)
+        try:
+            ensure_writable_dir(out)
+        except ValueError as err:
+            raise SceneInputError(f"--out={str(out)!r}: {err}") from None
+        if values["frames"] == 0 and values["every"] is None and (values["vtk"] or values["gui"]):
+            flag = "--vtk" if values["vtk"] else "--gui"
+            raise SceneInputError(
+                f"{flag} with --frames=0: VTK files and the window follow the frames; give "
+                "--frames > 0 or --every"
+            )
         if values["vtk"]:
             from tirbc.scenes.vtk import require_meshio
 
@@ -100,8 +121,10 @@ def _run(scene, values: dict, out: Path, args, started: float) -> int:
     write_json(out / "config.json", config)
     frames_dir = out / "frames"
     frames_dir.mkdir(exist_ok=True)
-    for old in frames_dir.glob("frame_*.png"):
-        old.unlink()
+    stale = [*frames_dir.glob("frame_*.png"), *(out / "vtk").glob("*.vtu")]
+    stale += [out / f"{scene.NAME}.{ext}" for ext in ("gif", "mp4")] + [out / "summary.json"]
+    for old in stale:
+        old.unlink(missing_ok=True)
     every = values["every"]
     if every is None and values["frames"] > 0:
         expected = scene.expected_steps
@@ -134,20 +157,19 @@ def _run(scene, values: dict, out: Path, args, started: float) -> int:
         frames.append(path)
         last_frame_step = sim.steps
         if vtk is not None:
-            lay = sim.cells.layout
             u = sim.velocity() * (sim.units.dx_m / sim.units.dt_s)
-            vtk.write(
-                u, sim.covered_mask(), sim.cells.positions(), sim.cells.velocities(), lay.links
-            )
+            positions = _wrapped_positions(sim, scene.view.periodic_x)
+            links = sim.cells.layout.links
+            vtk.write(u, sim.covered_mask(), positions, sim.cells.velocities(), links)
         if window is not None:
             return window.show(image)
         return True
 
     status, message = "max_steps", ""
-    row = scene.sample()
-    series.append(row)
-    frame(row)
     try:
+        row = scene.sample()
+        series.append(row)
+        frame(row)
         while sim.steps < max_steps:
             scene.before_chunk()
             if sim.steps >= max_steps:
@@ -182,19 +204,32 @@ def _run(scene, values: dict, out: Path, args, started: float) -> int:
         log.exception("the run failed")
         status, message = "failed", f"{type(err).__name__}: {err}"
     progress.close()
-    series.flush()
-    if status in ("max_steps", "settled") and renderer is not None:
-        frame(series.rows[-1])
-    outputs = {"csv": "series.csv", "config": "config.json", "frames": len(frames)}
+    notes = [message] if message else []
+    outputs = {"csv": "series.csv", "config": "config.json"}
     try:
-        written = assemble_animations(
+        if series.rows:
+            series.flush()
+        if status in ("max_steps", "settled") and renderer is not None and series.rows:
+            frame(series.rows[-1])
+        written, failures = assemble_animations(
             frames, out / f"{scene.NAME}.gif", out / f"{scene.NAME}.mp4", values["fps"]
         )
         outputs.update({k: f"{scene.NAME}.{k}" for k, ok in written.items() if ok})
-    except Exception as err:  # an animation must not cost the results already computed
-        message += f"; animations failed: {err}"
+        notes += [f"{k} not written: {e}" for k, e in failures.items()]
+    except KeyboardInterrupt:
+        status = "interrupted"
+        notes.append("stopped by the user (Ctrl-C) while finishing the outputs")
+    except Exception as err:  # the summary must still say how the run ended
+        notes.append(f"finishing the outputs failed: {type(err).__name__}: {err}")
+    outputs["frames"] = len(frames)
+    message = "; ".join(notes)
     if vtk is not None:
         outputs["vtk_files"] = vtk.count
+    try:
+        result = scene.summary(series) if series.rows else {}
+    except Exception as err:
+        result = {}
+        message += f"; the summary of the observables failed: {type(err).__name__}: {err}"
     summary = {
         "scene": scene.NAME,
         "status": status,
@@ -203,7 +238,7 @@ def _run(scene, values: dict, out: Path, args, started: float) -> int:
         "time_s": sim.time_s,
         "wall_time_s": time.perf_counter() - started,
         "outputs": outputs,
-        **scene.summary(series),
+        **result,
     }
     write_json(out / "summary.json", summary)
     print(
