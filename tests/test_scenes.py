@@ -202,3 +202,24 @@ def test_impact_E_max_moves_towards_1_as_the_cell_stiffens(tmp_path, sweep):
     for (_, max_a, noise_a), (_, max_b, noise_b) in zip(runs, runs[1:], strict=False):
         floor = 2 * max(noise_a, noise_b)
         assert (max_a - 1) - (max_b - 1) > floor, runs
+
+
+def test_a_run_that_breaks_exits_1_and_keeps_what_it_wrote(tmp_path):
+    """A cell 1e7 times too soft for its drive collapses soon after the launch; the run must stop
+    with exit 1 and a message naming the step and a node, and leave its frames, animations, CSV
+    and a summary that says it diverged."""
+    out = tmp_path / "broken"
+    result = run_scene(
+        "impact", "--resolution", "10", "--force-scale", "1e-24", "--every", "50",
+        "--image-width", "320", "--quiet", "--out", str(out),
+    )  # fmt: skip
+    assert result.returncode == 1, result.stderr[-2000:]
+    assert "step" in result.stderr and "node" in result.stderr
+    assert "Traceback" not in result.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "diverged" and summary["steps"] > 0
+    frames = sorted((out / "frames").glob("frame_*.png"))
+    assert len(frames) == summary["outputs"]["frames"] > 1
+    assert (out / "impact.gif").stat().st_size > 0 and (out / "impact.mp4").stat().st_size > 0
+    with open(out / "series.csv") as fh:
+        assert len(list(csv.reader(fh))) > 2
