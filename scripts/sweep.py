@@ -17,23 +17,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tirbc.batch import SCENES, Case, run_sweep  # noqa: E402
-
-
-def _value(text: str):
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return {"true": True, "false": False}.get(text.lower(), text)
+from tirbc.batch import SCENES, Case, parse_value, run_sweep  # noqa: E402
 
 
 def _pair(text: str, option: str):
     name, sep, values = text.partition("=")
     if not sep or not name or not values:
         raise SystemExit(f"sweep: error: {option} {text!r}: expected name=value[,value...]")
-    return name.replace("-", "_"), [_value(v) for v in values.split(",")]
+    return name.replace("-", "_"), [parse_value(v) for v in values.split(",")]
 
 
 def main(argv=None) -> int:

@@ -71,6 +71,16 @@ class Case:
         return args
 
 
+def parse_value(text: str):
+    """A command-line value: int, float, true/false, or the text itself."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return {"true": True, "false": False}.get(text.lower(), text)
+
+
 def case_dir(root, case: Case) -> Path:
     return Path(root) / f"{case.scene}_{case.key}"
 

@@ -1,0 +1,236 @@
+"""Regenerate the seed's Figs. 7, 8, 11 and Table 1 with the scenes, each as a CSV and a PNG, and
+print as the last line one JSON object with the numbers.
+
+    python scripts/reproduce.py --table1     # u_p,max of the seven cells; bond stiffness fitted on row "0"
+    python scripts/reproduce.py --fig7       # impact E_max, E_min against Av at Ks = 5e5
+    python scripts/reproduce.py --fig8       # impact E_max, E_min against Ks at Av = 100
+    python scripts/reproduce.py --fig11      # channel DI against the mean flow velocity
+    python scripts/reproduce.py --all [--workers 2] [--scheduler tcp://host:8786]
+
+Runs go through the resumable sweep runner (tirbc.batch) into <out>/runs/: run again, a
+finished case is not recomputed. Cost on 2 cores: Table 1 about 4 minutes, Figs. 7 and 8 under a
+minute each, Fig. 11 about 4 minutes.
+
+Table 1 and its calibration. The seed leaves the bonds open; u_p,max of a cell held by bonds that
+break at a fixed stretch grows in proportion to their stiffness k_b. k_b is fitted on row "0" alone
+(one run at the scene's default, k_b scaled by 42.3 / u_p,max, one run to check) and the six other
+rows are predictions at that k_b. The force scale stays the scenes' default: one number cannot fix
+two constants, and u_p,max hardly depends on it (the cell is rigid next to its bonds).
+"""
+
+import argparse
+import csv
+import io
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from tirbc.batch import Case, run_sweep  # noqa: E402
+from tirbc.io_utils import atomic_save_figure, atomic_write_text, ensure_writable_dir  # noqa: E402
+
+TABLE1 = (
+    # case, Ks_mem, Ks_cyt, Av_mem, Av_cyt, u_p_max [µm/s] (the seed's Table 1)
+    ("+10%", 1.74e6, 1.58e5, 57.9, 12.4, 44.5),
+    ("+5%", 1.66e6, 2.50e5, 55.2, 11.9, 43.4),
+    ("0", 1.58e6, 2.38e5, 52.6, 11.3, 42.3),
+    ("-5%", 1.50e6, 2.26e5, 50.0, 10.7, 41.3),
+    ("-10%", 1.42e6, 2.14e5, 47.3, 10.2, 40.2),
+    ("elastic", 1.0e6, 1.0e5, 25.0, 5.0, 38.5),
+    ("stiff", 2.0e6, 5.0e5, 100.0, 50.0, 47.8),
+)
+"""The seed's +10% row prints Ks_cyt = 1.58e5, which breaks the +10% pattern (2.62e5); it is run
+as printed, and once more with 2.62e5 as a variant outside the error statistics."""
+PLUS10_CORRECTED = ("+10% (Ks_cyt 2.62e5)", 1.74e6, 2.62e5, 57.9, 12.4, 44.5)
+DEFAULT_BOND_STIFFNESS = 4.6e-5
+"""The detachment scene's default k_b [N/m], the first guess of the fit."""
+FIG7_AV = (5.0, 10.0, 25.0, 50.0, 75.0, 100.0)
+FIG8_KS = (2.5e5, 5e5, 7.5e5, 1e6, 1.5e6, 2e6)
+FIG11_U = (100.0, 250.0, 500.0, 750.0, 1000.0, 1250.0, 1500.0)
+
+
+def cell(ks_mem, ks_cyt, av_mem, av_cyt) -> dict:
+    return {
+        "ks_membrane": ks_mem,
+        "ks_cytosol": ks_cyt,
+        "av_membrane": av_mem,
+        "av_cytosol": av_cyt,
+    }
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(path, buffer.getvalue())
+
+
+def towards_one(values) -> bool:
+    if None in values:
+        return False
+    return all(abs(b - 1) < abs(a - 1) for a, b in zip(values, values[1:], strict=False))
+
+
+def _plot(path, draw):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    draw(ax)
+    fig.tight_layout()
+    atomic_save_figure(fig, path)
+    plt.close(fig)
+
+
+def table1(out: Path, sweep) -> dict:
+    seed_row0 = next(r for r in TABLE1 if r[0] == "0")
+    guess = DEFAULT_BOND_STIFFNESS
+    first = sweep([Case("detachment", {**cell(*seed_row0[1:5]), "bond_stiffness": guess})])[0]
+    fitted = guess * seed_row0[5] / first["u_p_max_um_s"]
+    rows_in = [*TABLE1, PLUS10_CORRECTED]
+    cases = [Case("detachment", {**cell(*r[1:5]), "bond_stiffness": fitted}) for r in rows_in]
+    results = sweep(cases)
+    rows = []
+    for r, s in zip(rows_in, results, strict=True):
+        u = s.get("u_p_max_um_s")
+        rows.append({
+            "case": r[0], "ks_membrane": r[1], "ks_cytosol": r[2], "av_membrane": r[3],
+            "av_cytosol": r[4], "u_p_max_seed_um_s": r[5], "u_p_max_tirbc_um_s": u,
+            "rel_err": None if u is None else (u - r[5]) / r[5],
+            "role": "calibrated" if r[0] == "0" else ("variant" if r is PLUS10_CORRECTED else "predicted"),
+            "status": s.get("status"),
+        })  # fmt: skip
+    write_csv(out / "table1.csv", rows)
+
+    def draw(ax):
+        names = [r["case"].split(" ")[0] + ("*" if r["role"] == "variant" else "") for r in rows]
+        ax.bar(names, [r["u_p_max_tirbc_um_s"] or 0 for r in rows], label="tirbc")
+        ax.plot(names, [r["u_p_max_seed_um_s"] for r in rows], "kD", label="seed, Table 1")
+        ax.set_ylabel("u_p,max [µm/s]")
+        ax.set_title(f"Table 1 (k_b fitted on row 0: {fitted:.3g} N/m)", fontsize=9)
+        ax.tick_params(axis="x", labelsize=7)
+        ax.legend(fontsize=8, loc="lower right")
+
+    _plot(out / "table1.png", draw)
+    predicted = [r for r in rows if r["role"] == "predicted"]
+    errs = [abs(r["rel_err"]) for r in predicted if r["rel_err"] is not None]
+    return {
+        "table1": {
+            "calibrated_on": "0",
+            "bond_stiffness_first_guess_n_m": guess,
+            "u_p_max_at_first_guess_um_s": first["u_p_max_um_s"],
+            "bond_stiffness_fitted_n_m": fitted,
+            "rows": [
+                {k: r[k] for k in ("case", "u_p_max_seed_um_s", "u_p_max_tirbc_um_s", "rel_err", "role")}
+                for r in rows
+            ],
+            "max_rel_err_uncalibrated_rows": max(errs) if len(errs) == len(predicted) else None,
+            "stiff_above_elastic": _u(rows, "stiff") > _u(rows, "elastic"),
+        }
+    }  # fmt: skip
+
+
+def _u(rows, name):
+    return next(r["u_p_max_tirbc_um_s"] or 0 for r in rows if r["case"] == name)
+
+
+def impact_figure(out: Path, sweep, name: str, label: str, values, make) -> dict:
+    results = sweep([Case("impact", make(v)) for v in values])
+    rows = [
+        {label: v, "E_min": s.get("E_min"), "E_max": s.get("E_max"), "status": s.get("status")}
+        for v, s in zip(values, results, strict=True)
+    ]
+    write_csv(out / f"{name}.csv", rows)
+
+    def draw(ax):
+        ax.plot(values, [r["E_max"] for r in rows], "o-", label="E_max")
+        ax.plot(values, [r["E_min"] for r in rows], "s-", label="E_min")
+        ax.axhline(1.0, color="grey", lw=0.8)
+        ax.set_xlabel(f"{label} [paper units]")
+        ax.set_title(f"seed {name[:3].title()}. {name[3:]}: impact at 1000 µm/s", fontsize=9)
+        ax.legend(fontsize=8)
+
+    _plot(out / f"{name}.png", draw)
+    return {
+        name: {
+            label: list(values),
+            "E_min": [r["E_min"] for r in rows],
+            "E_max": [r["E_max"] for r in rows],
+            "E_min_towards_1": towards_one([r["E_min"] for r in rows]),
+            "E_max_towards_1": towards_one([r["E_max"] for r in rows]),
+        }
+    }
+
+
+def fig11(out: Path, sweep) -> dict:
+    row0 = next(r for r in TABLE1 if r[0] == "0")
+    results = sweep([Case("channel", {**cell(*row0[1:5]), "velocity_um_s": u}) for u in FIG11_U])
+    rows = [
+        {"velocity_um_s": u, "DI": s.get("deformation_index"), "status": s.get("status"),
+         "cell_velocity_um_s": s.get("cell_velocity_um_s")}
+        for u, s in zip(FIG11_U, results, strict=True)
+    ]  # fmt: skip
+    write_csv(out / "fig11.csv", rows)
+
+    def draw(ax):
+        ax.plot(FIG11_U, [r["DI"] for r in rows], "o-")
+        ax.set_xlabel("mean flow velocity [µm/s]")
+        ax.set_ylabel("DI = L / D")
+        ax.set_title("seed Fig. 11: channel 9.3 µm, calibrated cell", fontsize=9)
+
+    _plot(out / "fig11.png", draw)
+    di = [r["DI"] for r in rows]
+    return {
+        "fig11": {
+            "velocity_um_s": list(FIG11_U),
+            "DI": di,
+            "DI_rest": 0.3281,
+            "DI_grows_with_velocity": None not in di
+            and di[-1] > di[0] * 1.01
+            and all(b > a * 0.99 for a, b in zip(di, di[1:], strict=False)),
+        }
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    for name in ("table1", "fig7", "fig8", "fig11", "all"):
+        parser.add_argument(f"--{name}", action="store_true")
+    parser.add_argument("--out", default="results/reproduce")
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--scheduler", default=None, help="a Dask distributed scheduler address")
+    a = parser.parse_args(argv)
+    chosen = [n for n in ("table1", "fig7", "fig8", "fig11") if getattr(a, n) or a.all]
+    if not chosen:
+        parser.error("choose --table1, --fig7, --fig8, --fig11 or --all")
+    try:
+        out = ensure_writable_dir(a.out)
+    except ValueError as err:
+        print(f"reproduce: error: {err}", file=sys.stderr)
+        return 2
+
+    def sweep(cases):
+        return run_sweep(cases, out / "runs", workers=a.workers, scheduler=a.scheduler)
+
+    result = {}
+    if "table1" in chosen:
+        result.update(table1(out, sweep))
+    if "fig7" in chosen:
+        result.update(impact_figure(out, sweep, "fig7", "Av", FIG7_AV,
+                                    lambda av: cell(5e5, 5e5, av, av)))  # fmt: skip
+    if "fig8" in chosen:
+        result.update(impact_figure(out, sweep, "fig8", "Ks", FIG8_KS,
+                                    lambda ks: cell(ks, ks, 100.0, 100.0)))  # fmt: skip
+    if "fig11" in chosen:
+        result.update(fig11(out, sweep))
+    atomic_write_text(out / "reproduce.json", json.dumps(result, indent=2) + "\n")
+    print(json.dumps(result[chosen[0]] if len(chosen) == 1 else result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
