@@ -104,7 +104,10 @@ def table1(out: Path, sweep) -> dict:
             "role": "calibrated" if r[0] == "0" else ("variant" if r is PLUS10_CORRECTED else "predicted"),
             "status": s.get("status"),
         })  # fmt: skip
-    write_csv(out / "table1.csv", rows)
+    table = [r for r in rows if r["role"] != "variant"]
+    variants = [r for r in rows if r["role"] == "variant"]
+    write_csv(out / "table1.csv", table)
+    write_csv(out / "table1_variants.csv", variants)
 
     def draw(ax):
         names = [r["case"].split(" ")[0] + ("*" if r["role"] == "variant" else "") for r in rows]
@@ -126,7 +129,11 @@ def table1(out: Path, sweep) -> dict:
             "bond_stiffness_fitted_n_m": fitted,
             "rows": [
                 {k: r[k] for k in ("case", "u_p_max_seed_um_s", "u_p_max_tirbc_um_s", "rel_err", "role")}
-                for r in rows
+                for r in table
+            ],
+            "variants": [
+                {k: r[k] for k in ("case", "u_p_max_seed_um_s", "u_p_max_tirbc_um_s", "rel_err")}
+                for r in variants
             ],
             "max_rel_err_uncalibrated_rows": max(errs) if len(errs) == len(predicted) else None,
             "stiff_above_elastic": _u(rows, "stiff") > _u(rows, "elastic"),
