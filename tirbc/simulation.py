@@ -98,10 +98,9 @@ class Simulation:
             raise RuntimeError("Taichi is not started: call tirbc.runtime.init(...) first")
         coupling = CouplingConfig() if coupling is None else coupling
         self.fluid, self.cells, self.units, self.coupling = fluid, cells, units, coupling
-        if wall_forces is not None and wall_forces.cells is not cells:
-            raise ValueError("wall_forces: built for another cell model")
-        self.wall_forces = wall_forces
-        self.has_wall_forces = wall_forces is not None
+        self.wall_forces, self.has_wall_forces, self.steps = None, False, 0
+        if wall_forces is not None:
+            self.attach_wall_forces(wall_forces)
         cell_dt = cells.dynamics.dt_s
         want = units.dt_s / coupling.cell_substeps
         if abs(cell_dt - want) > DT_RELATIVE_TOLERANCE * want:

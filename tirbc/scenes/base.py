@@ -13,8 +13,11 @@ import numpy as np
 from tirbc.cell.geometry import EvansFung
 from tirbc.cell.params import AREA_MODULUS_FORCE_SCALE, CellParams, scaled_for_similarity
 from tirbc.coupling import CellForce, CouplingConfig
+from tirbc.fluid.boundaries import Axis, Periodic, Side, Wall
+from tirbc.fluid.config import FluidConfig
+from tirbc.fluid.solver import FluidSolver
 from tirbc.scenes.params import SceneInputError
-from tirbc.scenes.render import FrameState
+from tirbc.scenes.render import FrameState, Scene2D
 from tirbc.units import FlowScaling, PaperUnits, nu_from_tau, similar_flow
 
 CELL_DIAMETER_M = 2 * EvansFung().radius_m
@@ -60,6 +63,59 @@ def cell_params(values: dict, flow: FlowScaling) -> CellParams:
         paper_units=units,
     )
     return scaled_for_similarity(params, flow.similarity)
+
+
+def refuse_drag_next_to_wall(values: dict, measured: str) -> None:
+    """SceneInputError for ``--coupling=drag`` in a scene with a cell at a wall, where the seed's
+    drag coupling was measured unstable (``measured`` says how)."""
+    if values["coupling"] == "drag":
+        raise SceneInputError(
+            "--coupling=drag: the seed's drag coupling is not stable next to a wall in this scene "
+            f"(measured: {measured}); use --coupling=momentum_exchange"
+        )
+
+
+def walled_channel(values: dict, nx: int, ny: int, body_force=None) -> FluidSolver:
+    """The scenes' lattice: periodic along x, half-way walls at the bottom and the top, the
+    scene's tau; ``body_force`` (lattice units) turns Guo forcing on."""
+    return FluidSolver(
+        FluidConfig(
+            nx=nx,
+            ny=ny,
+            tau=values["tau"],
+            boundaries=(Periodic(Axis.X), Wall(Side.BOTTOM), Wall(Side.TOP)),
+            **({} if body_force is None else {"body_force": body_force}),
+        )
+    )
+
+
+def poiseuille_body_force(nu_lu: float, mean_lu: float, ny: int) -> float:
+    """Body force (lattice units) of plane Poiseuille flow with mean velocity ``mean_lu`` between
+    half-way walls ``ny`` nodes apart: mean = g W^2 / (12 nu)."""
+    return 12.0 * nu_lu * mean_lu / ny**2
+
+
+def walled_view(values: dict, nx: int, ny: int, dx_m: float, scale: float, title: str):
+    """The frames' Scene2D of a walled_channel: ``scale`` is the colour-scale maximum of the
+    chosen field (µm/s for speed, 1/s for vorticity)."""
+    return Scene2D(
+        nx=nx,
+        ny=ny,
+        dx_m=dx_m,
+        walls=("bottom", "top"),
+        periodic_x=True,
+        field=values["field"],
+        scale=scale,
+        title=title,
+    )
+
+
+PAPER_CONSTANTS = ("ks_membrane", "av_membrane", "ks_cytosol", "av_cytosol")
+
+
+def cell_summary(values: dict) -> dict:
+    """The cell's constants in paper units, for summary.json (comparable with the seed)."""
+    return {f"{name}_paper": values[name] for name in PAPER_CONSTANTS}
 
 
 def coupling_config(values: dict) -> CouplingConfig:

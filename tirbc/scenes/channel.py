@@ -34,21 +34,21 @@ import numpy as np
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement
 from tirbc.cell.params import Dynamics
-from tirbc.fluid.boundaries import Axis, Periodic, Side, Wall
-from tirbc.fluid.config import FluidConfig
-from tirbc.fluid.solver import FluidSolver
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
     Scene,
     build_simulation,
     cell_params,
+    cell_summary,
     coupling_config,
     flow_scaling,
     lattice_summary,
+    poiseuille_body_force,
     range_over,
+    walled_channel,
+    walled_view,
 )
 from tirbc.scenes.params import COMMON, SceneInputError, positive, with_defaults
-from tirbc.scenes.render import Scene2D
 from tirbc.units import nu_from_tau
 
 UM = 1e-6
@@ -110,16 +110,8 @@ class Channel(Scene):
         nx = max(int(math.ceil(v["length"] * n)), 8)
         nu = nu_from_tau(v["tau"])
         mean_lu = units.velocity_to_lattice(speed)
-        g = 12.0 * nu * mean_lu / ny**2  # plane Poiseuille: mean = g W^2 / (12 nu)
-        fluid = FluidSolver(
-            FluidConfig(
-                nx=nx,
-                ny=ny,
-                tau=v["tau"],
-                boundaries=(Periodic(Axis.X), Wall(Side.BOTTOM), Wall(Side.TOP)),
-                body_force=(g, 0.0),
-            )
-        )
+        g = poiseuille_body_force(nu, mean_lu, ny)
+        fluid = walled_channel(v, nx, ny, body_force=(g, 0.0))
         u = np.zeros((nx, ny, 2))
         y = np.arange(ny) + 0.5
         u[:, :, 0] = 6.0 * mean_lu * y * (ny - y) / ny**2
@@ -138,16 +130,8 @@ class Channel(Scene):
             self.max_steps, int(development + 2 * self.settle_window_s / units.dt_s)
         )
         self.sample_every = max(1, self.expected_steps // 400)
-        self.view = Scene2D(
-            nx=nx,
-            ny=ny,
-            dx_m=dx,
-            walls=("bottom", "top"),
-            periodic_x=True,
-            field=v["field"],
-            scale=1.6 * v["velocity_um_s"] if v["field"] == "speed" else 8 * speed / (ny * dx),
-            title="channel",
-        )
+        scale = 1.6 * v["velocity_um_s"] if v["field"] == "speed" else 8 * speed / (ny * dx)
+        self.view = walled_view(v, nx, ny, dx, scale, "channel")
         self.derived = {
             **lattice_summary(flow, nx, ny),
             "body_force_lu": g,
@@ -201,10 +185,7 @@ class Channel(Scene):
             "cell_velocity_um_s": float(np.mean(log.column("velocity_x_um_s")[window])),
             "mean_flow_velocity_um_s": self.values["velocity_um_s"],
             "area_ratio": last["area_ratio"],
-            "ks_membrane_paper": self.values["ks_membrane"],
-            "av_membrane_paper": self.values["av_membrane"],
-            "ks_cytosol_paper": self.values["ks_cytosol"],
-            "av_cytosol_paper": self.values["av_cytosol"],
+            **cell_summary(self.values),
         }
 
 

@@ -37,20 +37,21 @@ from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement
 from tirbc.cell.params import Dynamics
 from tirbc.cell.wall import Bond, Contact, WallForces
-from tirbc.fluid.boundaries import Axis, Periodic, Side, Wall
-from tirbc.fluid.config import FluidConfig
-from tirbc.fluid.solver import FluidSolver
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
     Scene,
     build_simulation,
     cell_params,
+    cell_summary,
     coupling_config,
     flow_scaling,
     lattice_summary,
+    poiseuille_body_force,
+    refuse_drag_next_to_wall,
+    walled_channel,
+    walled_view,
 )
 from tirbc.scenes.params import COMMON, Param, SceneInputError, positive, with_defaults
-from tirbc.scenes.render import Scene2D
 from tirbc.units import nu_from_tau
 
 UM, NM = 1e-6, 1e-9
@@ -98,11 +99,7 @@ class Detachment(Scene):
 
     @classmethod
     def check(cls, v):
-        if v["coupling"] == "drag":
-            raise SceneInputError(
-                "--coupling=drag: the seed's drag coupling is not stable next to a wall in this "
-                "scene (measured: the bonded cell on the wall (the fluid diverged within 400 steps at the defaults)); use --coupling=momentum_exchange"
-            )
+        refuse_drag_next_to_wall(v, "the fluid diverged within 400 steps at the defaults")
         if v["break_nm"] <= v["gap_nm"]:
             raise SceneInputError(
                 f"--break-nm={v['break_nm']}: must exceed --gap-nm={v['gap_nm']} (a bond must "
@@ -125,15 +122,7 @@ class Detachment(Scene):
         nx = max(int(math.ceil(v["length"] * n)), 8)
         self.nu_lu = nu_from_tau(v["tau"])
         self.ny = ny
-        fluid = FluidSolver(
-            FluidConfig(
-                nx=nx,
-                ny=ny,
-                tau=v["tau"],
-                boundaries=(Periodic(Axis.X), Wall(Side.BOTTOM), Wall(Side.TOP)),
-                body_force=(1e-30, 0.0),
-            )
-        )
+        fluid = walled_channel(v, nx, ny, body_force=(1e-30, 0.0))  # ramped before each chunk
         wall_y = -0.5 * dx
         cells = CellModel.from_cells(
             params, [Placement(center_m=(0.35 * nx * dx, 0.5 * ny * dx))], Dynamics(dt_s=dt)
@@ -188,16 +177,8 @@ class Detachment(Scene):
         self.first_break = None
         self.detached = None
         self.upstream = int(rims[np.argmin(pos[rims, 0])])
-        self.view = Scene2D(
-            nx=nx,
-            ny=ny,
-            dx_m=dx,
-            walls=("bottom", "top"),
-            periodic_x=True,
-            field=v["field"],
-            scale=1.6 * v["velocity_ref"] if v["field"] == "speed" else 8 * ref / (ny * dx),
-            title="detachment",
-        )
+        scale = 1.6 * v["velocity_ref"] if v["field"] == "speed" else 8 * ref / (ny * dx)
+        self.view = walled_view(v, nx, ny, dx, scale, "detachment")
         self.derived = {
             **lattice_summary(flow, nx, ny),
             "bonds": len(bonds),
@@ -222,7 +203,7 @@ class Detachment(Scene):
     def before_chunk(self):
         self._note_breaks()
         mean_lu = self.units.velocity_to_lattice(self.mean_velocity())
-        self.sim.fluid.set_body_force(12.0 * self.nu_lu * mean_lu / self.ny**2, 0.0)
+        self.sim.fluid.set_body_force(poiseuille_body_force(self.nu_lu, mean_lu, self.ny), 0.0)
 
     def sample(self) -> dict:
         sim = self.sim
@@ -278,10 +259,7 @@ class Detachment(Scene):
             "bonds": self.wall.n_bonds,
             "bond_stiffness_n_m": self.values["bond_stiffness"],
             "ramp_um_s_per_ms": self.values["ramp"],
-            "ks_membrane_paper": self.values["ks_membrane"],
-            "av_membrane_paper": self.values["av_membrane"],
-            "ks_cytosol_paper": self.values["ks_cytosol"],
-            "av_cytosol_paper": self.values["av_cytosol"],
+            **cell_summary(self.values),
         }
 
 

@@ -36,22 +36,22 @@ from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement
 from tirbc.cell.params import Dynamics
 from tirbc.cell.wall import Contact, WallForces
-from tirbc.fluid.boundaries import Axis, Periodic, Side, Wall
-from tirbc.fluid.config import FluidConfig
-from tirbc.fluid.solver import FluidSolver
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
     CELL_THICKNESS_M,
     Scene,
     build_simulation,
     cell_params,
+    cell_summary,
     coupling_config,
     flow_scaling,
     lattice_summary,
     range_over,
+    refuse_drag_next_to_wall,
+    walled_channel,
+    walled_view,
 )
 from tirbc.scenes.params import COMMON, SceneInputError, positive, with_defaults
-from tirbc.scenes.render import Scene2D
 
 UM = 1e-6
 
@@ -104,11 +104,7 @@ class Impact(Scene):
 
     @classmethod
     def check(cls, v):
-        if v["coupling"] == "drag":
-            raise SceneInputError(
-                "--coupling=drag: the seed's drag coupling is not stable next to a wall in this "
-                "scene (measured: the cell stopped against the wall (diverged about 2500 steps after contact at the defaults)); use --coupling=momentum_exchange"
-            )
+        refuse_drag_next_to_wall(v, "diverged about 2500 steps after contact at the defaults")
         travel = v["launch_time"] * v["reynolds"] * CELL_DIAMETER_M  # N^2/nu steps at Re nu/N
         if travel > 0.5 * v["gap_um"] * UM:
             raise SceneInputError(
@@ -131,14 +127,7 @@ class Impact(Scene):
         height_m = v["gap_um"] * UM + CELL_THICKNESS_M + v["headroom"] * CELL_DIAMETER_M
         ny = int(math.ceil(height_m / dx))
         wall_y = -0.5 * dx
-        fluid = FluidSolver(
-            FluidConfig(
-                nx=nx,
-                ny=ny,
-                tau=v["tau"],
-                boundaries=(Periodic(Axis.X), Wall(Side.BOTTOM), Wall(Side.TOP)),
-            )
-        )
+        fluid = walled_channel(v, nx, ny)
         center = (0.5 * (nx - 1) * dx, wall_y + v["gap_um"] * UM + 0.5 * CELL_THICKNESS_M)
         cells = CellModel.from_cells(
             params, [Placement(center_m=center)], Dynamics(dt_s=units.dt_s)
@@ -162,16 +151,8 @@ class Impact(Scene):
             self.launch_steps + int((6 * approach + 4 * tau_cell) / units.dt_s),
         )
         self.sample_every = max(1, self.expected_steps // 400)
-        self.view = Scene2D(
-            nx=nx,
-            ny=ny,
-            dx_m=dx,
-            walls=("bottom", "top"),
-            periodic_x=True,
-            field=v["field"],
-            scale=1.5 * v["speed_um_s"] if v["field"] == "speed" else 4 * speed / CELL_DIAMETER_M,
-            title="impact",
-        )
+        scale = 1.5 * v["speed_um_s"] if v["field"] == "speed" else 4 * speed / CELL_DIAMETER_M
+        self.view = walled_view(v, nx, ny, dx, scale, "impact")
         self.released_at = None
         self.contact_at = None
         self.drive_n = 0.0
@@ -280,10 +261,7 @@ class Impact(Scene):
             "impact_speed_um_s": self.values["speed_um_s"],
             "drive_n": self.drive_n,
             "contact_time_s": self.contact_at,
-            "ks_membrane_paper": self.values["ks_membrane"],
-            "av_membrane_paper": self.values["av_membrane"],
-            "ks_cytosol_paper": self.values["ks_cytosol"],
-            "av_cytosol_paper": self.values["av_cytosol"],
+            **cell_summary(self.values),
         }
 
 
