@@ -157,10 +157,10 @@ def test_a_cell_outside_the_channel_is_refused_before_any_step():
 
 def test_a_cell_pushed_into_the_wall_stops_with_a_coupling_error():
     sim = in_channel(peak_velocity_lu=0.0)
-    speed = 0.2 * sim.units.dx_m / sim.units.dt_s
+    speed = 0.05 * sim.units.dx_m / sim.units.dt_s
     sim.cells.hold(0, (0.0, -speed))
     with pytest.raises(CouplingError, match="wall line"):
-        sim.run(200, check_every=10)
+        sim.run(800, check_every=10)
 
 
 def test_mismatched_time_steps_are_refused():

@@ -15,7 +15,10 @@ from pathlib import Path
 
 import imageio.v2 as imageio
 import imageio.v3 as iio
+import numpy as np
 import pytest
+
+from tirbc import checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -223,3 +226,12 @@ def test_a_run_that_breaks_exits_1_and_keeps_what_it_wrote(tmp_path):
     assert (out / "impact.gif").stat().st_size > 0 and (out / "impact.mp4").stat().st_size > 0
     with open(out / "series.csv") as fh:
         assert len(list(csv.reader(fh))) > 2
+    report = summary["report"]
+    assert report["step"] > 0 and len(report["location"]) == 2 and report["reason"]
+    # the last state that passed the health check, before the failure, loadable and sound
+    assert report["last_good_state"] == "last_good.npz"
+    good = checkpoint.read(out / "last_good.npz")
+    assert 0 < report["last_good_step"] < report["step"]
+    for buffer in ("fluid/f.0", "fluid/f.1"):
+        assert np.all(np.isfinite(good[buffer])) and np.all(good[buffer].sum(axis=2) > 0)
+    assert np.all(np.isfinite(good["cells/position"]))

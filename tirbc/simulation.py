@@ -34,6 +34,7 @@ from tirbc.coupling.membrane import MembraneBoundary
 from tirbc.fluid.boundaries import Outlet, PressureOutlet, VelocityInlet
 from tirbc.fluid.diagnostics import run_checked
 from tirbc.fluid.solver import FluidSolver
+from tirbc.fluid.stability import ALWAYS_STABLE_SPEED, max_stable_speed
 from tirbc.units import LatticeUnits
 
 RELAXATION_FACTOR = 2.0
@@ -43,8 +44,38 @@ as a multiple of the lattice's immediate response to a moving membrane (stable a
 RESTORE_MASS_EVERY = 100
 """Steps between two restorations of the fluid's mass (closed domains, see restore_mass)."""
 
+MAX_LINK_STRAIN = 1.0
+"""A link stretched to twice its rest length, or shrunk to nothing, stops the run (red-cell links
+stay below 0.5 in the scenes); beyond it the network has folded or torn."""
+
+MEMBRANE_PEAK_FACTOR = 1.1
+"""Peak fluid speed next to a moving membrane over the membrane's speed (1.05-1.09 measured for a
+rigidly translated cell, scripts/stability_maps.py): the membrane's speed limit is the BGK linear
+bound at tau divided by this."""
+
 DT_RELATIVE_TOLERANCE = 1e-9
 """How closely the cell time step must equal the lattice time step / cell_substeps."""
+
+
+def membrane_speed_limit(tau: float) -> float:
+    """Fastest stable membrane speed [nodes per step]: the BGK linear bound at ``tau`` over
+    MEMBRANE_PEAK_FACTOR, and never more than one node per step (the moving boundary's own
+    limit: a node may change sides at most once a step)."""
+    return min(1.0, max_stable_speed(float(tau)) / MEMBRANE_PEAK_FACTOR)
+
+
+def particle_owner(cells, particle: int) -> int:
+    """Index of the cell that particle ``particle`` belongs to."""
+    return next(
+        c
+        for c, s in enumerate(cells.slices)
+        if particle in range(s.particles.start, s.particles.stop)
+    )
+
+
+def link_owner(cells, link: int) -> int:
+    """Index of the cell that link ``link`` belongs to."""
+    return next(c for c, s in enumerate(cells.slices) if link in range(s.links.start, s.links.stop))
 
 
 class CouplingError(RuntimeError):
@@ -249,12 +280,53 @@ class Simulation:
         return added
 
     def check_health(self) -> None:
-        """Raise DivergenceError (fluid) or CouplingError (cells and lattice) if broken."""
+        """Raise DivergenceError (fluid: NaN, density <= 0, speed beyond the BGK bound) or
+        CouplingError (cells and lattice no longer fit, a link strain beyond MAX_LINK_STRAIN, a
+        membrane faster than :func:`membrane_speed_limit`) if the state is broken."""
         self.fluid.check_health()
         errors = self.boundary.errors()
         if errors:
             text, count, (cell, x, y) = errors[0]
             raise CouplingError(self.steps, cell, (x, y), text, count)
+        self._check_cells()
+
+    def _check_cells(self) -> None:
+        cells = self.cells
+        pos = cells.positions()
+        strain = cells.link_strains()
+        bad = ~(np.abs(strain) < MAX_LINK_STRAIN)  # NaN counts as bad
+        if bad.any():
+            link = int(
+                np.flatnonzero(bad)[np.argmax(np.nan_to_num(np.abs(strain[bad]), nan=np.inf))]
+            )
+            self._cell_failure(
+                link_owner(cells, link),
+                cells.layout.links[link][0],
+                pos,
+                f"link {link} has strain {strain[link]:.3g}, beyond +-{MAX_LINK_STRAIN} (the cell "
+                "folded or tore: lower the driving, raise the link stiffness or the resolution)",
+                int(bad.sum()),
+            )
+        membrane = cells.layout.is_membrane.astype(bool)
+        speed = np.linalg.norm(cells.velocities(), axis=1) * self.units.dt_s / self.units.dx_m
+        speed = np.where(membrane, np.nan_to_num(speed, nan=np.inf), 0.0)
+        i = int(np.argmax(speed))
+        if speed[i] > ALWAYS_STABLE_SPEED / MEMBRANE_PEAK_FACTOR:
+            limit = membrane_speed_limit(self.fluid.config.tau)
+            if speed[i] > limit:
+                self._cell_failure(
+                    particle_owner(cells, i),
+                    i,
+                    pos,
+                    f"membrane particle {i} moves {speed[i]:.3g} nodes per step, beyond the "
+                    f"moving-boundary limit {limit:.3g} at tau={self.fluid.config.tau} "
+                    "(docs/accuracy.md; lower the lattice velocity)",
+                    int((speed > limit).sum()),
+                )
+
+    def _cell_failure(self, cell: int, particle: int, pos, reason: str, count: int):
+        x, y = (int(round(c / self.units.dx_m)) for c in np.nan_to_num(pos[particle]))
+        raise CouplingError(self.steps, cell, (x, y), reason, count)
 
     # ------------------------------------------------------------------ observables
     @property

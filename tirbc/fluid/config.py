@@ -20,6 +20,7 @@ from tirbc.fluid.boundaries import (
     VelocityInlet,
     Wall,
 )
+from tirbc.fluid.stability import check_flow_speed
 from tirbc.units import CS2, MAX_MACH, check_mach, check_tau, nu_from_tau
 
 MIN_NODES = 3
@@ -40,6 +41,8 @@ class FluidConfig:
         initial_velocity: (ux, uy) everywhere at start.
         force_field: allocate a per-node force density field (for coupling to cells).
         max_mach: refusal limit on |u|/cs for prescribed and estimated velocities.
+        check_stability: also refuse prescribed velocities beyond the BGK linear stability bound
+            at this tau (:mod:`tirbc.fluid.stability`); switch off only to demonstrate the bound.
     """
 
     nx: int
@@ -51,6 +54,7 @@ class FluidConfig:
     initial_velocity: tuple[float, float] = (0.0, 0.0)
     force_field: bool = False
     max_mach: float = MAX_MACH
+    check_stability: bool = True
 
     def __post_init__(self):
         for name in ("nx", "ny"):
@@ -68,7 +72,7 @@ class FluidConfig:
         if not (self.initial_density > 0 and math.isfinite(self.initial_density)):
             raise ValueError(f"initial_density={self.initial_density!r}: must be finite and > 0")
         speed = math.hypot(*self.initial_velocity)
-        check_mach(speed, "initial_velocity", self.max_mach)
+        self._check_speed(speed, "initial_velocity")
         self._check_boundaries()
         self._check_body_force()
 
@@ -86,6 +90,11 @@ class FluidConfig:
 
     def obstacles(self) -> tuple[Obstacle, ...]:
         return tuple(b for b in self.boundaries if isinstance(b, Obstacle))
+
+    def _check_speed(self, speed: float, name: str) -> None:
+        check_mach(speed, name, self.max_mach)
+        if self.check_stability:
+            check_flow_speed(self.tau, speed, name)
 
     def _check_boundaries(self):
         sides: dict[Side, Boundary] = {}
@@ -123,14 +132,14 @@ class FluidConfig:
                 )
         for side, b in sides.items():
             if isinstance(b, MovingWall):
-                check_mach(b.velocity, f"MovingWall({side.value}).velocity", self.max_mach)
+                self._check_speed(b.velocity, f"MovingWall({side.value}).velocity")
             if isinstance(b, VelocityInlet):
                 peak = (
                     1.5 * abs(b.velocity)
                     if b.profile is InletProfile.PARABOLIC
                     else abs(b.velocity)
                 )
-                check_mach(peak, f"VelocityInlet({side.value}) peak velocity", self.max_mach)
+                self._check_speed(peak, f"VelocityInlet({side.value}) peak velocity")
                 if b.profile is InletProfile.PARABOLIC:
                     other = (Side.BOTTOM, Side.TOP) if side.axis == 0 else (Side.LEFT, Side.RIGHT)
                     if not all(isinstance(sides.get(s), Wall | MovingWall) for s in other):
@@ -182,6 +191,8 @@ class FluidConfig:
                         f"{peak:.3g} (Mach {peak / math.sqrt(CS2):.3g}), above max_mach={self.max_mach}; "
                         f"use a force below {self.max_mach * math.sqrt(CS2) * 8 * self.viscosity / height**2:.3g}"
                     )
+                if self.check_stability:
+                    check_flow_speed(self.tau, peak, f"body_force={self.body_force}: channel peak")
 
 
 def _pair(name: str, value) -> tuple[float, float]:

@@ -51,6 +51,7 @@ from tirbc.fluid.rasterize import (
     rasterize,
     side_owner,
 )
+from tirbc.fluid.stability import ALWAYS_STABLE_SPEED, max_stable_speed
 from tirbc.units import CS
 
 RHO0 = 1.0
@@ -265,7 +266,9 @@ class FluidSolver:
 
     # ------------------------------------------------------------------ diagnostics
     def check_health(self) -> None:
-        """Raise :class:`DivergenceError` naming the step, node and reason if the state is broken."""
+        """Raise :class:`DivergenceError` naming the step, node and reason if the state is broken:
+        a NaN or infinite population, a density <= 0, or (with ``config.check_stability``) a
+        speed beyond the BGK linear stability bound at tau (:mod:`tirbc.fluid.stability`)."""
         self._check(self.f[self.cur])
         count, first = self._health.to_numpy()
         if count:
@@ -282,6 +285,21 @@ class FluidSolver:
                     "raise tau, lower the lattice velocity or the forcing"
                 ),
             )
+        speed = self.max_mach() * CS
+        if speed > ALWAYS_STABLE_SPEED and self.config.check_stability:
+            bound = max_stable_speed(float(self.config.tau))
+            if speed > bound:
+                u = np.linalg.norm(self.velocity(), axis=2)
+                x, y = np.unravel_index(int(np.argmax(u)), u.shape)
+                raise DivergenceError(
+                    step=self.time,
+                    location=(int(x), int(y)),
+                    reason=(
+                        f"the speed {speed:.3g} (Mach {speed / CS:.3g}) is beyond the BGK linear "
+                        f"stability bound {bound:.3g} at tau={self.config.tau}"
+                    ),
+                    hint="lower the lattice velocity or the forcing, or raise tau",
+                )
 
     def totals(self) -> dict:
         """Mass sum(f), momentum sum(rho u) and max Mach over non-solid nodes (float64 sums)."""

@@ -163,6 +163,16 @@ def range_over(log, column: str, since_time_s: float) -> float:
     return float(x.max() - x.min())
 
 
+def _plain(value) -> bool:
+    if isinstance(value, bool | int | float | str | type(None) | np.ndarray | np.generic):
+        return True
+    if isinstance(value, list | tuple):
+        return all(_plain(v) for v in value)
+    if isinstance(value, dict):
+        return all(isinstance(k, str) and _plain(v) for k, v in value.items())
+    return False
+
+
 class Scene:
     """One runnable scene. Subclasses set the class attributes and fill, in ``__init__``:
     ``sim``, ``view`` (a :class:`~tirbc.scenes.render.Scene2D`), ``derived`` (dict for
@@ -198,6 +208,18 @@ class Scene:
 
     def summary(self, log) -> dict:
         return {}
+
+    def checkpoint_state(self) -> dict:
+        """The scene's own state for a checkpoint: every attribute holding plain data (numbers,
+        strings, None, numpy arrays, and tuples, lists or dicts of them) but the parameter
+        values, which the checkpoint keeps apart. Phases, event times and derived numbers set
+        during the run are all of this kind."""
+        return {k: v for k, v in vars(self).items() if k != "values" and _plain(v)}
+
+    def restore_state(self, state: dict) -> None:
+        """Set the attributes :meth:`checkpoint_state` returned (the simulation is loaded apart)."""
+        for key, value in state.items():
+            setattr(self, key, value)
 
     def frame_state(self, label: str = "") -> FrameState:
         sim = self.sim

@@ -124,6 +124,8 @@ COMMON = (
     Param("vtk", False, "-", "also write VTK files (fluid and cells) at each frame"),
     Param("gui", False, "-", "show the frames in a live window (needs a display)"),
     Param("quiet", False, "-", "no progress bar"),
+    Param("checkpoint_every", None, "steps", "steps between checkpoints (default: one every 5 minutes of wall time; always one at the end)", low=1, kind=int),
+    Param("resume", None, "path", "continue the run saved in this checkpoint (its parameters must match)", kind=str),
     positive("resolution", 12.0, "nodes per cell diameter", "lattice resolution: nodes across the 7.82 µm cell", high=200.0),
     Param("tau", 1.0, "-", "BGK relaxation time", low=0.5, low_open=True, high=5.0),
     positive("reynolds", 0.2, "-", "model Reynolds number U D / nu of the similarity-scaled lattice (D: cell diameter)", high=10.0),

@@ -9,6 +9,7 @@ an MP4 and summary.json says how it ended. Exit codes: 0 done, 1 the run failed,
 """
 
 import logging
+import math
 import os
 import platform
 import sys
@@ -17,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tirbc import __version__, runtime
+from tirbc import __version__, checkpoint, runtime
 from tirbc.fluid.diagnostics import DivergenceError
 from tirbc.io_utils import ensure_writable_dir
 from tirbc.scenes.output import SeriesLog, assemble_animations, frame_path, write_json, write_png
@@ -26,6 +27,18 @@ from tirbc.scenes.progress import Progress
 from tirbc.simulation import CouplingError
 
 log = logging.getLogger(__name__)
+
+CHECKPOINT_MINUTES = 5.0
+"""Wall time between checkpoints when --checkpoint-every is not given."""
+SNAPSHOT_COST_FACTOR = 50.0
+"""The last good state is kept in memory, refreshed after a checked stretch once the wall time since
+the last refresh is this many times what a refresh costs (at most 2% of the run)."""
+RUN_CONTROL = frozenset(
+    ("arch", "threads", "out", "frames", "every", "sample_every", "max_steps", "settle", "field")
+    + ("image_width", "fps", "vtk", "gui", "quiet", "checkpoint_every", "resume")
+)
+"""Parameters that may differ between a checkpointed run and its continuation (they do not change
+the physics)."""
 
 
 def _error(prog: str, message: str) -> int:
@@ -66,6 +79,27 @@ def _wrapped_positions(sim, periodic_x: bool) -> np.ndarray:
     return pos
 
 
+def _frame_index(path: Path) -> int:
+    try:
+        return int(path.stem.split("_")[-1])
+    except ValueError:
+        return -1
+
+
+def _failure_report(err, good: dict, out: Path) -> dict:
+    """What broke (step, node or link, quantity) and where the last good state went."""
+    report = {"error": type(err).__name__, "message": str(err)}
+    for key in ("step", "location", "reason", "cell"):
+        if hasattr(err, key):
+            value = getattr(err, key)
+            report[key] = list(value) if isinstance(value, tuple) else value
+    if good["state"] is not None:
+        path = checkpoint.write(out / "last_good.npz", good["state"])
+        report["last_good_state"] = path.name
+        report["last_good_step"] = good["step"]
+    return report
+
+
 def main(scene_cls, argv=None) -> int:
     prog = f"scenes/{scene_cls.NAME}.py"
     parser = build_parser(prog, scene_cls.__doc__ or "", scene_cls.PARAMS)
@@ -93,16 +127,44 @@ def main(scene_cls, argv=None) -> int:
         scene_cls.check(values)
     except (SceneInputError, ValueError) as err:
         return _error(prog, str(err))
+    resumed = None
+    if values["resume"]:
+        try:
+            resumed = _read_resume(values)
+        except SceneInputError as err:
+            return _error(prog, str(err))
     runtime.init(arch=values["arch"], precision=values["precision"], threads=values["threads"])
     started = time.perf_counter()
     try:
         scene = scene_cls(values)
+        if resumed is not None:
+            checkpoint.load(values["resume"], scene.sim)
+            scene.restore_state(resumed["scene"])
     except (SceneInputError, ValueError) as err:
         return _error(prog, str(err))
-    return _run(scene, values, out, args, started)
+    return _run(scene, values, out, args, started, resumed)
 
 
-def _run(scene, values: dict, out: Path, args, started: float) -> int:
+def _read_resume(values: dict) -> dict:
+    """The ``extra`` of the checkpoint named by --resume, refused (SceneInputError) when it cannot
+    be read or was written with other physical parameters."""
+    path = values["resume"]
+    try:
+        extra = checkpoint.extra_of(checkpoint.read(path))
+    except ValueError as err:
+        raise SceneInputError(f"--resume={path!r}: {err}") from None
+    saved = extra["values"]
+    for name, value in values.items():
+        if name not in RUN_CONTROL and saved.get(name) != value:
+            flag = "--" + name.replace("_", "-")
+            raise SceneInputError(
+                f"--resume={path!r}: {flag}={value!r} differs from the checkpoint's "
+                f"{saved.get(name)!r}; a run continues only with its own parameters"
+            )
+    return extra
+
+
+def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> int:
     from tirbc.scenes.render import Renderer
 
     sim = scene.sim
@@ -121,7 +183,9 @@ def _run(scene, values: dict, out: Path, args, started: float) -> int:
     write_json(out / "config.json", config)
     frames_dir = out / "frames"
     frames_dir.mkdir(exist_ok=True)
-    stale = [*frames_dir.glob("frame_*.png"), *(out / "vtk").glob("*.vtu")]
+    kept_frames = resumed["frames"] if resumed else 0
+    stale = [p for p in frames_dir.glob("frame_*.png") if _frame_index(p) >= kept_frames]
+    stale += [] if resumed else list((out / "vtk").glob("*.vtu"))
     stale += [out / f"{scene.NAME}.{ext}" for ext in ("gif", "mp4")] + [out / "summary.json"]
     for old in stale:
         old.unlink(missing_ok=True)
@@ -139,13 +203,51 @@ def _run(scene, values: dict, out: Path, args, started: float) -> int:
 
         vtk = VtkWriter(out / "vtk", sim.fluid.nx, sim.fluid.ny, sim.units.dx_m)
     series = SeriesLog(out / "series.csv", scene.COLUMNS)
+    if resumed:
+        series.rows = list(resumed["rows"])
+        if vtk is not None:
+            vtk.count = resumed["vtk_files"]
     sample_every = values["sample_every"] or scene.sample_every
     max_steps = scene.max_steps
     if values["max_steps"] is not None:
         max_steps = min(max_steps, values["max_steps"])
     progress = Progress(max_steps, enabled=not values["quiet"])
-    frames: list[Path] = []
-    last_frame_step = -1
+    frames: list[Path] = [frame_path(frames_dir, k) for k in range(kept_frames)]
+    last_frame_step = resumed["last_frame_step"] if resumed else -1
+    checkpoint_every = values["checkpoint_every"]
+    checkpoint_path = out / "checkpoint.npz"
+    last_checkpoint = time.perf_counter()
+    good = {"state": None, "at": -math.inf, "cost": 0.0}
+
+    def extra():
+        return {
+            "values": values,
+            "scene": scene.checkpoint_state(),
+            "rows": list(series.rows),
+            "frames": len(frames),
+            "last_frame_step": last_frame_step,
+            "vtk_files": vtk.count if vtk is not None else 0,
+        }
+
+    def after_checked_stretch():
+        """Checkpoint when due; refresh the in-memory last good state when it is cheap enough."""
+        nonlocal last_checkpoint
+        now = time.perf_counter()
+        due = (
+            sim.steps % checkpoint_every == 0
+            if checkpoint_every
+            else now - last_checkpoint >= 60 * CHECKPOINT_MINUTES
+        )
+        if due:
+            checkpoint.save(checkpoint_path, sim, extra())
+            last_checkpoint = time.perf_counter()
+        if now - good["at"] >= SNAPSHOT_COST_FACTOR * good["cost"]:
+            first = good["state"] is None
+            good["state"] = checkpoint.state(sim, extra())
+            good["step"] = sim.steps
+            good["at"] = time.perf_counter()
+            # the first snapshot compiles the fields' copy kernels: time the next one instead
+            good["cost"] = 0.0 if first else good["at"] - now
 
     def frame(row):
         nonlocal last_frame_step
@@ -165,11 +267,13 @@ def _run(scene, values: dict, out: Path, args, started: float) -> int:
             return window.show(image)
         return True
 
-    status, message = "max_steps", ""
+    status, message, err_seen = "max_steps", "", None
     try:
-        row = scene.sample()
-        series.append(row)
-        frame(row)
+        if not resumed:
+            row = scene.sample()
+            series.append(row)
+            frame(row)
+        after_checked_stretch()
         while sim.steps < max_steps:
             scene.before_chunk()
             if sim.steps >= max_steps:
@@ -178,6 +282,8 @@ def _run(scene, values: dict, out: Path, args, started: float) -> int:
             target = next_sample
             if every:
                 target = min(target, (sim.steps // every + 1) * every)
+            if checkpoint_every:
+                target = min(target, (sim.steps // checkpoint_every + 1) * checkpoint_every)
             event = scene.next_event_step()
             if event is not None and event > sim.steps:
                 target = min(target, event)
@@ -196,16 +302,28 @@ def _run(scene, values: dict, out: Path, args, started: float) -> int:
                 if not frame(row if row is not None else scene.sample()):
                     status, message = "window_closed", "the live window was closed"
                     break
+            after_checked_stretch()
     except (DivergenceError, CouplingError) as err:
-        status, message = "diverged", str(err)
+        status, message, err_seen = "diverged", str(err), err
     except KeyboardInterrupt:
         status, message = "interrupted", "stopped by the user (Ctrl-C)"
     except Exception as err:  # keep what was written; say what broke
         log.exception("the run failed")
-        status, message = "failed", f"{type(err).__name__}: {err}"
+        status, message, err_seen = "failed", f"{type(err).__name__}: {err}", err
     progress.close()
     notes = [message] if message else []
     outputs = {"csv": "series.csv", "config": "config.json"}
+    report = None
+    if status in ("diverged", "failed"):
+        report = _failure_report(err_seen, good, out)
+    elif status != "interrupted":
+        # the state the run ended in, to continue it with --resume (after Ctrl-C, which may
+        # fall between the fluid and the cell half of a step, the last periodic one stands)
+        try:
+            checkpoint.save(checkpoint_path, sim, extra())
+            outputs["checkpoint"] = checkpoint_path.name
+        except Exception as err:
+            notes.append(f"checkpoint not written: {type(err).__name__}: {err}")
     try:
         if series.rows:
             series.flush()
@@ -238,6 +356,7 @@ def _run(scene, values: dict, out: Path, args, started: float) -> int:
         "time_s": sim.time_s,
         "wall_time_s": time.perf_counter() - started,
         "outputs": outputs,
+        **({"report": report} if report else {}),
         **result,
     }
     write_json(out / "summary.json", summary)

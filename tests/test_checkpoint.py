@@ -1,0 +1,94 @@
+"""Checkpoints: the whole state saved and loaded exactly; a resumed scene run repeats the
+uninterrupted run to the bit; a run refuses to resume with other parameters."""
+
+import csv
+import json
+
+import numpy as np
+from coupled_cases import coupled
+from test_scenes import run_scene
+
+from tirbc import checkpoint
+
+
+def test_a_loaded_checkpoint_restores_every_field_and_counter(tmp_path):
+    sim = coupled(48, 24, 10, (24.3, 12.2), channel=True, peak_velocity_lu=0.03)
+    sim.run(30)
+    path = checkpoint.save(tmp_path / "state.npz", sim, extra={"phase": ("free", 3)})
+    saved = checkpoint.state(sim)
+    sim.run(20)  # move on, then go back
+    assert not np.array_equal(sim.fluid.populations(), saved["fluid/f.0"])
+    extra = checkpoint.load(path, sim)
+    assert extra == {"phase": ("free", 3)}
+    now = checkpoint.state(sim)
+    assert sorted(now) == sorted(saved)
+    for key in saved:
+        if key != "meta":
+            assert np.array_equal(now[key], saved[key]), key
+    assert sim.steps == 30 and sim.fluid.time == 30 and sim.cells.steps == 30
+
+
+def test_a_checkpoint_of_another_lattice_is_refused(tmp_path):
+    small = coupled(48, 24, 10, (24.3, 12.2), channel=True)
+    path = checkpoint.save(tmp_path / "state.npz", small)
+    other = coupled(52, 24, 10, (24.3, 12.2), channel=True)
+    try:
+        checkpoint.load(path, other)
+    except ValueError as err:
+        assert "shape" in str(err) and "fluid." in str(err)
+    else:
+        raise AssertionError("a checkpoint of a 48 x 24 lattice loaded into a 52 x 24 one")
+
+
+# One thread: the membrane forces are summed with atomics, whose order (and so the last bit of the
+# sum) varies between runs on several threads.
+IMPACT = ("--threads", "1", "--resolution", "8", "--frames", "4", "--image-width", "160", "--quiet")
+
+
+def _rows(path):
+    with open(path) as fh:
+        return {row["step"]: row for row in csv.DictReader(fh)}
+
+
+def test_a_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
+    """The impact at 8 nodes per diameter is released from its launch at step 115; the run is
+    cut at step 100 and resumed to 240, across the release."""
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    first = run_scene("impact", *IMPACT, "--max-steps", "240", "--out", str(whole))
+    assert first.returncode == 0, first.stderr[-2000:]
+    part = run_scene("impact", *IMPACT, "--max-steps", "100", "--out", str(cut))
+    assert part.returncode == 0, part.stderr[-2000:]
+    assert json.loads((cut / "summary.json").read_text())["outputs"]["checkpoint"]
+    rest = run_scene(
+        "impact", *IMPACT, "--max-steps", "240", "--out", str(cut),
+        "--resume", str(cut / "checkpoint.npz"),
+    )  # fmt: skip
+    assert rest.returncode == 0, rest.stderr[-2000:]
+
+    a = checkpoint.read(whole / "checkpoint.npz")
+    b = checkpoint.read(cut / "checkpoint.npz")
+    assert sorted(a) == sorted(b)
+    differ = [k for k in a if k != "meta" and not np.array_equal(a[k], b[k])]
+    assert differ == [], differ
+    assert checkpoint.extra_of(a)["scene"]["released_at"] == 115
+    assert checkpoint.extra_of(b)["scene"] == checkpoint.extra_of(a)["scene"]
+    # the cut run has one more row (at step 100, where it stopped); every other row is the same
+    rows_a, rows_b = _rows(whole / "series.csv"), _rows(cut / "series.csv")
+    assert set(rows_a) <= set(rows_b) and set(rows_b) - set(rows_a) <= {"100"}
+    assert all(rows_a[k] == rows_b[k] for k in rows_a)
+    summary_a = json.loads((whole / "summary.json").read_text())
+    summary_b = json.loads((cut / "summary.json").read_text())
+    assert summary_a["E_min"] == summary_b["E_min"] and summary_a["steps"] == summary_b["steps"]
+
+
+def test_resuming_with_other_physical_parameters_exits_2(tmp_path):
+    out = tmp_path / "run"
+    first = run_scene("impact", *IMPACT, "--max-steps", "20", "--out", str(out))
+    assert first.returncode == 0, first.stderr[-2000:]
+    again = run_scene(
+        "impact", *IMPACT, "--max-steps", "40", "--out", str(out), "--ks-membrane", "3e5",
+        "--resume", str(out / "checkpoint.npz"),
+    )  # fmt: skip
+    assert again.returncode == 2
+    assert "--ks-membrane=300000.0 differs from the checkpoint's 250000.0" in again.stderr
+    assert "Traceback" not in again.stderr

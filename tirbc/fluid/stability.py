@@ -1,0 +1,147 @@
+"""Linear (von Neumann) stability of the D2Q9 BGK step about a uniform flow.
+
+A small perturbation δf of the uniform equilibrium f_eq(1, u) evolves, one Fourier mode k at a
+time, by the 9 x 9 amplification matrix
+
+    G(k) = diag(exp(-i k . e_i)) (I - ω (I - J)),   J = ∂f_eq/∂f at (ρ = 1, u),
+
+(collision, then streaming). The step is linearly stable when every eigenvalue of G(k) lies in the
+unit disc for every k the lattice carries (Sterling & Chen 1996 did this analysis for BGK lattices).
+The largest stable |u| depends on τ and on the flow's direction: about 0.42 for τ >= 0.8 along an axis
+(where the rest population's equilibrium turns negative near |u| = 1 - 1/sqrt(3)), falling to about
+0.1 as τ -> 1/2. :func:`max_stable_speed` finds it by bisection; :func:`check_flow_speed` is the guard
+the fluid configuration applies to the speeds it knows before a run (initial, inlet, wall velocities).
+
+The analysis is linear: it says nothing of shocks or of boundaries. ``scripts/stability_maps.py``
+compares it with runs of a periodic lattice.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from tirbc.lattice import E, W
+
+_E = np.asarray(E, dtype=float)
+_W = np.asarray(W, dtype=float)
+
+K_SAMPLES = 64
+"""Wavenumbers per axis of the guard's k grid (2π m / K_SAMPLES): close to the continuous bound
+(a 32-node grid sees fewer modes and can be more stable near τ = 1/2)."""
+DIRECTIONS_DEG = (0.0, 22.5, 45.0)
+"""Flow directions sampled (the lattice's symmetry maps every direction into 0..45 degrees)."""
+RADIUS_TOLERANCE = 1e-9
+"""Spectral radius allowed above 1: the conserved modes at k = 0 have eigenvalue 1 exactly."""
+ALWAYS_STABLE_SPEED = 0.05
+"""Below this |u| (lattice units) the guard does not compute: the bound on the K_SAMPLES grid is
+above 0.09 for every τ from 0.5001 up (measured by :func:`max_stable_speed`)."""
+
+
+def equilibrium_jacobian(u) -> np.ndarray:
+    """J[i, j] = ∂f_eq_i / ∂f_j at density 1 and velocity ``u`` (2,), shape (9, 9)."""
+    u = np.asarray(u, dtype=float)
+    eu = _E @ u
+    f0 = _W * (1 + 3 * eu + 4.5 * eu**2 - 1.5 * u @ u)
+    dfeq_du = _W[:, None] * (3 * _E + 9 * eu[:, None] * _E - 3 * u[None, :])  # (9, 2)
+    du_df = (_E - u).T  # ∂u/∂f_j = (e_j - u) / ρ, (2, 9)
+    return f0[:, None] + dfeq_du @ du_df
+
+
+def amplification_radius(tau: float, u, samples: int = K_SAMPLES) -> float:
+    """Largest |eigenvalue| of G(k) over a samples x samples grid of k, for flow velocity u (2,)."""
+    omega = 1.0 / tau
+    collide = np.eye(9) - omega * (np.eye(9) - equilibrium_jacobian(u))
+    k = 2 * np.pi * np.arange(samples) / samples
+    kx, ky = (a.ravel() for a in np.meshgrid(k, k, indexing="ij"))
+    phase = np.exp(-1j * (kx[:, None] * _E[None, :, 0] + ky[:, None] * _E[None, :, 1]))
+    return float(np.abs(np.linalg.eigvals(phase[:, :, None] * collide[None])).max())
+
+
+def _direction(deg: float) -> np.ndarray:
+    return np.array([math.cos(math.radians(deg)), math.sin(math.radians(deg))])
+
+
+def is_linearly_stable(tau: float, speed: float, samples: int = K_SAMPLES) -> bool:
+    """True when a uniform flow of ``speed`` is linearly stable in every sampled direction."""
+    return all(
+        amplification_radius(tau, speed * _direction(d), samples) <= 1 + RADIUS_TOLERANCE
+        for d in DIRECTIONS_DEG
+    )
+
+
+@functools.lru_cache(maxsize=256)
+def max_stable_speed(
+    tau: float, direction_deg: float | None = None, samples: int = K_SAMPLES
+) -> float:
+    """Largest linearly stable |u| (lattice units) at ``tau``, to 1e-4; along ``direction_deg``
+    or, with None, the smallest over DIRECTIONS_DEG."""
+    if direction_deg is None:
+        return min(max_stable_speed(tau, d, samples) for d in DIRECTIONS_DEG)
+    d = _direction(direction_deg)
+    lo, hi = 0.0, 0.7
+    while hi - lo > 1e-4:
+        mid = 0.5 * (lo + hi)
+        if amplification_radius(tau, mid * d, samples) <= 1 + RADIUS_TOLERANCE:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def check_flow_speed(tau: float, speed: float, name: str) -> None:
+    """Raise ValueError when a uniform flow of ``speed`` (lattice units) at ``tau`` is linearly
+    unstable, naming the parameter, its value, the bound and what to change."""
+    if abs(speed) <= ALWAYS_STABLE_SPEED or is_linearly_stable(tau, abs(speed)):
+        return
+    bound = max_stable_speed(tau)
+    raise ValueError(
+        f"{name}={speed:.4g} lattice units at tau={tau}: beyond the BGK linear stability bound "
+        f"|u| <= {bound:.3g} at this tau (docs/accuracy.md); lower the lattice velocity (finer dt) "
+        "or raise tau, or pass check_stability=False to run it anyway"
+    )
+
+
+GROWTH_UNSTABLE = 1e3
+"""A run counts as unstable when the perturbation grew by this factor (or the state broke)."""
+
+
+def run_uniform_flow(
+    tau: float, u, nodes: int = K_SAMPLES, steps: int = 3000, seed: int = 0
+) -> dict:
+    """Run a periodic ``nodes`` x ``nodes`` lattice at uniform velocity ``u`` (2,) plus a random
+    density perturbation of 1e-6 for ``steps`` steps (Taichi must be started).
+
+    Returns ``{"stable": bool, "growth": final/initial perturbation (inf once broken),
+    "step": steps run}``: unstable when the perturbation grew by GROWTH_UNSTABLE or the lattice
+    diverged. The perturbation is the rms deviation of the density from its mean.
+    """
+    from tirbc.fluid.config import FluidConfig
+    from tirbc.fluid.diagnostics import DivergenceError
+    from tirbc.fluid.solver import FluidSolver
+
+    u = tuple(float(c) for c in u)
+    config = FluidConfig(
+        nx=nodes, ny=nodes, tau=tau, initial_velocity=u, max_mach=1.0, check_stability=False
+    )
+    solver = FluidSolver(config)
+    rng = np.random.default_rng(seed)
+    rho = 1.0 + 1e-6 * rng.standard_normal((nodes, nodes))
+    solver.initialize(rho=rho, u=np.broadcast_to(np.array(u), (nodes, nodes, 2)))
+    start = float(np.std(rho))
+    done, chunk = 0, 250
+    growth = 1.0
+    while done < steps:
+        n = min(chunk, steps - done)
+        solver.step(n)
+        done += n
+        try:
+            solver.check_health()
+        except DivergenceError:
+            return {"stable": False, "growth": math.inf, "step": done}
+        growth = float(np.std(solver.density())) / start
+        if not math.isfinite(growth) or growth > GROWTH_UNSTABLE:
+            return {"stable": False, "growth": growth, "step": done}
+    return {"stable": True, "growth": growth, "step": done}
