@@ -43,8 +43,15 @@ TABLE1 = (
 """The seed's +10% row prints Ks_cyt = 1.58e5, which breaks the +10% pattern (2.62e5); it is run
 as printed, and once more with 2.62e5 as a variant outside the error statistics."""
 PLUS10_CORRECTED = ("+10% (Ks_cyt 2.62e5)", 1.74e6, 2.62e5, 57.9, 12.4, 44.5)
-DEFAULT_BOND_STIFFNESS = 4.6e-5
-"""The detachment scene's default k_b [N/m], the first guess of the fit."""
+
+
+def default_bond_stiffness() -> float:
+    """The detachment scene's default k_b [N/m], the first guess of the fit."""
+    from tirbc.scenes.detachment import Detachment
+
+    return next(p.default for p in Detachment.PARAMS if p.name == "bond_stiffness")
+
+
 FIG7_AV = (5.0, 10.0, 25.0, 50.0, 75.0, 100.0)
 FIG8_KS = (2.5e5, 5e5, 7.5e5, 1e6, 1.5e6, 2e6)
 FIG11_U = (100.0, 250.0, 500.0, 750.0, 1000.0, 1250.0, 1500.0)
@@ -88,7 +95,7 @@ def _plot(path, draw):
 
 def table1(out: Path, sweep) -> dict:
     seed_row0 = next(r for r in TABLE1 if r[0] == "0")
-    guess = DEFAULT_BOND_STIFFNESS
+    guess = default_bond_stiffness()
     first = sweep([Case("detachment", {**cell(*seed_row0[1:5]), "bond_stiffness": guess})])[0]
     fitted = guess * seed_row0[5] / first["u_p_max_um_s"]
     rows_in = [*TABLE1, PLUS10_CORRECTED]

@@ -110,6 +110,9 @@ class Simulation:
         coupling: :class:`~tirbc.coupling.config.CouplingConfig`.
         wall_forces: a :class:`~tirbc.cell.wall.WallForces` (contact, bonds, drive) applied before
             every cell step, or None.
+        check_stability: refuse to run (ValueError) while a membrane moves faster than
+            :func:`membrane_speed_limit`, and stop a run when one does; switch off only to
+            demonstrate the limit.
 
     Raises:
         ValueError: mismatched time steps, a cell that does not fit the lattice (outside it,
@@ -124,12 +127,14 @@ class Simulation:
         units: LatticeUnits,
         coupling: CouplingConfig | None = None,
         wall_forces=None,
+        check_stability: bool = True,
     ):
         if not runtime.is_started():
             raise RuntimeError("Taichi is not started: call tirbc.runtime.init(...) first")
         coupling = CouplingConfig() if coupling is None else coupling
         self.fluid, self.cells, self.units, self.coupling = fluid, cells, units, coupling
         self.wall_forces, self.has_wall_forces, self.steps = None, False, 0
+        self.check_stability = check_stability
         if wall_forces is not None:
             self.attach_wall_forces(wall_forces)
         cell_dt = cells.dynamics.dt_s
@@ -256,6 +261,10 @@ class Simulation:
         Raises:
             DivergenceError, CouplingError.
         """
+        if self.check_stability:
+            fast = self._fast_membrane()
+            if fast is not None:
+                raise ValueError(f"Simulation.run: {fast[1]}; or pass check_stability=False")
         run_checked(self, steps, check_every, callback)
 
     def restore_mass(self) -> float:
@@ -307,22 +316,31 @@ class Simulation:
                 "folded or tore: lower the driving, raise the link stiffness or the resolution)",
                 int(bad.sum()),
             )
+        fast = self._fast_membrane() if self.check_stability else None
+        if fast is not None:
+            particle, reason, count = fast
+            self._cell_failure(particle_owner(cells, particle), particle, pos, reason, count)
+
+    def _fast_membrane(self):
+        """(particle, reason, count) when a membrane particle moves faster than
+        :func:`membrane_speed_limit`, else None."""
+        cells = self.cells
         membrane = cells.layout.is_membrane.astype(bool)
         speed = np.linalg.norm(cells.velocities(), axis=1) * self.units.dt_s / self.units.dx_m
         speed = np.where(membrane, np.nan_to_num(speed, nan=np.inf), 0.0)
         i = int(np.argmax(speed))
-        if speed[i] > ALWAYS_STABLE_SPEED / MEMBRANE_PEAK_FACTOR:
-            limit = membrane_speed_limit(self.fluid.config.tau)
-            if speed[i] > limit:
-                self._cell_failure(
-                    particle_owner(cells, i),
-                    i,
-                    pos,
-                    f"membrane particle {i} moves {speed[i]:.3g} nodes per step, beyond the "
-                    f"moving-boundary limit {limit:.3g} at tau={self.fluid.config.tau} "
-                    "(docs/accuracy.md; lower the lattice velocity)",
-                    int((speed > limit).sum()),
-                )
+        if speed[i] <= ALWAYS_STABLE_SPEED / MEMBRANE_PEAK_FACTOR:
+            return None
+        tau = self.fluid.config.tau
+        limit = membrane_speed_limit(tau)
+        if speed[i] <= limit:
+            return None
+        reason = (
+            f"membrane particle {i} moves {speed[i]:.3g} nodes per step, beyond the "
+            f"moving-boundary limit {limit:.3g} at tau={tau} (docs/accuracy.md); lower the "
+            "lattice velocity"
+        )
+        return i, reason, int((speed > limit).sum())
 
     def _cell_failure(self, cell: int, particle: int, pos, reason: str, count: int):
         x, y = (int(round(c / self.units.dx_m)) for c in np.nan_to_num(pos[particle]))

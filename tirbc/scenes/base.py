@@ -11,8 +11,14 @@ import math
 import numpy as np
 
 from tirbc.cell.geometry import EvansFung
-from tirbc.cell.params import AREA_MODULUS_FORCE_SCALE, CellParams, scaled_for_similarity
-from tirbc.coupling import CellForce, CouplingConfig
+from tirbc.cell.params import (
+    AREA_MODULUS_FORCE_SCALE,
+    CellParams,
+    Dynamics,
+    Integrator,
+    scaled_for_similarity,
+)
+from tirbc.coupling import CellForce, CouplingConfig, Refill
 from tirbc.fluid.boundaries import Axis, Periodic, Side, Wall
 from tirbc.fluid.config import FluidConfig
 from tirbc.fluid.solver import FluidSolver
@@ -119,8 +125,18 @@ def cell_summary(values: dict) -> dict:
 
 
 def coupling_config(values: dict) -> CouplingConfig:
-    force = CellForce(values["coupling"])
-    return CouplingConfig(force=force)
+    return CouplingConfig(
+        force=CellForce(values["coupling"]),
+        refill=Refill(values["refill"]),
+        cell_substeps=values["cell_substeps"],
+    )
+
+
+def cell_dynamics(values: dict, dt_s: float) -> Dynamics:
+    """The cells' integrator and time step: the lattice's ``dt_s`` over --cell-substeps."""
+    return Dynamics(
+        dt_s=dt_s / values["cell_substeps"], integrator=Integrator(values["integrator"])
+    )
 
 
 def build_simulation(values: dict, fluid, cells, units, coupling, wall_forces=None):

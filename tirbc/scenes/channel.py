@@ -22,9 +22,14 @@ Av = 11.3, paper units) at 0.1 mm/s (Fig. 10). Paper units become newtons with t
 reading of the seed's Ks (uncalibrated) unless ``--force-scale`` is given; under it this cell keeps
 its rest shape up to about 0.7 mm/s (docs/scenes.md).
 
-Cost of the default run: 31 nodes per cell diameter (dx = 0.25 µm, 3 nodes between the cell's rim
-and each wall), a 124 x 37 lattice, 5.8e4 steps (two settle windows), 25 s on 2 CPU cores (f64)
-with 56 frames. At 1 mm/s and above the bent cell creeps and the run takes 9e4 steps, 35 s.
+Numerical defaults, from ``python scripts/study.py --quick`` (docs/accuracy.md): 20 nodes per
+cell diameter (dx = 0.39 µm, 1.9 nodes between the cell's rim and each wall), tau = 1.0, Re = 0.2:
+the cheapest settings measured with DI - DI_rest at 1.5 mm/s within 5% of the reference (40 nodes,
+Re = 0.1): 2.4% off. The convergence is not monotone (25 and 31 nodes were 8.7% and 4.4% off), so
+5% is the claim, not 2.4%.
+
+Cost of the default run: an 80 x 24 lattice, 2.4e4 steps (two settle windows), 14 s on 2 CPU
+cores (f64) with 56 frames, of which 8 s of stepping.
 """
 
 import math
@@ -33,11 +38,11 @@ import numpy as np
 
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement
-from tirbc.cell.params import Dynamics
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
     Scene,
     build_simulation,
+    cell_dynamics,
     cell_params,
     cell_summary,
     coupling_config,
@@ -65,7 +70,7 @@ class Channel(Scene):
 
     NAME = "channel"
     TITLE = "channel"
-    PARAMS = with_defaults(COMMON, resolution=31.0) + (
+    PARAMS = with_defaults(COMMON, resolution=20.0) + (
         positive("velocity_um_s", 100.0, "µm/s", "mean flow velocity of the cell-free channel"),
         positive("width_um", 9.3, "µm", "channel width (wall to wall)"),
         positive("length", 4.0, "cell diameters", "channel length (periodic)", high=50.0),
@@ -118,7 +123,9 @@ class Channel(Scene):
         fluid.initialize(u=u)
         center = (0.3 * nx * dx, (0.5 * ny - 0.5) * dx)
         cells = CellModel.from_cells(
-            params, [Placement(center_m=center, angle_rad=0.5 * math.pi)], Dynamics(dt_s=units.dt_s)
+            params,
+            [Placement(center_m=center, angle_rad=0.5 * math.pi)],
+            cell_dynamics(v, units.dt_s),
         )
         self.sim = build_simulation(v, fluid, cells, units, coupling_config(v))
         self.rest_area = cells.observe(0).area_m2

@@ -25,8 +25,13 @@ Default: the seed's row "0" cell. ``--bond-stiffness`` is a free constant: its d
 the seed's 42.3 µm/s (u_p,max scales as k_b), one number fitted on one row. In tirbc the stiffer
 cells let go *earlier*, the opposite of the seed's claim (docs/scenes.md says why).
 
-Cost of the default run: a 124 x 37 lattice, 5.2e4 steps (233 ms of physical time), 25 s on
-2 CPU cores (f64) with 60 frames.
+Numerical defaults, from ``python scripts/study.py --quick`` (docs/accuracy.md): 20 nodes per
+cell diameter, tau = 1.0, Re = 0.2: the cheapest settings measured with u_p,max within 2% of the
+reference (40 nodes, Re = 0.1, 41.79 µm/s): 1.0% off (41.38 µm/s). Every setting of the study but
+the drag coupling (refused at a wall) was within 1.5%.
+
+Cost of the default run: an 80 x 24 lattice, 2.1e4 steps (231 ms of physical time), 18 s on
+2 CPU cores (f64) with 59 frames, of which 12 s of stepping.
 """
 
 import math
@@ -35,12 +40,12 @@ import numpy as np
 
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement
-from tirbc.cell.params import Dynamics
 from tirbc.cell.wall import Bond, Contact, WallForces
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
     Scene,
     build_simulation,
+    cell_dynamics,
     cell_params,
     cell_summary,
     coupling_config,
@@ -70,10 +75,10 @@ class Detachment(Scene):
 
     NAME = "detachment"
     TITLE = "detachment"
-    PARAMS = with_defaults(COMMON, resolution=31.0) + (
+    PARAMS = with_defaults(COMMON, resolution=20.0) + (
         positive("gap_nm", 10.0, "nm", "L0: gap between the rims and the wall, the bonds' rest length"),
         positive("break_nm", 20.0, "nm", "L_gr: a bond longer than this breaks"),
-        positive("bond_stiffness", 4.6e-5, "N/m", "k_b of each bond (physical, before similarity scaling)"),
+        positive("bond_stiffness", 4.7e-5, "N/m", "k_b of each bond (physical, before similarity scaling)"),
         Param("bond_reach_um", 0.0, "µm", "bond every membrane particle of the lower side this close to the lowest one (0: the two rims)", low=0.0, high=2.0),
         positive("ramp", 0.25, "µm/s per ms", "growth rate of the mean flow velocity"),
         positive("velocity_ref", 60.0, "µm/s", "velocity that sets the lattice time step (the end of the expected ramp)"),
@@ -125,7 +130,7 @@ class Detachment(Scene):
         fluid = walled_channel(v, nx, ny, body_force=(1e-30, 0.0))  # ramped before each chunk
         wall_y = -0.5 * dx
         cells = CellModel.from_cells(
-            params, [Placement(center_m=(0.35 * nx * dx, 0.5 * ny * dx))], Dynamics(dt_s=dt)
+            params, [Placement(center_m=(0.35 * nx * dx, 0.5 * ny * dx))], cell_dynamics(v, dt)
         )
         s = cells.slices[0]
         pos = cells.positions()

@@ -22,9 +22,16 @@ The seed's Fig. 6 cell (Ks = 2.5e5, Av = 10 for all links, paper units) is the d
 newtons with the area-modulus reading of the seed's Ks (``AREA_MODULUS_FORCE_SCALE``, uncalibrated)
 unless ``--force-scale`` is given.
 
-Cost of the default run: 12 nodes per diameter, a 36 x 26 lattice, about 6e3 steps (11 ms of
-physical time), 10 s on 2 CPU cores (f64) with 53 frames, plus 10-20 s of compilation on a first
-run. The settle window (the approach time, 2 ms) is what the film under the cell needs to drain.
+Numerical defaults, from ``python scripts/study.py --quick`` (docs/accuracy.md): 12 nodes per
+diameter, tau = 1.5, Re = 0.2. The cheapest settings measured with 1 - E_min within 20% of the
+reference (20 nodes, Re = 0.05): 5.4% off (E_min 0.951 against 0.949) in 3.5e6 node updates. The
+reference itself is uncertain by about 16% (the next finest run, 16 nodes at Re = 0.1, gave 0.957),
+because the film under the cell is a node or two thick at every resolution tried. At tau = 1.0
+(the earlier default) E_min was 0.876, 2.4 times the reference's loss of area.
+
+Cost of the default run: a 36 x 26 lattice, 3.7e3 steps (13 ms of physical time), 11 s on 2 CPU
+cores (f64) with 65 frames, of which 3 s of stepping, plus 10-20 s of compilation on a first run.
+The settle window (the approach time, 2 ms) is what the film under the cell needs to drain.
 """
 
 import math
@@ -34,13 +41,13 @@ import numpy as np
 
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement
-from tirbc.cell.params import Dynamics
 from tirbc.cell.wall import Contact, WallForces
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
     CELL_THICKNESS_M,
     Scene,
     build_simulation,
+    cell_dynamics,
     cell_params,
     cell_summary,
     coupling_config,
@@ -78,7 +85,7 @@ class Impact(Scene):
     NAME = "impact"
     TITLE = "impact"
     PARAMS = with_defaults(
-        COMMON, ks_membrane=2.5e5, av_membrane=10.0, ks_cytosol=2.5e5, av_cytosol=10.0
+        COMMON, tau=1.5, ks_membrane=2.5e5, av_membrane=10.0, ks_cytosol=2.5e5, av_cytosol=10.0
     ) + (
         positive("speed_um_s", 1000.0, "µm/s", "impact speed U the cell is launched and driven at"),
         positive("gap_um", 2.0, "µm", "initial gap between the cell's lowest point and the wall"),
@@ -130,7 +137,7 @@ class Impact(Scene):
         fluid = walled_channel(v, nx, ny)
         center = (0.5 * (nx - 1) * dx, wall_y + v["gap_um"] * UM + 0.5 * CELL_THICKNESS_M)
         cells = CellModel.from_cells(
-            params, [Placement(center_m=center)], Dynamics(dt_s=units.dt_s)
+            params, [Placement(center_m=center)], cell_dynamics(v, units.dt_s)
         )
         lowest = cells.positions()[cells.slices[0].membrane][:, 1].min()
         cells.set_positions(cells.positions() + np.array([0.0, wall_y + v["gap_um"] * UM - lowest]))

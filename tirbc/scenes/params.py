@@ -135,6 +135,9 @@ COMMON = (
     Param("av_cytosol", 11.3, "paper units", "cytosol link damping Av", low=0.0),
     positive("force_scale", None, "N per paper unit", "newtons per paper force unit (default: 1.83e-16, the area-modulus reading of the seed's Ks)", kind=float),
     Param("coupling", "momentum_exchange", "-", "fluid force on the cell", choices=("momentum_exchange", "drag")),
+    Param("refill", "extrapolation", "-", "how nodes the membrane uncovers are filled", choices=("extrapolation", "equilibrium")),
+    Param("integrator", "overdamped", "-", "time integration of the cell's particles", choices=("overdamped", "inertial")),
+    Param("cell_substeps", 1, "-", "cell steps per lattice step (the cell's dt is the lattice's over this)", low=1, high=64),
 )  # fmt: skip
 """Parameters every scene takes."""
 

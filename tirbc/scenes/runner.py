@@ -183,9 +183,11 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
     write_json(out / "config.json", config)
     frames_dir = out / "frames"
     frames_dir.mkdir(exist_ok=True)
-    kept_frames = resumed["frames"] if resumed else 0
+    # a run resumed into its own folder keeps the frames drawn before the checkpoint
+    same_folder = resumed is not None and resumed["values"]["out"] == values["out"]
+    kept_frames = resumed["frames"] if same_folder else 0
     stale = [p for p in frames_dir.glob("frame_*.png") if _frame_index(p) >= kept_frames]
-    stale += [] if resumed else list((out / "vtk").glob("*.vtu"))
+    stale += [] if same_folder else list((out / "vtk").glob("*.vtu"))
     stale += [out / f"{scene.NAME}.{ext}" for ext in ("gif", "mp4")] + [out / "summary.json"]
     for old in stale:
         old.unlink(missing_ok=True)
@@ -205,7 +207,7 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
     series = SeriesLog(out / "series.csv", scene.COLUMNS)
     if resumed:
         series.rows = list(resumed["rows"])
-        if vtk is not None:
+        if vtk is not None and same_folder:
             vtk.count = resumed["vtk_files"]
     sample_every = values["sample_every"] or scene.sample_every
     max_steps = scene.max_steps
@@ -213,7 +215,7 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
         max_steps = min(max_steps, values["max_steps"])
     progress = Progress(max_steps, enabled=not values["quiet"])
     frames: list[Path] = [frame_path(frames_dir, k) for k in range(kept_frames)]
-    last_frame_step = resumed["last_frame_step"] if resumed else -1
+    last_frame_step = resumed["last_frame_step"] if same_folder else -1
     checkpoint_every = values["checkpoint_every"]
     checkpoint_path = out / "checkpoint.npz"
     last_checkpoint = time.perf_counter()
@@ -268,6 +270,7 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
         return True
 
     status, message, err_seen = "max_steps", "", None
+    stepping_s = 0.0  # wall time spent stepping (and in the scene's phase changes)
     try:
         if not resumed:
             row = scene.sample()
@@ -275,6 +278,7 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
             frame(row)
         after_checked_stretch()
         while sim.steps < max_steps:
+            ticked = time.perf_counter()
             scene.before_chunk()
             if sim.steps >= max_steps:
                 break
@@ -289,6 +293,7 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
                 target = min(target, event)
             n = min(target, max_steps) - sim.steps
             sim.run(n, check_every=n)
+            stepping_s += time.perf_counter() - ticked
             row = None
             if sim.steps % sample_every == 0 or sim.steps >= max_steps:
                 row = scene.sample()
@@ -355,6 +360,7 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
         "steps": sim.steps,
         "time_s": sim.time_s,
         "wall_time_s": time.perf_counter() - started,
+        "stepping_s": stepping_s,
         "outputs": outputs,
         **({"report": report} if report else {}),
         **result,
