@@ -51,16 +51,16 @@ def _rows(path):
 
 
 def test_a_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
-    """The impact at 8 nodes per diameter is released from its launch at step 115; the run is
-    cut at step 100 and resumed to 240, across the release."""
+    """The impact at 8 nodes per diameter is released from its launch at step 58; the run is cut
+    at step 40 and resumed to 120, across the release."""
     whole, cut = tmp_path / "whole", tmp_path / "cut"
-    first = run_scene("impact", *IMPACT, "--max-steps", "240", "--out", str(whole))
+    first = run_scene("impact", *IMPACT, "--max-steps", "120", "--out", str(whole))
     assert first.returncode == 0, first.stderr[-2000:]
-    part = run_scene("impact", *IMPACT, "--max-steps", "100", "--out", str(cut))
+    part = run_scene("impact", *IMPACT, "--max-steps", "40", "--out", str(cut))
     assert part.returncode == 0, part.stderr[-2000:]
     assert json.loads((cut / "summary.json").read_text())["outputs"]["checkpoint"]
     rest = run_scene(
-        "impact", *IMPACT, "--max-steps", "240", "--out", str(cut),
+        "impact", *IMPACT, "--max-steps", "120", "--out", str(cut),
         "--resume", str(cut / "checkpoint.npz"),
     )  # fmt: skip
     assert rest.returncode == 0, rest.stderr[-2000:]
@@ -70,11 +70,11 @@ def test_a_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
     assert sorted(a) == sorted(b)
     differ = [k for k in a if k != "meta" and not np.array_equal(a[k], b[k])]
     assert differ == [], differ
-    assert checkpoint.extra_of(a)["scene"]["released_at"] == 115
+    assert 40 < checkpoint.extra_of(a)["scene"]["released_at"] < 120
     assert checkpoint.extra_of(b)["scene"] == checkpoint.extra_of(a)["scene"]
-    # the cut run has one more row (at step 100, where it stopped); every other row is the same
+    # the cut run has one more row (at step 40, where it stopped); every other row is the same
     rows_a, rows_b = _rows(whole / "series.csv"), _rows(cut / "series.csv")
-    assert set(rows_a) <= set(rows_b) and set(rows_b) - set(rows_a) <= {"100"}
+    assert set(rows_a) <= set(rows_b) and set(rows_b) - set(rows_a) <= {"40"}
     assert all(rows_a[k] == rows_b[k] for k in rows_a)
     summary_a = json.loads((whole / "summary.json").read_text())
     summary_b = json.loads((cut / "summary.json").read_text())

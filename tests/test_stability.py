@@ -37,11 +37,14 @@ def test_a_flow_well_beyond_the_bgk_bound_is_refused_and_forced_diverges():
 
 
 def test_a_flow_that_outgrows_the_bgk_bound_stops_naming_the_speed():
-    # a periodic box accelerated uniformly: u = g t passes the bound 0.334 at step 167
-    solver = FluidSolver(FluidConfig(nx=16, ny=16, tau=0.55, body_force=(2e-3, 0.0), max_mach=1.0))
+    # a periodic box accelerated uniformly, u = g (t + 1/2) with Guo forcing: the run stops at the
+    # first check (every 50 steps) after u passed the guard's bound (smallest over directions)
+    g, bound = 2e-3, max_stable_speed(0.55)
+    solver = FluidSolver(FluidConfig(nx=16, ny=16, tau=0.55, body_force=(g, 0.0), max_mach=1.0))
     with pytest.raises(DivergenceError, match="beyond the BGK linear stability bound") as info:
         solver.run(400, check_every=50)
-    assert info.value.step == 200
+    step = info.value.step
+    assert g * (step - 50 + 0.5) <= bound < g * (step + 0.5)
 
 
 def test_a_membrane_within_the_moving_boundary_bound_runs_stably():
