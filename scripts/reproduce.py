@@ -19,8 +19,6 @@ two constants, and u_p,max hardly depends on it (the cell is rigid next to its b
 """
 
 import argparse
-import csv
-import io
 import json
 import sys
 from pathlib import Path
@@ -28,7 +26,12 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from tirbc.batch import Case, run_sweep  # noqa: E402
-from tirbc.io_utils import atomic_save_figure, atomic_write_text, ensure_writable_dir  # noqa: E402
+from tirbc.io_utils import (  # noqa: E402
+    atomic_save_figure,
+    atomic_write_csv,
+    atomic_write_text,
+    ensure_writable_dir,
+)
 
 TABLE1 = (
     # case, Ks_mem, Ks_cyt, Av_mem, Av_cyt, u_p_max [µm/s] (the seed's Table 1)
@@ -64,14 +67,6 @@ def cell(ks_mem, ks_cyt, av_mem, av_cyt) -> dict:
         "av_membrane": av_mem,
         "av_cytosol": av_cyt,
     }
-
-
-def write_csv(path: Path, rows: list[dict]) -> None:
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(path, buffer.getvalue())
 
 
 def towards_one(values) -> bool:
@@ -113,8 +108,8 @@ def table1(out: Path, sweep) -> dict:
         })  # fmt: skip
     table = [r for r in rows if r["role"] != "variant"]
     variants = [r for r in rows if r["role"] == "variant"]
-    write_csv(out / "table1.csv", table)
-    write_csv(out / "table1_variants.csv", variants)
+    atomic_write_csv(out / "table1.csv", table)
+    atomic_write_csv(out / "table1_variants.csv", variants)
 
     def draw(ax):
         names = [r["case"].split(" ")[0] + ("*" if r["role"] == "variant" else "") for r in rows]
@@ -158,7 +153,7 @@ def impact_figure(out: Path, sweep, name: str, label: str, values, make) -> dict
         {label: v, "E_min": s.get("E_min"), "E_max": s.get("E_max"), "status": s.get("status")}
         for v, s in zip(values, results, strict=True)
     ]
-    write_csv(out / f"{name}.csv", rows)
+    atomic_write_csv(out / f"{name}.csv", rows)
 
     def draw(ax):
         ax.plot(values, [r["E_max"] for r in rows], "o-", label="E_max")
@@ -188,7 +183,7 @@ def fig11(out: Path, sweep) -> dict:
          "cell_velocity_um_s": s.get("cell_velocity_um_s")}
         for u, s in zip(FIG11_U, results, strict=True)
     ]  # fmt: skip
-    write_csv(out / "fig11.csv", rows)
+    atomic_write_csv(out / "fig11.csv", rows)
 
     def draw(ax):
         ax.plot(FIG11_U, [r["DI"] for r in rows], "o-")

@@ -19,8 +19,6 @@ and the wall time.
 """
 
 import argparse
-import csv
-import io
 import json
 import math
 import sys
@@ -32,7 +30,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tirbc.io_utils import atomic_save_figure, atomic_write_text, ensure_writable_dir  # noqa: E402
+from tirbc.io_utils import (  # noqa: E402
+    atomic_save_figure,
+    atomic_write_csv,
+    ensure_writable_dir,
+)
 
 GRIDS = {
     "quick": {
@@ -60,14 +62,6 @@ GRIDS = {
 }
 CELL_UNSTABLE_GROWTH = 10.0
 """A cell run counts as unstable when its elastic energy grew by this factor."""
-
-
-def write_csv(path: Path, rows: list[dict]) -> None:
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(path, buffer.getvalue())
 
 
 def tally(rows: list[dict], keys: tuple[str, ...]) -> dict:
@@ -125,7 +119,7 @@ def bgk_map(grid, out: Path) -> dict:
     ax.legend(fontsize=7, loc="lower right")
     atomic_save_figure(fig, out / "bgk.png", dpi=120)
     plt.close(fig)
-    write_csv(out / "bgk.csv", rows)
+    atomic_write_csv(out / "bgk.csv", rows)
     return tally(rows, ("tau", "u_lu"))
 
 
@@ -211,7 +205,7 @@ def integrator_map(grid, out: Path) -> dict:
     fig.suptitle("Cell integrators: a cell alone in still fluid, perturbed from rest", fontsize=10)
     atomic_save_figure(fig, out / "integrators.png", dpi=120)
     plt.close(fig)
-    write_csv(out / "integrators.csv", rows)
+    atomic_write_csv(out / "integrators.csv", rows)
     return tally(rows, ("integrator", "av_factor", "ks_factor", "dt_s"))
 
 
@@ -257,7 +251,7 @@ def moving_boundary_map(grid, out: Path) -> dict:
     ax.legend(fontsize=7)
     atomic_save_figure(fig, out / "moving_boundary.png", dpi=120)
     plt.close(fig)
-    write_csv(out / "moving_boundary.csv", rows)
+    atomic_write_csv(out / "moving_boundary.csv", rows)
     return tally(rows, ("tau", "speed_nodes_per_step"))
 
 

@@ -33,8 +33,6 @@ settings, their error and their wall time.
 """
 
 import argparse
-import csv
-import io
 import json
 import math
 import os
@@ -50,7 +48,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from tirbc.batch import Case, case_dir, is_done, read_summary, run_case  # noqa: E402
-from tirbc.io_utils import atomic_save_figure, atomic_write_text, ensure_writable_dir  # noqa: E402
+from tirbc.io_utils import (  # noqa: E402
+    atomic_save_figure,
+    atomic_write_csv,
+    atomic_write_text,
+    ensure_writable_dir,
+)
 
 TARGETS = {
     "impact_E_min": 0.2,
@@ -70,6 +73,20 @@ these, the others stay at their defaults."""
 
 CYLINDER_CD = 5.58
 """Schaefer & Turek (1996) 2D-1: c_D lies in 5.57-5.59 (shared/reference/schafer_turek_2d1.csv)."""
+
+CHANNEL_AXES = {
+    "resolution": 31.0,
+    "axes": {
+        "quick": {"resolution": [20.0, 25.0], "reynolds": [0.4], "tau": [1.5]},
+        "full": {
+            "resolution": [20.0, 25.0, 36.0],
+            "reynolds": [0.1, 0.4, 0.8],
+            "tau": [0.8, 1.5, 2.0],
+        },
+    },
+    "references": {"quick": [(40.0, 0.1)], "full": [(40.0, 0.1), (48.0, 0.05)]},
+}
+"""Base resolution, axes and references of the two scenes in the 9.3 µm channel."""
 
 SCENE_STUDIES = {
     "impact_E_min": {
@@ -95,35 +112,17 @@ SCENE_STUDIES = {
         "scene": "channel",
         "base": {"velocity_um_s": 1500.0},
         "summary_key": "deformation_index",
-        "resolution": 31.0,
-        "axes": {
-            "quick": {"resolution": [20.0, 25.0], "reynolds": [0.4], "tau": [1.5]},
-            "full": {
-                "resolution": [20.0, 25.0, 36.0],
-                "reynolds": [0.1, 0.4, 0.8],
-                "tau": [0.8, 1.5, 2.0],
-            },
-        },
-        "references": {"quick": [(40.0, 0.1)], "full": [(40.0, 0.1), (48.0, 0.05)]},
+        **CHANNEL_AXES,
     },
     "detachment_u_p_max": {
         "scene": "detachment",
         "base": {},
         "summary_key": "u_p_max_um_s",
-        "resolution": 31.0,
-        "axes": {
-            "quick": {"resolution": [20.0, 25.0], "reynolds": [0.4], "tau": [1.5]},
-            "full": {
-                "resolution": [20.0, 25.0, 36.0],
-                "reynolds": [0.1, 0.4, 0.8],
-                "tau": [0.8, 1.5, 2.0],
-            },
-        },
-        "references": {"quick": [(40.0, 0.1)], "full": [(40.0, 0.1), (48.0, 0.05)]},
+        **CHANNEL_AXES,
     },
 }
-"""Per scene: the summary key of the observable, the scene's default resolution, its axes beyond
-COMMON_AXES, and the reference runs (resolution, Re) in f64 at the other defaults."""
+"""Per scene: the summary key of the observable, the base resolution, its axes beyond
+COMMON_AXES, and the reference runs (resolution, Re) in f64 at the other base settings."""
 
 COMMON_AXES = {
     "precision": ["f32"],
@@ -141,8 +140,10 @@ DEFAULTS = {
     "integrator": "overdamped",
     "cell_substeps": 1,
 }
-"""The scenes' numerical defaults the study varies about (tirbc/scenes/params.py), with each
-scene's own resolution."""
+"""The base the study varies about, with each scene's base resolution: the scenes' defaults when
+the study was first run. Its choice then became the defaults (impact tau 1.5, channel and
+detachment 20 nodes per diameter); varying about the same base keeps the study's runs, and its
+result, the same when it is run again."""
 
 
 FLUID = {
@@ -472,12 +473,8 @@ def write_rows(path: Path, rows: list[dict]) -> None:
         "params",
         "message",
     ]
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=keys, extrasaction="ignore", lineterminator="\n")
-    writer.writeheader()
-    for r in rows:
-        writer.writerow({**r, "params": json.dumps(r["params"], sort_keys=True)})
-    atomic_write_text(path, buffer.getvalue())
+    flat = [{**r, "params": json.dumps(r["params"], sort_keys=True)} for r in rows]
+    atomic_write_csv(path, flat, keys)
 
 
 def main(argv=None) -> int:

@@ -32,6 +32,8 @@ def atomic_write_bytes(path, data: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+        # mkstemp makes the file private (0600); give it the mode a plain open() would
+        os.chmod(tmp, 0o666 & ~_UMASK)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -39,8 +41,32 @@ def atomic_write_bytes(path, data: bytes) -> None:
         raise
 
 
+def _read_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()
+"""The process's umask, read once at import (setting it to read it is not thread-safe)."""
+
+
 def atomic_write_text(path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_csv(path, rows: list[dict], fieldnames=None) -> None:
+    """Write ``rows`` (dicts) as a CSV whole; columns ``fieldnames`` (default: the first row's
+    keys), keys outside them left out."""
+    import csv
+    import io
+
+    buffer = io.StringIO()
+    keys = list(rows[0]) if fieldnames is None else list(fieldnames)
+    writer = csv.DictWriter(buffer, fieldnames=keys, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(path, buffer.getvalue())
 
 
 def atomic_save_figure(fig, path, **kwargs) -> None:
