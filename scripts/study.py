@@ -291,7 +291,7 @@ def scene_value(name: str, summary: dict, di_rest: float) -> float | None:
     return value
 
 
-def run_all(jobs, out: Path, workers: int) -> dict:
+def run_all(jobs, workers: int) -> dict:
     """Run (key, callable) jobs ``workers`` at a time; returns key -> result."""
     results = {}
     with ThreadPoolExecutor(max_workers=workers) as pool:
@@ -527,7 +527,7 @@ def main(argv=None) -> int:
     order = sorted(plan, key=lambda k: -(plan[k][0]["resolution"] ** 4 / plan[k][0]["reynolds"]))
     cases = {f"{k[0]}: {k[1]}": plan[k][1] for k in order}
     jobs = [(f"fluid {p}", lambda p=p: run_fluid(p, grid, out)) for p in ("f64", "f32")]
-    results = run_all(jobs[:1] + scene_jobs(cases, out) + jobs[1:], out, args.workers)
+    results = run_all(jobs[:1] + scene_jobs(cases, out) + jobs[1:], args.workers)
     fluid_rows = results.get("fluid f64") or run_fluid("f64", grid, out)
     fluid_rows = fluid_rows + (results.get("fluid f32") or run_fluid("f32", grid, out))
 
@@ -554,9 +554,7 @@ def main(argv=None) -> int:
         if label(settings, scene_defaults(study)) not in {r["setting"] for r in mine}:
             extra[name] = (settings, scene_case(study, settings))
     if extra:
-        run_all(
-            scene_jobs({f"{n}: combined": c for n, (s, c) in extra.items()}, out), out, args.workers
-        )
+        run_all(scene_jobs({f"{n}: combined": c for n, (s, c) in extra.items()}, out), args.workers)
         for name, (settings, case) in extra.items():
             row = scene_row(name, settings, case, out, di_rest)
             row["setting"] = "combined: " + row["setting"]

@@ -64,20 +64,6 @@ def membrane_speed_limit(tau: float) -> float:
     return min(1.0, max_stable_speed(float(tau)) / MEMBRANE_PEAK_FACTOR)
 
 
-def particle_owner(cells, particle: int) -> int:
-    """Index of the cell that particle ``particle`` belongs to."""
-    return next(
-        c
-        for c, s in enumerate(cells.slices)
-        if particle in range(s.particles.start, s.particles.stop)
-    )
-
-
-def link_owner(cells, link: int) -> int:
-    """Index of the cell that link ``link`` belongs to."""
-    return next(c for c, s in enumerate(cells.slices) if link in range(s.links.start, s.links.stop))
-
-
 class CouplingError(RuntimeError):
     """The cells and the lattice no longer fit together (see :data:`membrane.ERROR_TEXT`).
 
@@ -309,8 +295,7 @@ class Simulation:
                 np.flatnonzero(bad)[np.argmax(np.nan_to_num(np.abs(strain[bad]), nan=np.inf))]
             )
             self._cell_failure(
-                link_owner(cells, link),
-                cells.layout.links[link][0],
+                int(cells.layout.links[link][0]),
                 pos,
                 f"link {link} has strain {strain[link]:.3g}, beyond +-{MAX_LINK_STRAIN} (the cell "
                 "folded or tore: lower the driving, raise the link stiffness or the resolution)",
@@ -319,7 +304,7 @@ class Simulation:
         fast = self._fast_membrane() if self.check_stability else None
         if fast is not None:
             particle, reason, count = fast
-            self._cell_failure(particle_owner(cells, particle), particle, pos, reason, count)
+            self._cell_failure(particle, pos, reason, count)
 
     def _fast_membrane(self):
         """(particle, reason, count) when a membrane particle moves faster than
@@ -342,8 +327,10 @@ class Simulation:
         )
         return i, reason, int((speed > limit).sum())
 
-    def _cell_failure(self, cell: int, particle: int, pos, reason: str, count: int):
+    def _cell_failure(self, particle: int, pos, reason: str, count: int):
+        """Raise CouplingError at the node nearest ``particle``, naming its cell."""
         x, y = (int(round(c / self.units.dx_m)) for c in np.nan_to_num(pos[particle]))
+        cell = int(self.cells.layout.cell_of[particle])
         raise CouplingError(self.steps, cell, (x, y), reason, count)
 
     # ------------------------------------------------------------------ observables

@@ -94,9 +94,13 @@ def _failure_report(err, good: dict, out: Path) -> dict:
             value = getattr(err, key)
             report[key] = list(value) if isinstance(value, tuple) else value
     if good["state"] is not None:
-        path = checkpoint.write(out / "last_good.npz", good["state"])
-        report["last_good_state"] = path.name
-        report["last_good_step"] = good["step"]
+        try:
+            path = checkpoint.write(out / "last_good.npz", good["state"])
+        except OSError as write_error:
+            report["last_good_state"] = f"not written: {write_error}"
+        else:
+            report["last_good_state"] = path.name
+            report["last_good_step"] = good["step"]
     return report
 
 
