@@ -346,8 +346,8 @@ def scene_row(name: str, settings: dict, case: Case, out: Path, di_rest: float) 
         if status in ("settled", "max_steps")
         else None,
         "error": None,
-        # stepping only: start-up and kernel compilation (cached after a first run) left out
-        "wall_s": summary.get("stepping_s"),
+        # stepping only: start-up and the first stretch's kernel compilation left out
+        "wall_s": summary.get("stepping_without_compile_s") or summary.get("stepping_s"),
         "node_updates": nodes * steps if nodes and steps else None,
         "status": status,
         "message": message[:300],

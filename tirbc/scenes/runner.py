@@ -86,6 +86,15 @@ def _frame_index(path: Path) -> int:
         return -1
 
 
+def _without_first_stretch(stepping_s: float, first, steps_done: int) -> float | None:
+    """Stepping time with the first stretch (where the kernels compile, or load from the cache)
+    replaced by the run's mean time per step after it; None when there was no second stretch."""
+    if first is None or steps_done <= first[0]:
+        return None
+    per_step = (stepping_s - first[1]) / (steps_done - first[0])
+    return stepping_s - first[1] + per_step * first[0]
+
+
 def _failure_report(err, good: dict, out: Path) -> dict:
     """What broke (step, node or link, quantity) and where the last good state went."""
     report = {"error": type(err).__name__, "message": str(err)}
@@ -275,6 +284,8 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
 
     status, message, err_seen = "max_steps", "", None
     stepping_s = 0.0  # wall time spent stepping (and in the scene's phase changes)
+    first_stretch = None  # (steps, seconds) of the first stretch, which compiles the kernels
+    start_step = sim.steps
     try:
         if not resumed:
             row = scene.sample()
@@ -298,6 +309,8 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
             n = min(target, max_steps) - sim.steps
             sim.run(n, check_every=n)
             stepping_s += time.perf_counter() - ticked
+            if first_stretch is None:
+                first_stretch = (n, stepping_s)
             row = None
             if sim.steps % sample_every == 0 or sim.steps >= max_steps:
                 row = scene.sample()
@@ -365,6 +378,9 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
         "time_s": sim.time_s,
         "wall_time_s": time.perf_counter() - started,
         "stepping_s": stepping_s,
+        "stepping_without_compile_s": _without_first_stretch(
+            stepping_s, first_stretch, sim.steps - start_step
+        ),
         "outputs": outputs,
         **({"report": report} if report else {}),
         **result,
