@@ -21,7 +21,8 @@ refused with the reason.
 
 The chosen settings of an observable are the cheapest measured ones within its accuracy target
 (TARGETS), cheapest by node updates (nodes x steps, the work, which repeats exactly; the wall time,
-which two runs sharing two cores make noisy, breaks ties). Before choosing, the cheapest value of
+which two runs sharing two cores make noisy, breaks ties). The wall time charted is the stepping
+time with the first stretch's kernel compilation taken out (``stepping_without_compile_s``). Before choosing, the cheapest value of
 each work axis (resolution, Re, tau) within half the target is combined into one candidate, which
 is run too. Each scene run is a subprocess on one thread, ``--workers``
 at a time (the study's own wall time is spent mostly there); runs already finished in ``--out``
@@ -368,8 +369,8 @@ def pareto(rows: list[dict]) -> list[dict]:
 
 
 def cost(row: dict) -> tuple:
-    """Node updates first (the work, which repeats exactly), wall time second: two runs at a
-    time on two cores, the same work took from 6 to 14 s in one study."""
+    """Node updates first (the work, which repeats exactly), wall time second (two runs share
+    the two cores, so it carries their noise)."""
     return (row["node_updates"] or math.inf, row["wall_s"] or math.inf)
 
 

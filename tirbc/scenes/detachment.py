@@ -27,8 +27,8 @@ cells let go *earlier*, the opposite of the seed's claim (docs/scenes.md says wh
 
 Numerical defaults, from ``python scripts/study.py --quick`` (docs/accuracy.md): 20 nodes per
 cell diameter, tau = 1.0, Re = 0.2: the cheapest settings measured with u_p,max within 2% of the
-reference (40 nodes, Re = 0.1, 41.79 µm/s): 1.0% off (41.38 µm/s). Every setting of the study but
-the drag coupling (refused at a wall) was within 1.5%.
+reference (40 nodes, Re = 0.1, 42.72 µm/s): 1.1% off (42.25 µm/s). Every setting of the study but
+the drag coupling (refused at a wall) was within 1.4%.
 
 Cost of the default run: an 80 x 24 lattice, 2.1e4 steps (231 ms of physical time), 18 s on
 2 CPU cores (f64) with 59 frames, of which 12 s of stepping.
