@@ -287,7 +287,6 @@ class Simulation:
 
     def _check_cells(self) -> None:
         cells = self.cells
-        pos = cells.positions()
         strain = cells.link_strains()
         bad = ~(np.abs(strain) < MAX_LINK_STRAIN)  # NaN counts as bad
         if bad.any():
@@ -296,7 +295,6 @@ class Simulation:
             )
             self._cell_failure(
                 int(cells.layout.links[link][0]),
-                pos,
                 f"link {link} has strain {strain[link]:.3g}, beyond +-{MAX_LINK_STRAIN} (the cell "
                 "folded or tore: lower the driving, raise the link stiffness or the resolution)",
                 int(bad.sum()),
@@ -304,7 +302,7 @@ class Simulation:
         fast = self._fast_membrane() if self.check_stability else None
         if fast is not None:
             particle, reason, count = fast
-            self._cell_failure(particle, pos, reason, count)
+            self._cell_failure(particle, reason, count)
 
     def _fast_membrane(self):
         """(particle, reason, count) when a membrane particle moves faster than
@@ -327,9 +325,10 @@ class Simulation:
         )
         return i, reason, int((speed > limit).sum())
 
-    def _cell_failure(self, particle: int, pos, reason: str, count: int):
+    def _cell_failure(self, particle: int, reason: str, count: int):
         """Raise CouplingError at the node nearest ``particle``, naming its cell."""
-        x, y = (int(round(c / self.units.dx_m)) for c in np.nan_to_num(pos[particle]))
+        position = np.nan_to_num(self.cells.positions()[particle])
+        x, y = (int(round(c / self.units.dx_m)) for c in position)
         cell = int(self.cells.layout.cell_of[particle])
         raise CouplingError(self.steps, cell, (x, y), reason, count)
 

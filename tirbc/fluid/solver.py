@@ -125,6 +125,7 @@ class FluidSolver:
         self.owner_torque = ti.field(real, shape=self.n_owners)
         self.owner_ref = ti.Vector.field(2, real, shape=self.n_owners)
         self._health = ti.field(ti.i32, shape=2)  # count of bad nodes, first bad node (x * ny + y)
+        self._health_speed2 = ti.field(ti.f64, shape=())  # largest |u|^2 at the check
         self._sums = ti.field(ti.f64, shape=5)  # mass, momentum x, y, max |u|^2, nodes
 
         reals = runtime.numpy_real()
@@ -285,7 +286,7 @@ class FluidSolver:
                     "raise tau, lower the lattice velocity or the forcing"
                 ),
             )
-        speed = self.max_mach() * CS
+        speed = float(np.sqrt(self._health_speed2[None]))  # measured by _check in the same pass
         if speed > ALWAYS_STABLE_SPEED and self.config.check_stability:
             bound = max_stable_speed(float(self.config.tau))
             if speed > bound:
@@ -530,6 +531,7 @@ class FluidSolver:
     def _check(self, src: ti.template()):
         self._health[0] = 0
         self._health[1] = self.nx * self.ny
+        self._health_speed2[None] = 0.0
         for x, y in self.flag:
             if self.flag[x, y] != SOLID:
                 rho = src[x, y].sum()
@@ -537,6 +539,8 @@ class FluidSolver:
                 if not (rho > 0 and rho < HUGE_DENSITY):
                     ti.atomic_add(self._health[0], 1)
                     ti.atomic_min(self._health[1], x * self.ny + y)
+                u = self.vel[x, y]
+                ti.atomic_max(self._health_speed2[None], ti.cast(u.dot(u), ti.f64))
 
     @ti.kernel
     def _reduce(self, src: ti.template()):
