@@ -1,150 +1,210 @@
-"""Time one coupled step (fluid + one red cell) against the fluid alone on the same grid.
+"""Time the coupled channel step (fluid + one red cell) against the fluid alone on the same grid.
 
-The grid is the channel scene's: a 9.3 µm channel at dx = 0.25 µm (37 nodes across, walls at the
-bottom and top), 120 nodes (30 µm, about four cell diameters) long and periodic, driven by a body
-force, one cell on the centreline. The stages are timed as separately launched kernels (each call
-then pays its own launch), the coupled step as it runs (two kernels a step):
+    python scripts/bench_coupled.py [--steps 2000] [--repeat 3] [--threads 1 2] [--precision f32]
 
-* fluid only: FluidSolver.step() of a solver with no cell;
-* fluid + membrane links: the coupled fluid kernel (bulk, moving-boundary and fixed boundary nodes);
-* membrane links: the moving-boundary nodes alone (a kernel of their own, for the split);
-* geometry + refill: classification, link fractions q, link list, refill of uncovered nodes (the
-  refill touches a node every few steps and is not timed apart);
-* cell: forces and integration of the cell model.
+The grid and the cell are the channel scene's defaults (``scenes/channel.py``: 20 nodes per cell
+diameter, a 9.3 µm channel, four diameters long, periodic, driven by a body force). Timed per
+step, each the best of ``--repeat`` rounds of ``--steps`` steps after a warm-up:
 
-Usage: python scripts/bench_coupled.py [--steps N] [--precision f32|f64] [--threads N]
-The last line printed is one JSON object.
+* fluid only: ``FluidSolver.step()`` of a solver built from the scene's fluid configuration;
+* coupled: ``Simulation.step()``, one kernel launch (fluid, cell forces, cell model, geometry);
+* fluid pass: the coupled fluid pass alone (bulk, moving-boundary, wall and prescribed nodes);
+* cell pass: the coupled cell pass alone (forces on the particles, the cell model, the
+  classification of the nodes around the cell, the link list and the refill);
+* each again with the per-node loops' other setting (serial where the default is parallel, and
+  the other way round: ``tirbc.runtime.SERIAL_BELOW_NODES``), to check the thread count that is
+  fastest at this size.
+
+Launches per step are counted by wrapping Taichi's kernel call during a separate run of steps.
+Each thread count runs in a process of its own (Taichi fixes it at start-up). The last line
+printed is one JSON object; its ``steps_per_s`` and ``launches_per_step`` are the coupled step's
+on the default thread count (all cores).
 """
 
 import argparse
 import json
+import os
 import platform
+import subprocess
 import sys
 import time
 
-import numpy as np
 
-from tirbc import runtime
-
-CHANNEL_WIDTH_M = 9.3e-6
-DX_M = 0.25e-6
-LENGTH_NODES = 120
-
-
-def build():
-    from tirbc.cell.model import CellModel
-    from tirbc.cell.network import Placement
-    from tirbc.cell.params import CellParams, Dynamics, scaled_for_similarity
-    from tirbc.coupling import CouplingConfig
-    from tirbc.fluid.boundaries import Axis, Periodic, Side, Wall
-    from tirbc.fluid.config import FluidConfig
+def build(serial: bool | None):
+    """The channel scene at its defaults, and a fluid-only solver of the same configuration."""
     from tirbc.fluid.solver import FluidSolver
-    from tirbc.simulation import Simulation
-    from tirbc.units import nu_from_tau, similar_flow
+    from tirbc.scenes.channel import Channel
 
-    ny = int(round(CHANNEL_WIDTH_M / DX_M))
-    tau = 0.8
-    flow = similar_flow(CHANNEL_WIDTH_M, 1e-3, ny, velocity_lu=0.02, tau=tau)
-    g = 8.0 * nu_from_tau(tau) * 0.03 / ny**2
-    config = FluidConfig(
-        nx=LENGTH_NODES,
-        ny=ny,
-        tau=tau,
-        boundaries=(Periodic(Axis.X), Wall(Side.BOTTOM), Wall(Side.TOP)),
-        body_force=(g, 0.0),
-    )
-    params = scaled_for_similarity(CellParams(), flow.similarity)
-    cells = CellModel.from_cells(
-        params,
-        [Placement(center_m=(30 * DX_M, (ny - 1) / 2 * DX_M))],
-        Dynamics(dt_s=flow.units.dt_s),
-    )
-    sim = Simulation(FluidSolver(config), cells, flow.units, CouplingConfig())
-    plain = FluidSolver(config)
+    values = {p.name: p.default for p in Channel.PARAMS}
+    scene = Channel(values)
+    sim = scene.sim
+    plain = FluidSolver(sim.fluid.config)
+    if serial is not None:  # read when the kernels compile, at the first step
+        sim.fluid.serial = plain.serial = serial
     return sim, plain
 
 
-def timed(fn, steps: int, sync) -> float:
-    """Mean wall time of fn() over ``steps`` calls after one warm-up call [ms]."""
-    fn()
-    sync()
-    t = time.perf_counter()
-    for _ in range(steps):
-        fn()
-    sync()
-    return (time.perf_counter() - t) / steps * 1e3
-
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=500, help="steps per timing (default 500)")
-    parser.add_argument("--precision", choices=("f32", "f64"), default="f64")
-    parser.add_argument("--threads", type=int, default=None, help="CPU threads (default: all)")
-    parser.add_argument("--repeat", type=int, default=3, help="timing rounds; the best is kept")
-    args = parser.parse_args(argv)
-    if args.steps < 1 or args.repeat < 1:
-        parser.error("--steps and --repeat must be >= 1")
-    info = runtime.init(arch="cpu", precision=args.precision, threads=args.threads)
+def per_step_ms(fn, steps: int, repeat: int) -> float:
+    """Best over ``repeat`` rounds of the mean wall time of fn() over ``steps`` calls [ms]."""
     import taichi as ti
 
-    sim, plain = build()
-    sim.step(10)
-    plain.step(10)
-    boundary, fluid, cells = sim.boundary, sim.fluid, sim.cells
+    fn()
+    ti.sync()
+    best = float("inf")
+    for _ in range(repeat):
+        start = time.perf_counter()
+        for _ in range(steps):
+            fn()
+        ti.sync()
+        best = min(best, (time.perf_counter() - start) / steps * 1e3)
+    return best
 
-    from tirbc.fluid.rasterize import MOVING_BOUNDARY
 
-    @ti.kernel
-    def membrane_links(src: ti.template(), dst: ti.template()):
-        for x, y in fluid.flag:
-            if fluid.flag[x, y] == MOVING_BOUNDARY:
-                boundary._moving_node(src, dst, x, y)
+def launches_per_step(step, steps: int = 50) -> float:
+    """Taichi kernel launches per call of ``step``, counted by wrapping the kernel call."""
+    from taichi.lang import kernel_impl
 
-    def fluid_stage():
+    count = 0
+    original = kernel_impl.Kernel.__call__
+
+    def counted(self, *args, **kwargs):
+        nonlocal count
+        count += 1
+        return original(self, *args, **kwargs)
+
+    kernel_impl.Kernel.__call__ = counted
+    try:
+        for _ in range(steps):
+            step()
+    finally:
+        kernel_impl.Kernel.__call__ = original
+    return count / steps
+
+
+def stages(sim, plain) -> dict:
+    fluid, boundary = sim.fluid, sim.boundary
+
+    def fluid_pass():
         src, dst = fluid.buffers()
         boundary.fluid_step(src, dst)
 
-    def membrane_stage():
-        src, dst = fluid.buffers()
-        membrane_links(src, dst)
-
-    def geometry_stage():
+    def cell_pass():
         boundary.update_count += 1
-        boundary._update(fluid.f[fluid.cur], boundary.parity, boundary.update_count, False)
+        sim._advance_cells(fluid.f[fluid.cur], boundary.parity, boundary.update_count)
         boundary.flip()
 
-    stages = {
-        "fluid_only_ms": lambda: plain.step(),
-        "coupled_ms": lambda: sim.step(),
-        "fluid_and_membrane_links_ms": fluid_stage,
-        "membrane_links_ms": membrane_stage,
-        "geometry_and_refill_ms": geometry_stage,
-        "cell_ms": lambda: cells._step_kernel(),
+    return {
+        "fluid_only": lambda: plain.step(),
+        "coupled": lambda: sim.step(),
+        "fluid_pass": fluid_pass,
+        "cell_pass": cell_pass,
     }
-    best = {name: float("inf") for name in stages}
-    for _ in range(args.repeat):
-        for name, fn in stages.items():
-            best[name] = min(best[name], timed(fn, args.steps, ti.sync))
-    ratio = best["coupled_ms"] / best["fluid_only_ms"]
-    print(f"grid {fluid.nx} x {fluid.ny}, one cell, {args.precision}, backend {info.arch}")
-    for name, value in best.items():
-        print(f"  {name:30s} {value * 1e3:8.1f} µs")
-    print(f"  coupled / fluid only           {ratio:8.2f}")
-    refilled = sim.coupling_stats()["nodes_refilled"] / max(sim.steps, 1)
-    print(
-        f"  moving-boundary nodes {boundary.link_rows()}, nodes per cell region "
-        f"{np.prod(boundary.window)} at most, {refilled:.2f} nodes refilled per step"
+
+
+def worker(args) -> dict:
+    from tirbc import runtime
+
+    info = runtime.init(arch=args.arch, precision=args.precision, threads=args.threads)
+    result = {"arch": info.arch, "threads": args.threads or os.cpu_count()}
+    other_serial = None
+    for mode in ("default", "other"):
+        sim, plain = build(None if mode == "default" else not other_serial)
+        sim.step(10)
+        plain.step(10)
+        timed = {
+            f"{name}_ms": per_step_ms(fn, args.steps, args.repeat)
+            for name, fn in stages(sim, plain).items()
+        }
+        timed["launches_per_step"] = launches_per_step(sim.step)
+        timed["fluid_launches_per_step"] = launches_per_step(plain.step)
+        timed["serial"] = bool(sim.fluid.serial)
+        other_serial = timed["serial"]
+        result[mode] = timed
+    result["grid"] = [sim.fluid.nx, sim.fluid.ny]
+    result["moving_boundary_nodes"] = int(sim.boundary.link_rows())
+    return result
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    result = {
-        **{k: round(v, 4) for k, v in best.items()},
-        "ratio": round(ratio, 3),
-        "grid": [fluid.nx, fluid.ny],
+    parser.add_argument("--steps", type=int, default=2000, help="steps per timing round")
+    parser.add_argument("--repeat", type=int, default=3, help="timing rounds; the best is kept")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        nargs="+",
+        default=None,
+        help="CPU thread counts to compare (default: 1 and all cores)",
+    )
+    parser.add_argument("--precision", choices=("f32", "f64"), default="f32")
+    parser.add_argument("--arch", choices=("cpu", "cuda"), default="cpu")
+    parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.steps < 1 or args.repeat < 1:
+        parser.error(f"--steps={args.steps}, --repeat={args.repeat}: both must be >= 1")
+
+    if args.worker:
+        args.threads = args.threads[0] if args.threads else None
+        print(json.dumps(worker(args)))
+        return 0
+
+    cores = os.cpu_count() or 1
+    counts = sorted(set(args.threads or [1, cores]))
+    if any(n < 1 for n in counts):
+        parser.error(f"--threads {counts}: each must be >= 1")
+    runs = {}
+    for n in counts if args.arch == "cpu" else [cores]:
+        cmd = [sys.executable, __file__, "--worker", "--threads", str(n)]
+        cmd += ["--steps", str(args.steps), "--repeat", str(args.repeat)]
+        cmd += ["--precision", args.precision, "--arch", args.arch]
+        print(f"timing with {n} thread(s) ...", file=sys.stderr, flush=True)
+        out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+        runs[n] = json.loads(out.strip().splitlines()[-1])
+
+    first = next(iter(runs.values()))
+    nx, ny = first["grid"]
+    print(
+        f"channel scene defaults: grid {nx} x {ny} ({nx * ny} nodes), one cell, "
+        f"{first['moving_boundary_nodes']} moving-boundary nodes, {args.precision}, "
+        f"backend {first['arch']}, {platform.processor() or platform.machine()}, {cores} cores"
+    )
+    print(f"{'threads':>7} {'loops':>8} {'fluid':>8} {'coupled':>8} {'ratio':>6} "
+          f"{'fluid pass':>10} {'cell pass':>9} {'launches':>8}  [µs per step]")  # fmt: skip
+    for n, run in runs.items():
+        for mode in ("default", "other"):
+            t = run[mode]
+            label = "serial" if t["serial"] else "parallel"
+            print(
+                f"{n:>7} {label:>8} {t['fluid_only_ms'] * 1e3:8.1f} {t['coupled_ms'] * 1e3:8.1f} "
+                f"{t['coupled_ms'] / t['fluid_only_ms']:6.2f} {t['fluid_pass_ms'] * 1e3:10.1f} "
+                f"{t['cell_pass_ms'] * 1e3:9.1f} {t['launches_per_step']:8.0f}"
+            )
+    default = runs[max(runs)]["default"]
+    fastest = min(
+        ((n, mode) for n in runs for mode in ("default", "other")),
+        key=lambda k: runs[k[0]][k[1]]["coupled_ms"],
+    )
+    best = runs[fastest[0]][fastest[1]]
+    summary = {
+        "grid": [nx, ny],
         "precision": args.precision,
-        "threads": args.threads,
-        "steps": args.steps,
+        "arch": first["arch"],
+        "threads": max(runs),
+        "steps_per_s": 1e3 / default["coupled_ms"],
+        "launches_per_step": default["launches_per_step"],
+        "fluid_launches_per_step": default["fluid_launches_per_step"],
+        "coupled_ms": default["coupled_ms"],
+        "fluid_only_ms": default["fluid_only_ms"],
+        "ratio": default["coupled_ms"] / default["fluid_only_ms"],
+        "fastest": {"threads": fastest[0], "serial": best["serial"]},
+        "fastest_steps_per_s": 1e3 / best["coupled_ms"],
+        "fastest_ratio": best["coupled_ms"] / best["fluid_only_ms"],
+        "runs": {str(n): run for n, run in runs.items()},
         "machine": platform.processor() or platform.machine(),
     }
-    print(json.dumps(result))
+    print(json.dumps(summary))
     return 0
 
 

@@ -113,6 +113,31 @@ def test_fused_step_matches_reference_step(boundaries):
     assert np.abs(fused.obstacle_force(0)).max() > 0
 
 
+@pytest.mark.parametrize(
+    "boundaries", COMPLEX_BOUNDARIES, ids=["neq-pressure", "eq-convective", "periodic"]
+)
+def test_every_loop_schedule_of_the_fused_step_gives_the_same_flow(boundaries):
+    """The bulk rows on parallel threads (CPU default on large lattices), serialised (small
+    lattices) and a thread per node (the GPU schedule, forced on the CPU) compute the same
+    per-node arithmetic; only SIMD against scalar code may round differently."""
+    config = FluidConfig(nx=24, ny=13, tau=0.8, boundaries=boundaries, body_force=(2e-6, 0.0))
+    solvers = [FluidSolver(config) for _ in range(3)]
+    solvers[0].serial = False
+    solvers[1].serial = True
+    solvers[2].row_loops = False  # read when the kernels compile, at the first step
+    f = random_populations(24, 13, seed=4, amplitude=0.02)
+    for solver in solvers:
+        solver.set_populations(f)
+        solver.step(20)
+    for solver in solvers[1:]:
+        np.testing.assert_allclose(
+            solver.populations(), solvers[0].populations(), rtol=0, atol=ROUND_OFF
+        )
+        np.testing.assert_allclose(
+            solver.obstacle_force(0), solvers[0].obstacle_force(0), rtol=1e-9, atol=ROUND_OFF
+        )
+
+
 def test_mass_is_conserved_exactly_in_a_periodic_box():
     solver = FluidSolver(FluidConfig(nx=16, ny=12, tau=0.6))
     solver.set_populations(random_populations(16, 12, seed=3, amplitude=0.05))

@@ -98,6 +98,7 @@ def _numpy_shape(field) -> tuple[int, ...]:
 def state(sim, extra=None) -> dict[str, np.ndarray]:
     """The simulation's state as arrays of an npz file (``extra`` pickled into it)."""
     out: dict[str, np.ndarray] = {"format": np.array(FORMAT)}
+    sim.fluid.refresh_moments()  # rho and vel, computed on demand, made to match the populations
     numbers = {}
     for label, obj in parts(sim).items():
         arrays, numbers[label] = capture(obj)

@@ -162,3 +162,13 @@ def _parse(kind, value, name):
     except ValueError:
         allowed = ", ".join(k.value for k in kind)
         raise ValueError(f"{name}={value!r}: must be one of {allowed}") from None
+
+
+SERIAL_BELOW_NODES = 16384
+"""Lattices with fewer nodes run their per-node loops on one CPU thread: below this size handing
+rows to worker threads costs more than it saves (measured with ``scripts/bench_coupled.py``)."""
+
+
+def serial_below(nodes: int) -> bool:
+    """Whether a lattice of ``nodes`` nodes should run its per-node loops serially."""
+    return not info().is_gpu and nodes < SERIAL_BELOW_NODES

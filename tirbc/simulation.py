@@ -12,8 +12,7 @@ One step of the lattice time dt (cell time: ``cell_substeps`` steps of dt / cell
 4. cell -> fluid: the nodes are classified against the new membrane polygons, the link list is
    rebuilt and uncovered nodes are refilled, ready for the next step.
 
-Step 1 is one kernel and steps 2–4 another: a coupled step launches two kernels, as many as the
-fluid alone.
+A coupled step is one kernel launch, as is a step of the fluid alone.
 
 The momentum-exchange force F (lattice force per unit depth, times the depth) enters the overdamped
 cell model as a drag towards a shifted velocity, u = U + F / gamma: the model's force balance
@@ -195,10 +194,23 @@ class Simulation:
 
     # ------------------------------------------------------------------ stepping
     @ti.kernel
+    def _coupled_step(self, src: ti.template(), dst: ti.template(), p: ti.i32, update: ti.i32):
+        """Steps 1-4 in one launch: the fluid from ``src`` into ``dst``, then the cells, which
+        read the fluid's new state in ``dst``."""
+        self.boundary.fluid_pass(src, dst)
+        self._cells_pass(dst, p, update)
+
+    @ti.kernel
     def _advance_cells(self, src: ti.template(), p: ti.i32, update: ti.i32):
+        """Steps 2-4 alone (for timing them apart)."""
+        self._cells_pass(src, p, update)
+
+    @ti.func
+    def _cells_pass(self, src: ti.template(), p: ti.i32, update: ti.i32):
         cells, boundary = self.cells, self.boundary
         if ti.static(self.has_wall_forces):
             self.wall_forces.apply_func()
+        ti.loop_config(serialize=self.fluid.serial)
         for c in range(cells.n_cells):
             p0, p1 = cells.particle_start[c], cells.particle_start[c + 1]
             for i in range(p0, p1):
@@ -210,7 +222,7 @@ class Simulation:
                         u += force * self.force_scale / g
                     else:
                         point = cells.drag_point[i] * boundary.inv_dx
-                        sampled, found = boundary.sample_velocity(point)
+                        sampled, found = boundary.sample_velocity(src, point)
                         if found:
                             u = sampled * boundary.velocity_to_si
                 cells.fluid_velocity[i] = u
@@ -224,13 +236,12 @@ class Simulation:
     def step(self, n: int = 1) -> None:
         """Advance ``n`` coupled steps."""
         fluid = self.fluid
+        boundary = self.boundary
         for _ in range(n):
             src, dst = fluid.buffers()
-            self.boundary.fluid_step(src, dst)
-            fluid.swap()
-            boundary = self.boundary
             boundary.update_count += 1
-            self._advance_cells(fluid.f[fluid.cur], boundary.parity, boundary.update_count)
+            self._coupled_step(src, dst, boundary.parity, boundary.update_count)
+            fluid.swap()
             boundary.flip()
             for _ in range(self.coupling.cell_substeps):
                 self.cells.count_step()

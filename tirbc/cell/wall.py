@@ -136,6 +136,7 @@ class WallForces:
     def apply_func(self):
         cells = self.cells
         self.contact_force[None] = 0.0
+        ti.loop_config(serialize=True)  # tens of particles: a parallel loop costs more
         for i in range(cells.n_particles):
             force = self.drive[i]
             if ti.static(self.has_contact):

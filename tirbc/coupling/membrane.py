@@ -80,6 +80,7 @@ class MembraneBoundary:
 
     def __init__(self, fluid: FluidSolver, cells, dx_m: float, dt_s: float, config: CouplingConfig):
         self.fluid, self.cells, self.config = fluid, cells, config
+        fluid.all_fluid = False  # the membranes change the flags: the bulk loop must test them
         self.nx, self.ny = fluid.nx, fluid.ny
         self.per_x, self.per_y = fluid.config.periodic_axes()
         self.inv_dx = 1.0 / dx_m
@@ -137,6 +138,7 @@ class MembraneBoundary:
         cap = self.capacity
         self.n_rows = ti.field(ti.i32, shape=())
         self.row_of = ti.field(ti.i32, shape=shape)  # link-list row of a moving-boundary node
+        self.row_xy = ti.Vector.field(2, ti.i32, shape=cap)  # the node of each row
         self.row_code = ti.field(ti.i32, shape=(cap, 9))
         self.row_q = ti.field(real, shape=(cap, 9))
         self.row_t = ti.field(real, shape=(cap, 9))
@@ -406,6 +408,7 @@ class MembraneBoundary:
 
     @ti.func
     def _mark(self, src: ti.template(), p, u, first: ti.template()):
+        ti.loop_config(serialize=self.fluid.serial)
         for c, i, j in ti.ndrange(self.n_cells, self.window[0], self.window[1]):
             o, top = self.reg_lo[c], self.reg_hi[c]
             if o[0] + i <= top[0] and o[1] + j <= top[1]:
@@ -462,6 +465,7 @@ class MembraneBoundary:
     @ti.func
     def _fill_row(self, p, u, row, x, y):
         self.row_of[x, y] = row
+        self.row_xy[row] = ti.Vector([x, y])
         self.row_code[row, 0] = NOT_A_CELL_LINK
         # a run-time loop over the directions: unrolled, this function is most of the kernel's
         # compile time
@@ -531,15 +535,13 @@ class MembraneBoundary:
                 e = self.dirs[d]
                 if self._was_fluid(p, u, x + e[0], y + e[1]):
                     lx, ly, _ = self._lattice_node(x + e[0], y + e[1])
-                    rho_sum += self.fluid.rho[lx, ly]
+                    rho_sum += density(src[lx, ly])
                     n_sum += 1
             rho_mean = rho_sum / n_sum if n_sum > 0 else RHO0
             f = feq(rho_mean, uw[0], uw[1])
         src[x, y] = f
         rho = density(f)
         m = node_momentum(f)
-        self.fluid.rho[x, y] = rho
-        self.fluid.vel[x, y] = m / rho
         # the fluid gains the refilled node's momentum; the membrane gives it
         self._give(self.transfer_force, a, b, t, -m)
         self.tally[1] += 1.0
@@ -580,16 +582,21 @@ class MembraneBoundary:
 
     @ti.kernel
     def fluid_step(self, src: ti.template(), dst: ti.template()):
-        """One lattice step with the membranes as moving boundaries: bulk and moving-boundary
-        nodes in one pass, then the fixed boundary nodes the cells left alone and the prescribed
-        nodes."""
+        """:meth:`fluid_pass` as a kernel of its own."""
+        self.fluid_pass(src, dst)
+
+    @ti.func
+    def fluid_pass(self, src: ti.template(), dst: ti.template()):
+        """One lattice step with the membranes as moving boundaries: the bulk rows, the
+        moving-boundary nodes (by their link-list rows), the fixed boundary nodes the cells left
+        alone and the prescribed nodes."""
         fluid = self.fluid
         fluid._clear_owner_forces()
-        for x, y in fluid.flag:
-            kind = fluid.flag[x, y]
-            if kind == FLUID:
-                fluid._bulk_node(src, dst, x, y)
-            elif kind == MOVING_BOUNDARY:
+        fluid._bulk_rows(src, dst)
+        ti.loop_config(serialize=fluid.serial)
+        for r in range(ti.min(self.n_rows[None], self.capacity)):
+            x, y = self.row_xy[r][0], self.row_xy[r][1]
+            if fluid.flag[x, y] == MOVING_BOUNDARY:
                 self._moving_node(src, dst, x, y)
         if ti.static(fluid.n_boundary > 0):
             fluid._boundary_nodes(src, dst, True)
@@ -636,10 +643,10 @@ class MembraneBoundary:
 
     # ----------------------------------------------------------------- sampling
     @ti.func
-    def sample_velocity(self, p):
-        """Fluid velocity at lattice point p: bilinear over the four nodes around it, leaving out
-        solid nodes (cell or obstacle) and renormalising; non-periodic axes are clamped to the
-        domain. Returns (u, found)."""
+    def sample_velocity(self, src: ti.template(), p):
+        """Fluid velocity at lattice point p, from the populations ``src``: bilinear over the
+        four nodes around it, leaving out solid nodes (cell or obstacle) and renormalising;
+        non-periodic axes are clamped to the domain. Returns (u, found)."""
         x0 = ti.cast(ti.floor(p[0]), ti.i32)
         y0 = ti.cast(ti.floor(p[1]), ti.i32)
         fx = p[0] - x0
@@ -658,7 +665,8 @@ class MembraneBoundary:
             else:
                 y = ti.min(ti.max(y, 0), self.ny - 1)
             if self.fluid.flag[x, y] != SOLID and w > 0.0:
-                acc += w * self.fluid.vel[x, y]
+                _, ux, uy = self.fluid.node_moments(src, x, y)
+                acc += w * ti.Vector([ux, uy])
                 wsum += w
         u = ti.Vector([0.0, 0.0])
         if wsum > 0.0:

@@ -7,12 +7,16 @@ writes the next buffer; then the prescribed inlet/outlet nodes are set from thei
 Because every rule reads only the current buffer and writes only the next, the order in which nodes
 are visited does not matter.
 
-``step()`` runs the fused path: one kernel for the bulk fluid nodes (no special cases), one for the
-boundary-node list, one for the prescribed nodes. ``step_reference()`` runs the same physics as
-separate stages (stream, boundary rules, collide, prescribed) that tests compare with the fused path.
+``step()`` runs the fused path: one kernel launch whose passes are the bulk fluid nodes (row by row,
+the x loop innermost and free of special cases, so that it compiles to SIMD code), the boundary-node
+list and the prescribed nodes. ``step_reference()`` runs the same physics as separate stages
+(stream, boundary rules, collide, prescribed) that tests compare with the fused path.
 
-Macroscopic fields ``rho`` and ``velocity`` (u = (sum f e + F/2)/rho) hold the state at the current
-time. Forces and torques on each obstacle (and on each domain side) come from momentum exchange on
+The macroscopic fields ``rho`` and ``vel`` are not written by the step (storing them would add a
+third of the memory traffic and keep LLVM from vectorising the bulk loop): they are computed from
+the current populations when asked for (:meth:`density`, :meth:`velocity`, the health check) and
+inside kernels by :meth:`node_moments`. For populations after a collision with Guo forcing, the
+momentum is rho u + F/2, so u = (sum f e - F/2)/rho, the velocity of the step that produced them. Forces and torques on each obstacle (and on each domain side) come from momentum exchange on
 its links, in the Galilean-invariant form of Wen et al. (2014).
 """
 
@@ -45,6 +49,7 @@ from tirbc.fluid.rasterize import (
     LINEAR,
     OUTLET_CONVECTIVE,
     OUTLET_PRESSURE,
+    PRESCRIBED,
     PULL,
     QUADRATIC,
     SOLID,
@@ -86,17 +91,25 @@ class FluidSolver:
         self.config = config
         self.nx, self.ny = config.nx, config.ny
         self.omega = 1.0 / config.tau
+        self.serial = runtime.serial_below(self.nx * self.ny)
+        self.row_loops = not runtime.info().is_gpu  # GPUs want a thread per node, not per row
         self.raster = rasterize(config)
         r = self.raster
+        # with every node FLUID (and no moving body to change that) the bulk loop skips the flag
+        # test: 8% of the step at 2048^2 in f32
+        self.all_fluid = bool((self.raster.flag == FLUID).all())
         real = runtime.real()
         shape = (self.nx, self.ny)
         # Every field is declared before any is written: a write launches a kernel, and fields
         # declared after it go into a new SNode tree, of which Taichi's LLVM backends allow 512
         # per process.
-        self.f = [ti.Vector.field(9, real, shape=shape) for _ in range(2)]
-        self.rho = ti.field(real, shape=shape)
-        self.vel = ti.Vector.field(2, real, shape=shape)
-        self.flag = ti.field(ti.i32, shape=shape)
+        # structure of arrays, x fastest: the bulk loop's inner x loop then reads and writes
+        # nine contiguous rows, which LLVM turns into SIMD code (docs/performance.md)
+        soa = {"order": "ji", "layout": ti.Layout.SOA}
+        self.f = [ti.Vector.field(9, real, shape=shape, **soa) for _ in range(2)]
+        self.rho = ti.field(real, shape=shape, order="ji")
+        self.vel = ti.Vector.field(2, real, shape=shape, **soa)
+        self.flag = ti.field(ti.i32, shape=shape, order="ji")
 
         self.with_force = config.force_field or any(v != 0 for v in config.body_force)
         self.has_field = bool(config.force_field)
@@ -154,6 +167,7 @@ class FluidSolver:
         self.owner_ref.from_numpy(refs.astype(reals))
         self.cur = 0
         self.time = 0
+        self.moments_time = 0  # the step at which rho and vel were last brought up to date
         self.initialize()
 
     # ------------------------------------------------------------------ state
@@ -183,6 +197,7 @@ class FluidSolver:
         self.vel.from_numpy(u.astype(dt))
         self._init_equilibrium()
         self.time = 0
+        self.moments_time = 0
 
     def set_populations(self, f: np.ndarray) -> None:
         """Load populations of shape (nx, ny, 9) into the current buffer (and update rho, u)."""
@@ -190,7 +205,7 @@ class FluidSolver:
         if f.shape != (self.nx, self.ny, 9):
             raise ValueError(f"f of shape {f.shape}: expected {(self.nx, self.ny, 9)}")
         self.f[self.cur].from_numpy(f.astype(runtime.numpy_real()))
-        self._moments_from(self.f[self.cur])
+        self.refresh_moments(force=True)
 
     def populations(self) -> np.ndarray:
         """Current (post-collision) populations, shape (nx, ny, 9)."""
@@ -198,11 +213,21 @@ class FluidSolver:
 
     def density(self) -> np.ndarray:
         """Density, shape (nx, ny)."""
+        self.refresh_moments()
         return self.rho.to_numpy()
 
     def velocity(self) -> np.ndarray:
-        """Velocity, shape (nx, ny, 2); zero in solid nodes."""
+        """Velocity, shape (nx, ny, 2); zero in solid nodes (of the geometry or covered by a
+        cell)."""
+        self.refresh_moments()
         return self.vel.to_numpy()
+
+    def refresh_moments(self, force: bool = False) -> None:
+        """Bring ``rho`` and ``vel`` up to date with the current populations (if a step ran since
+        they were last computed, or ``force``)."""
+        if force or self.moments_time != self.time:
+            self._moments(self.f[self.cur])
+            self.moments_time = self.time
 
     def solid_mask(self) -> np.ndarray:
         return self.raster.flag == SOLID
@@ -223,12 +248,7 @@ class FluidSolver:
     def step(self, n: int = 1) -> None:
         """Advance ``n`` steps with the fused stream-collide path."""
         for _ in range(n):
-            src, dst = self.f[self.cur], self.f[1 - self.cur]
-            self._collide_stream_bulk(src, dst)
-            if self.n_boundary:
-                self._collide_stream_boundary(src, dst)
-            if self.n_prescribed:
-                self._apply_prescribed(src, dst)
+            self._fused_step(self.f[self.cur], self.f[1 - self.cur])
             self.cur = 1 - self.cur
             self.time += 1
 
@@ -348,6 +368,7 @@ class FluidSolver:
 
     @ti.func
     def _clear_owner_forces(self):
+        ti.loop_config(serialize=True)  # a handful of entries: a parallel loop costs more
         for j in range(self.n_owners):
             self.owner_force[j] = ti.Vector([0.0, 0.0])
             self.owner_torque[j] = 0.0
@@ -368,10 +389,30 @@ class FluidSolver:
     @ti.func
     def _collide_store(self, dst: ti.template(), x, y, f):
         fx, fy = self._node_force(x, y)
-        out, rho, ux, uy = bgk_guo(f, fx, fy, self.omega, self.with_force)
+        out, _, _, _ = bgk_guo(f, fx, fy, self.omega, self.with_force)
         dst[x, y] = out
-        self.rho[x, y] = rho
-        self.vel[x, y] = ti.Vector([ux, uy])
+
+    @ti.func
+    def _body_force(self):
+        """The uniform body force (fx, fy), zero without forcing."""
+        g = ti.Vector([0.0, 0.0])
+        if ti.static(self.with_force):
+            g = self.body_force[None]
+        return g
+
+    @ti.func
+    def node_moments(self, src: ti.template(), x, y):
+        """Density and velocity (rho, ux, uy) of node (x, y) from its populations in ``src``
+        (post-collision: u = (sum f e - F/2)/rho; at a prescribed node, whose populations are
+        set rather than collided, u = sum f e / rho)."""
+        f = src[x, y]
+        rho = density(f)
+        m = momentum(f)
+        if ti.static(self.with_force):
+            if self.flag[x, y] != PRESCRIBED:
+                fx, fy = self._node_force(x, y)
+                m -= 0.5 * ti.Vector([fx, fy])
+        return rho, m[0] / rho, m[1] / rho
 
     @ti.func
     def _incoming(self, src: ti.template(), k, x, y, i: ti.template()):
@@ -420,25 +461,77 @@ class FluidSolver:
         return value
 
     @ti.func
-    def _bulk_node(self, src: ti.template(), dst: ti.template(), x, y):
-        """Pull, collide and store one fluid node with no boundary link."""
+    def _bulk_node(self, src: ti.template(), dst: ti.template(), x, y, xm, xp, ym, yp, g):
+        """Pull, collide and store fluid node (x, y), whose neighbours' columns are xm, xp and
+        rows ym, yp (wrapped by the caller); g is the body force, read once by the caller: a
+        field read inside the row loop, which the stores might alias, keeps it scalar."""
         f = ti.Vector([0.0] * 9)
         for i in ti.static(range(9)):
-            sx, sy = self._wrap(x - EX[i], y - EY[i])
+            sx, sy = x, y  # x - e_i
+            if ti.static(EX[i] == 1):
+                sx = xm
+            elif ti.static(EX[i] == -1):
+                sx = xp
+            if ti.static(EY[i] == 1):
+                sy = ym
+            elif ti.static(EY[i] == -1):
+                sy = yp
             f[i] = src[sx, sy][i]
-        self._collide_store(dst, x, y, f)
+        fx, fy = g[0], g[1]
+        if ti.static(self.has_field):
+            fx += self.force_density[x, y][0]
+            fy += self.force_density[x, y][1]
+        out, _, _, _ = bgk_guo(f, fx, fy, self.omega, self.with_force)
+        dst[x, y] = out
+
+    @ti.func
+    def _is_fluid(self, x, y):
+        result = True
+        if ti.static(not self.all_fluid):
+            result = self.flag[x, y] == FLUID
+        return result
+
+    @ti.func
+    def _bulk_rows(self, src: ti.template(), dst: ti.template()):
+        """Pull, collide and store every FLUID node. On the CPU a row per iteration of the
+        parallel loop: the inner loop over the row's interior needs no wrapping (its two end nodes
+        wrap) and compiles to SIMD code. On a GPU a thread per node."""
+        nx, ny = ti.static(self.nx, self.ny)
+        if ti.static(self.row_loops):
+            ti.loop_config(serialize=self.serial)
+            for y in range(ny):
+                ym = (y + ny - 1) % ny
+                yp = (y + 1) % ny
+                g = self._body_force()
+                if self._is_fluid(0, y):
+                    self._bulk_node(src, dst, 0, y, nx - 1, 1 % nx, ym, yp, g)
+                for x in range(1, nx - 1):
+                    if self._is_fluid(x, y):
+                        self._bulk_node(src, dst, x, y, x - 1, x + 1, ym, yp, g)
+                if ti.static(nx > 1):
+                    if self._is_fluid(nx - 1, y):
+                        self._bulk_node(src, dst, nx - 1, y, nx - 2, 0, ym, yp, g)
+        else:
+            for x, y in ti.ndrange(nx, ny):
+                if self._is_fluid(x, y):
+                    xm, xp = (x + nx - 1) % nx, (x + 1) % nx
+                    ym, yp = (y + ny - 1) % ny, (y + 1) % ny
+                    self._bulk_node(src, dst, x, y, xm, xp, ym, yp, self._body_force())
 
     @ti.kernel
-    def _collide_stream_bulk(self, src: ti.template(), dst: ti.template()):
+    def _fused_step(self, src: ti.template(), dst: ti.template()):
         self._clear_owner_forces()
-        for x, y in self.flag:
-            if self.flag[x, y] == FLUID:
-                self._bulk_node(src, dst, x, y)
+        self._bulk_rows(src, dst)
+        if ti.static(self.n_boundary > 0):
+            self._boundary_nodes(src, dst, False)
+        if ti.static(self.n_prescribed > 0):
+            self._prescribed_nodes(src, dst)
 
     @ti.func
     def _boundary_nodes(self, src: ti.template(), dst: ti.template(), skip_taken: ti.template()):
         """Stream and collide the boundary-node list; with ``skip_taken``, leave out the nodes a
         moving body has taken over this step (their flag is no longer BOUNDARY)."""
+        ti.loop_config(serialize=self.serial)
         for k in range(self.n_boundary):
             x, y = self.b_xy[k][0], self.b_xy[k][1]
             if ti.static(skip_taken):
@@ -448,10 +541,6 @@ class FluidSolver:
             for i in ti.static(range(9)):
                 f[i] = self._incoming(src, k, x, y, i)
             self._collide_store(dst, x, y, f)
-
-    @ti.kernel
-    def _collide_stream_boundary(self, src: ti.template(), dst: ti.template()):
-        self._boundary_nodes(src, dst, False)
 
     @ti.kernel
     def _stream(self, src: ti.template(), dst: ti.template()):
@@ -483,12 +572,13 @@ class FluidSolver:
 
     @ti.func
     def _prescribed_nodes(self, src: ti.template(), dst: ti.template()):
+        ti.loop_config(serialize=self.serial)
         for k in range(self.n_prescribed):
             x, y = self.p_xy[k][0], self.p_xy[k][1]
             nx_, ny_ = self.p_nb[k][0], self.p_nb[k][1]
             fn = dst[nx_, ny_]
-            rho_n = self.rho[nx_, ny_]
-            u_n = self.vel[nx_, ny_]
+            rho_n, ux_n, uy_n = self.node_moments(dst, nx_, ny_)
+            u_n = ti.Vector([ux_n, uy_n])
             kind = self.p_kind[k]
             out = fn
             if kind == INLET_EQ or kind == INLET_NEQ:
@@ -504,9 +594,6 @@ class FluidSolver:
                 speed = ti.max(-(u_n[0] * normal[0] + u_n[1] * normal[1]), 0.0)
                 out = (src[x, y] + speed * fn) / (1.0 + speed)
             dst[x, y] = out
-            rho = density(out)
-            self.rho[x, y] = rho
-            self.vel[x, y] = momentum(out) / rho
 
     @ti.kernel
     def _init_equilibrium(self):
@@ -516,16 +603,15 @@ class FluidSolver:
             self.f[1][x, y] = e
 
     @ti.kernel
-    def _moments_from(self, src: ti.template()):
-        for x, y in self.rho:
-            f = src[x, y]
-            rho = density(f)
-            fx, fy = self._node_force(x, y)
-            self.rho[x, y] = rho
-            if self.flag[x, y] == SOLID:
+    def _moments(self, src: ti.template()):
+        for x, y in self.flag:
+            if self.flag[x, y] != SOLID:
+                rho, ux, uy = self.node_moments(src, x, y)
+                self.rho[x, y] = rho
+                self.vel[x, y] = ti.Vector([ux, uy])
+            else:  # at rest; the density of the populations it holds (or held when covered)
+                self.rho[x, y] = density(src[x, y])
                 self.vel[x, y] = ti.Vector([0.0, 0.0])
-            else:
-                self.vel[x, y] = (momentum(f) + 0.5 * ti.Vector([fx, fy])) / rho
 
     @ti.kernel
     def _check(self, src: ti.template()):
@@ -539,8 +625,8 @@ class FluidSolver:
                 if not (rho > 0 and rho < HUGE_DENSITY):
                     ti.atomic_add(self._health[0], 1)
                     ti.atomic_min(self._health[1], x * self.ny + y)
-                u = self.vel[x, y]
-                ti.atomic_max(self._health_speed2[None], ti.cast(u.dot(u), ti.f64))
+                _, ux, uy = self.node_moments(src, x, y)
+                ti.atomic_max(self._health_speed2[None], ti.cast(ux * ux + uy * uy, ti.f64))
 
     @ti.kernel
     def _reduce(self, src: ti.template()):
@@ -549,12 +635,11 @@ class FluidSolver:
         for x, y in self.flag:
             if self.flag[x, y] != SOLID:
                 f = src[x, y]
-                u = self.vel[x, y]
-                rho = self.rho[x, y]
+                rho, ux, uy = self.node_moments(src, x, y)
                 self._sums[0] += ti.cast(f.sum(), ti.f64)
-                self._sums[1] += ti.cast(rho * u[0], ti.f64)
-                self._sums[2] += ti.cast(rho * u[1], ti.f64)
-                ti.atomic_max(self._sums[3], ti.cast(u.dot(u), ti.f64))
+                self._sums[1] += ti.cast(rho * ux, ti.f64)
+                self._sums[2] += ti.cast(rho * uy, ti.f64)
+                ti.atomic_max(self._sums[3], ti.cast(ux * ux + uy * uy, ti.f64))
                 self._sums[4] += 1.0
 
     @ti.kernel
