@@ -28,6 +28,9 @@ import platform
 import subprocess
 import sys
 import time
+from pathlib import Path
+
+from tirbc.simulation import RESTORE_MASS_EVERY
 
 
 def build(serial: bool | None):
@@ -44,24 +47,29 @@ def build(serial: bool | None):
     return sim, plain
 
 
-def per_step_ms(fn, steps: int, repeat: int) -> float:
-    """Best over ``repeat`` rounds of the mean wall time of fn() over ``steps`` calls [ms]."""
+def per_step_ms(fn, steps: int, repeat: int, reset) -> float:
+    """Best over ``repeat`` rounds of the mean wall time of fn() over ``steps`` calls [ms]; each
+    round starts from the same state (``reset()``): a stage run alone, the cell pass without the
+    fluid's, would otherwise carry the next round into states no run reaches."""
     import taichi as ti
 
-    fn()
-    ti.sync()
     best = float("inf")
     for _ in range(repeat):
+        reset()
+        fn()
+        ti.sync()
         start = time.perf_counter()
         for _ in range(steps):
             fn()
         ti.sync()
         best = min(best, (time.perf_counter() - start) / steps * 1e3)
+    reset()
     return best
 
 
-def launches_per_step(step, steps: int = 50) -> float:
-    """Taichi kernel launches per call of ``step``, counted by wrapping the kernel call."""
+def launches_per_step(step, steps: int = 2 * RESTORE_MASS_EVERY) -> float:
+    """Taichi kernel launches per call of ``step``, counted by wrapping the kernel call (over
+    whole periods of the mass restoration, whose two launches come every RESTORE_MASS_EVERY)."""
     from taichi.lang import kernel_impl
 
     count = 0
@@ -102,19 +110,29 @@ def stages(sim, plain) -> dict:
 
 
 def worker(args) -> dict:
-    from tirbc import runtime
+    import tempfile
+
+    from tirbc import checkpoint, runtime
 
     info = runtime.init(arch=args.arch, precision=args.precision, threads=args.threads)
+    folder = Path(tempfile.mkdtemp(prefix="tirbc-bench-"))
     result = {"arch": info.arch, "threads": args.threads or os.cpu_count()}
     other_serial = None
     for mode in ("default", "other"):
         sim, plain = build(None if mode == "default" else not other_serial)
         sim.step(10)
         plain.step(10)
+        snapshot = checkpoint.save(folder / f"{mode}.npz", sim)
+
+        def reset(sim=sim, snapshot=snapshot):
+            checkpoint.load(snapshot, sim)
+
         timed = {
-            f"{name}_ms": per_step_ms(fn, args.steps, args.repeat)
+            f"{name}_ms": per_step_ms(fn, args.steps, args.repeat, reset)
             for name, fn in stages(sim, plain).items()
         }
+        sim.step(args.steps)
+        sim.check_health()  # the coupled run timed is a healthy one
         timed["launches_per_step"] = launches_per_step(sim.step)
         timed["fluid_launches_per_step"] = launches_per_step(plain.step)
         timed["serial"] = bool(sim.fluid.serial)
