@@ -165,8 +165,9 @@ def _parse(kind, value, name):
 
 
 SERIAL_BELOW_NODES = 16384
-"""Lattices with fewer nodes run their per-node loops on one CPU thread: below this size handing
-rows to worker threads costs more than it saves (measured with ``scripts/bench_coupled.py``)."""
+"""Lattices with fewer nodes run their per-node loops on one CPU thread. Each parallel loop costs
+about 13 µs of thread dispatch per launch (measured on a 2-core machine), which two threads win
+back only from about 13000 nodes at 250 MLUPS per core (docs/performance.md)."""
 
 
 def serial_below(nodes: int) -> bool:
