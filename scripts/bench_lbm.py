@@ -25,8 +25,9 @@ creates a virtual environment (``--peer-env``, default ``~/.cache/tirbc/peer-lbm
 installed (never a dependency of tirbc), and times lbmpy's generated, vectorised D2Q9 BGK kernels
 (``scripts/peer_lbmpy.py``) on the same sizes, precision and threads, one repeat of each in turn
 with tirbc's, so that all see the same machine state: lbmpy's default two-array pull kernel (the
-same streaming and memory traffic as tirbc's step; ``ratio_vs_lbmpy_*``) and its in-place AA
-kernel, its fastest (one array; ``ratio_vs_lbmpy_aa_*``). Timings are medians over ``--repeats``.
+same streaming and memory traffic as tirbc's step; ``ratio_vs_lbmpy_*``), its in-place AA
+kernel, its fastest (one array; ``ratio_vs_lbmpy_aa_*``), and the pull kernel built without SIMD
+options, as lbmpy builds it unless asked (``ratio_vs_lbmpy_scalar_*``). Timings are medians over ``--repeats``.
 The last line printed is one JSON object.
 """
 
@@ -49,7 +50,11 @@ BYTES_PER_UPDATE = {"f32": 72, "f64": 144}
 COPY_BYTES = 512 * 2**20  # each of the two arrays of the copy measurements
 UPDATES_PER_REPEAT = 4e7
 PEER_PACKAGES = ("lbmpy==2.0", "pystencils==2.0")
-PEER_STREAMING = ("pull", "aa")  # lbmpy's default pattern first, then its fastest
+PEER_KERNELS = {  # name: (streaming pattern, SIMD); the first is the one ratio_vs_lbmpy_* uses
+    "pull": ("pull", "auto"),  # lbmpy's default two-array pattern, vectorised
+    "aa": ("aa", "auto"),  # its in-place pattern, its fastest
+    "scalar": ("pull", "none"),  # two arrays, no SIMD options: what lbmpy builds unless asked
+}
 HERE = Path(__file__).resolve().parent
 C_COPY = r"""
 #include <stddef.h>
@@ -320,12 +325,13 @@ def measure(precision: str, args, peer: Path | None) -> dict:
     c_copy = CCopy.build(footprint, threads) if args.arch == "cpu" else None
     peers = {}
     try:
-        for streaming in PEER_STREAMING if peer is not None else ():
-            print(f"building lbmpy's {streaming} kernels ...", file=sys.stderr, flush=True)
-            peers[streaming] = Child(
+        for name, (streaming, simd) in PEER_KERNELS.items() if peer is not None else ():
+            print(f"building lbmpy's {name} kernels ...", file=sys.stderr, flush=True)
+            peers[name] = Child(
                 [str(peer), str(HERE / "peer_lbmpy.py"), "--worker-loop", "--sizes", *sizes,
-                 "--precision", precision, "--threads", str(threads), "--streaming", streaming],
-                f"lbmpy {streaming}",
+                 "--precision", precision, "--threads", str(threads), "--streaming", streaming,
+                 "--simd", simd],
+                f"lbmpy {name}",
             )  # fmt: skip
         keys = ["mlups", "stream_mlups", "c_copy_gb_s"]
         keys += [f"{k}_{s}" for s in peers for k in ("peer", "peer_kernel")]
@@ -426,7 +432,7 @@ def main(argv=None) -> int:
             for streaming in r["peer_info"]:
                 theirs = r[f"peer_{streaming}"][n]
                 cells += [theirs, m / theirs]
-                tag = "" if streaming == PEER_STREAMING[0] else f"_{streaming}"
+                tag = "" if streaming == next(iter(PEER_KERNELS)) else f"_{streaming}"
                 summary[f"lbmpy{tag}_mlups_{p}_{n}"] = theirs
                 summary[f"lbmpy{tag}_kernel_only_mlups_{p}_{n}"] = r[f"peer_kernel_{streaming}"][n]
                 summary[f"ratio_vs_lbmpy{tag}_{p}_{n}"] = m / theirs

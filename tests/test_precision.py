@@ -25,7 +25,9 @@ for _ in range(10):
     g = npref.step(g, 0.7, (1e-4, 0.0))
 dtype = str(s.populations().dtype)
 diff = float(np.abs(np.moveaxis(s.populations(), -1, 0) - g).max())
-pois = cases.poiseuille_halfway(16, tau=0.8)["l2_rel_err"]
+# steady in f32: u of 0.05 changes by a few ulps (4e-9) from step to step at the end, whether
+# the run settles on a fixed point or a cycle; 1e-8 per step over a 500-step chunk allows 70
+pois = cases.poiseuille_halfway(16, tau=0.8, rtol=1e-8)["l2_rel_err"]
 print(json.dumps({"dtype": dtype, "diff": diff, "pois": pois}))
 """
 

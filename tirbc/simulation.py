@@ -12,7 +12,9 @@ One step of the lattice time dt (cell time: ``cell_substeps`` steps of dt / cell
 4. cell -> fluid: the nodes are classified against the new membrane polygons, the link list is
    rebuilt and uncovered nodes are refilled, ready for the next step.
 
-A coupled step is one kernel launch, as is a step of the fluid alone.
+Step 1 is one kernel launch and steps 2-4 another. One kernel holding both would save a launch
+(about 15 µs a step at the scenes' sizes) but takes Taichi 28-43 s to compile instead of 18-24 s
+for the two (docs/performance.md).
 
 The momentum-exchange force F (lattice force per unit depth, times the depth) enters the overdamped
 cell model as a drag towards a shifted velocity, u = U + F / gamma: the model's force balance
@@ -194,15 +196,8 @@ class Simulation:
 
     # ------------------------------------------------------------------ stepping
     @ti.kernel
-    def _coupled_step(self, src: ti.template(), dst: ti.template(), p: ti.i32, update: ti.i32):
-        """Steps 1-4 in one launch: the fluid from ``src`` into ``dst``, then the cells, which
-        read the fluid's new state in ``dst``."""
-        self.boundary.fluid_pass(src, dst)
-        self._cells_pass(dst, p, update)
-
-    @ti.kernel
     def _advance_cells(self, src: ti.template(), p: ti.i32, update: ti.i32):
-        """Steps 2-4 alone (for timing them apart)."""
+        """Steps 2-4, reading the fluid's new state in ``src``."""
         self._cells_pass(src, p, update)
 
     @ti.func
@@ -239,8 +234,9 @@ class Simulation:
         boundary = self.boundary
         for _ in range(n):
             src, dst = fluid.buffers()
+            boundary.fluid_step(src, dst)
             boundary.update_count += 1
-            self._coupled_step(src, dst, boundary.parity, boundary.update_count)
+            self._advance_cells(dst, boundary.parity, boundary.update_count)
             fluid.swap()
             boundary.flip()
             for _ in range(self.coupling.cell_substeps):

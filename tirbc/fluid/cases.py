@@ -68,9 +68,12 @@ def couette(ny: int = 16, wall_velocity: float = 0.05, tau: float = 0.8) -> dict
     return {"max_rel_err": float(np.abs(u - exact).max() / wall_velocity), "steps": steps}
 
 
-def poiseuille_halfway(ny: int, tau: float = 0.8, peak_velocity: float = 0.05) -> dict:
+def poiseuille_halfway(
+    ny: int, tau: float = 0.8, peak_velocity: float = 0.05, rtol: float = 1e-11
+) -> dict:
     """Body-force-driven channel between half-way bounce-back walls (H = ny).
-    u(y) = F/(2 nu) s (H - s), s = y + 1/2, peak F H^2 / (8 nu)."""
+    u(y) = F/(2 nu) s (H - s), s = y + 1/2, peak F H^2 / (8 nu). ``rtol``: the steady-state
+    test of :func:`run_to_steady` (in f32 no run gets below about 1e-9)."""
     nu = nu_from_tau(tau)
     force = 8.0 * nu * peak_velocity / ny**2
     config = FluidConfig(
@@ -81,7 +84,7 @@ def poiseuille_halfway(ny: int, tau: float = 0.8, peak_velocity: float = 0.05) -
         body_force=(force, 0.0),
     )
     solver = FluidSolver(config)
-    steps = run_to_steady(solver, rtol=1e-11)
+    steps = run_to_steady(solver, rtol=rtol)
     s = np.arange(ny) + 0.5
     exact = force / (2 * nu) * s * (ny - s)
     u = solver.velocity()[1, :, 0]
