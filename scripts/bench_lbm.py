@@ -414,7 +414,7 @@ def main(argv=None) -> int:
         )
         columns = ["tirbc", "bound", "% bound", "C copy", "stream", "512MiB"]
         columns += [c for s in r["peer_info"] for c in (f"lbmpy {s}", "ratio")]
-        print(f"{'size':>8}" + "".join(f"{c:>11}" for c in columns) + "   [MLUPS]")
+        print(f"{'size':>8}" + "".join(f"{c:>13}" for c in columns) + "   [MLUPS]")
         summary[f"copy_gb_s_{p}"] = r["copy_gb_s"]
         summary[f"numpy_copy_gb_s_{p}"] = r["numpy_copy_gb_s"]
         for n, m in r["mlups"].items():
@@ -436,7 +436,7 @@ def main(argv=None) -> int:
                 summary[f"lbmpy{tag}_mlups_{p}_{n}"] = theirs
                 summary[f"lbmpy{tag}_kernel_only_mlups_{p}_{n}"] = r[f"peer_kernel_{streaming}"][n]
                 summary[f"ratio_vs_lbmpy{tag}_{p}_{n}"] = m / theirs
-            print(f"{n:>6}^2" + "".join(f"{c:11.2f}" if c < 10 else f"{c:11.1f}" for c in cells))
+            print(f"{n:>6}^2" + "".join(f"{c:13.2f}" if c < 10 else f"{c:13.1f}" for c in cells))
         for streaming, hello in r["peer_info"].items():
             summary[f"peer_{streaming}_{p}"] = {k: v for k, v in hello.items() if k != "ready"}
     print("numpy f32 step: " + ", ".join(f"{n}^2 {v:.1f}" for n, v in np_mlups.items()) + " MLUPS")
