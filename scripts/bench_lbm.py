@@ -127,23 +127,14 @@ class Worker:
     def _stream_only_kernel(self, solver):
         """The fused step's loops, reads and writes with no collision between them."""
         ti = self.ti
-        from tirbc.fluid.kernels import EX, EY
+        from tirbc.fluid.kernels import pulled
 
         n = solver.nx
 
         @ti.func
         def node(src: ti.template(), dst: ti.template(), x, y, xm, xp, ym, yp):
             for i in ti.static(range(9)):
-                sx, sy = x, y
-                if ti.static(EX[i] == 1):
-                    sx = xm
-                elif ti.static(EX[i] == -1):
-                    sx = xp
-                if ti.static(EY[i] == 1):
-                    sy = ym
-                elif ti.static(EY[i] == -1):
-                    sy = yp
-                dst[x, y][i] = src[sx, sy][i]
+                dst[x, y][i] = pulled(src, i, x, y, xm, xp, ym, yp)
 
         @ti.kernel
         def stream_rows(src: ti.template(), dst: ti.template()):

@@ -13,7 +13,7 @@ One step of the lattice time dt (cell time: ``cell_substeps`` steps of dt / cell
    rebuilt and uncovered nodes are refilled, ready for the next step.
 
 Step 1 is one kernel launch and steps 2-4 another. One kernel holding both would save a launch
-(about 15 µs a step at the scenes' sizes) but takes Taichi 28-43 s to compile instead of 18-24 s
+(about 25 µs a step at the scenes' sizes) but takes Taichi 28-43 s to compile instead of 18-24 s
 for the two (docs/performance.md).
 
 The momentum-exchange force F (lattice force per unit depth, times the depth) enters the overdamped

@@ -15,6 +15,22 @@ OP = tuple(int(o) for o in OPP)
 
 
 @ti.func
+def pulled(src: ti.template(), i: ti.template(), x, y, xm, xp, ym, yp):
+    """Population i streaming into node (x, y) from src: that of node x - e_i, given the wrapped
+    neighbour columns xm = x - 1, xp = x + 1 and rows ym = y - 1, yp = y + 1."""
+    sx, sy = x, y
+    if ti.static(EX[i] == 1):
+        sx = xm
+    elif ti.static(EX[i] == -1):
+        sx = xp
+    if ti.static(EY[i] == 1):
+        sy = ym
+    elif ti.static(EY[i] == -1):
+        sy = yp
+    return src[sx, sy][i]
+
+
+@ti.func
 def feq(rho, ux, uy):
     """Equilibrium 9-vector: rho w_i (1 + 3 e.u + 4.5 (e.u)^2 - 1.5 u.u)."""
     f = ti.Vector([0.0] * 9)

@@ -16,8 +16,10 @@ The macroscopic fields ``rho`` and ``vel`` are not written by the step (storing 
 third of the memory traffic and keep LLVM from vectorising the bulk loop): they are computed from
 the current populations when asked for (:meth:`density`, :meth:`velocity`, the health check) and
 inside kernels by :meth:`node_moments`. For populations after a collision with Guo forcing, the
-momentum is rho u + F/2, so u = (sum f e - F/2)/rho, the velocity of the step that produced them. Forces and torques on each obstacle (and on each domain side) come from momentum exchange on
-its links, in the Galilean-invariant form of Wen et al. (2014).
+momentum is rho u + F/2, so u = (sum f e - F/2)/rho, the velocity of the step that produced them.
+
+Forces and torques on each obstacle (and on each domain side) come from momentum exchange on its
+links, in the Galilean-invariant form of Wen et al. (2014).
 """
 
 import numpy as np
@@ -38,6 +40,7 @@ from tirbc.fluid.kernels import (
     density,
     feq,
     momentum,
+    pulled,
 )
 from tirbc.fluid.rasterize import (
     BOUNCE,
@@ -467,16 +470,7 @@ class FluidSolver:
         field read inside the row loop, which the stores might alias, keeps it scalar."""
         f = ti.Vector([0.0] * 9)
         for i in ti.static(range(9)):
-            sx, sy = x, y  # x - e_i
-            if ti.static(EX[i] == 1):
-                sx = xm
-            elif ti.static(EX[i] == -1):
-                sx = xp
-            if ti.static(EY[i] == 1):
-                sy = ym
-            elif ti.static(EY[i] == -1):
-                sy = yp
-            f[i] = src[sx, sy][i]
+            f[i] = pulled(src, i, x, y, xm, xp, ym, yp)
         fx, fy = g[0], g[1]
         if ti.static(self.has_field):
             fx += self.force_density[x, y][0]
