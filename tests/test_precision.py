@@ -41,6 +41,6 @@ def test_f32_matches_f64_oracle_to_single_precision():
     # The f64 run gives 2.781e-3 at this width and tau. In f32 the run stops at a fixed point of
     # f32 arithmetic, set by how precisely the forcing is added each step: 3 w F = 5e-5 added to
     # populations of 0.11 (ulp 7.5e-9) keeps it to 1.4e-4 relative, and the velocity that the
-    # force drives to that. Measured: 6.0e-5 off with the velocity taken from the post-collision
-    # populations, 2.9e-5 off with the pre-collision ones (same state).
+    # force drives to that. Measured: 5.2e-5 off with the velocity taken from the post-collision
+    # populations, 2.9e-5 off with the pre-collision ones (an earlier version of the step).
     assert abs(r["pois"] - 2.7814e-3) < 1.4e-4
