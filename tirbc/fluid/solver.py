@@ -78,12 +78,18 @@ class FluidSolver:
         config: the :class:`~tirbc.fluid.config.FluidConfig`; checked when it was built.
 
     Attributes:
-        f: the two population buffers, ``ti.Vector.field(9)`` of shape (nx, ny).
-        rho: density, shape (nx, ny).
-        vel: velocity, ``ti.Vector.field(2)`` of shape (nx, ny).
+        f: the two population buffers, ``ti.Vector.field(9)`` of shape (nx, ny), stored as a
+            structure of arrays with x fastest.
+        rho: density, shape (nx, ny), as of step ``moments_time`` (:meth:`density` and
+            :meth:`refresh_moments` bring it up to date).
+        vel: velocity, ``ti.Vector.field(2)`` of shape (nx, ny), likewise.
         flag: node type (FLUID, BOUNDARY, SOLID, PRESCRIBED of :mod:`tirbc.fluid.rasterize`).
         force_density: per-node force density (nx, ny) x 2, when ``config.force_field``.
         time: steps taken.
+        serial: run the step's loops on one thread (small lattices, :func:`tirbc.runtime.serial_below`).
+        row_loops: the bulk loop by rows with an inner x loop (CPU), else a thread per node (GPU).
+        all_fluid: every node is FLUID, so the bulk loop tests no flag (a moving body clears it).
+        These three are read when the kernels compile, at the first step.
     """
 
     def __init__(self, config: FluidConfig):
