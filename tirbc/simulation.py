@@ -198,10 +198,6 @@ class Simulation:
     @ti.kernel
     def _advance_cells(self, src: ti.template(), p: ti.i32, update: ti.i32):
         """Steps 2-4, reading the fluid's new state in ``src``."""
-        self._cells_pass(src, p, update)
-
-    @ti.func
-    def _cells_pass(self, src: ti.template(), p: ti.i32, update: ti.i32):
         cells, boundary = self.cells, self.boundary
         if ti.static(self.has_wall_forces):
             self.wall_forces.apply_func()

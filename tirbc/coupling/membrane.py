@@ -582,11 +582,6 @@ class MembraneBoundary:
 
     @ti.kernel
     def fluid_step(self, src: ti.template(), dst: ti.template()):
-        """:meth:`fluid_pass` as a kernel of its own."""
-        self.fluid_pass(src, dst)
-
-    @ti.func
-    def fluid_pass(self, src: ti.template(), dst: ti.template()):
         """One lattice step with the membranes as moving boundaries: the bulk rows, the
         moving-boundary nodes (by their link-list rows), the fixed boundary nodes the cells left
         alone and the prescribed nodes."""

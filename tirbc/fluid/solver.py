@@ -384,15 +384,15 @@ class FluidSolver:
 
     @ti.func
     def _node_force(self, x, y):
-        fx = 0.0
-        fy = 0.0
-        if ti.static(self.with_force):
-            g = self.body_force[None]
-            fx = g[0]
-            fy = g[1]
-            if ti.static(self.has_field):
-                fx += self.force_density[x, y][0]
-                fy += self.force_density[x, y][1]
+        return self._node_force_with(self._body_force(), x, y)
+
+    @ti.func
+    def _node_force_with(self, g, x, y):
+        """The force (fx, fy) at node (x, y) given the body force g (read by the caller)."""
+        fx, fy = g[0], g[1]
+        if ti.static(self.has_field):
+            fx += self.force_density[x, y][0]
+            fy += self.force_density[x, y][1]
         return fx, fy
 
     @ti.func
@@ -477,10 +477,7 @@ class FluidSolver:
         f = ti.Vector([0.0] * 9)
         for i in ti.static(range(9)):
             f[i] = pulled(src, i, x, y, xm, xp, ym, yp)
-        fx, fy = g[0], g[1]
-        if ti.static(self.has_field):
-            fx += self.force_density[x, y][0]
-            fy += self.force_density[x, y][1]
+        fx, fy = self._node_force_with(g, x, y)
         out, _, _, _ = bgk_guo(f, fx, fy, self.omega, self.with_force)
         dst[x, y] = out
 
