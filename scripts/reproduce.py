@@ -20,8 +20,11 @@ two constants, and u_p,max hardly depends on it (the cell is rigid next to its b
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
+
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -88,11 +91,63 @@ def _plot(path, draw):
     plt.close(fig)
 
 
+FIT_TOLERANCE = 0.002
+"""The fit of k_b on row "0" stops when u_p,max is this close to the seed's (relative)."""
+FIT_RUNS = 6
+"""At most this many runs of row "0" for the fit."""
+SEED_ORDER = ("elastic", "-10%", "-5%", "0", "+5%", PLUS10_CORRECTED[0], "stiff")
+"""The seed's u_p,max rises strictly along these rows (the +10% row with Ks_cyt corrected)."""
+EXPONENT_ROWS = {"-10%": 0.90, "-5%": 0.95, "0": 1.00, "+5%": 1.05, PLUS10_CORRECTED[0]: 1.10}
+"""Rows that scale all four constants together, and their scale."""
+
+
+def fit_bond_stiffness(sweep, row, guess: float) -> tuple[float, list[dict]]:
+    """k_b [N/m] at which ``row`` lets go at the seed's u_p,max: secant steps on u_p,max(k_b)
+    (close to proportional, not exactly), from ``guess``; returns k_b and every run of the fit."""
+    target = row[5]
+    runs = []
+
+    def run(k_b):
+        s = sweep([Case("detachment", {**cell(*row[1:5]), "bond_stiffness": k_b})])[0]
+        u = s.get("u_p_max_um_s")
+        if u is None:
+            raise RuntimeError(
+                f"row {row[0]!r} at bond_stiffness={k_b:.6g}: no u_p,max ({s.get('status')}: "
+                f"{s.get('message')})"
+            )
+        runs.append({"bond_stiffness_n_m": k_b, "u_p_max_um_s": u})
+        return u
+
+    k0, u0 = guess, run(guess)
+    k1 = float(f"{k0 * target / u0:.4g}")
+    while abs(u0 / target - 1) > FIT_TOLERANCE and len(runs) < FIT_RUNS:
+        u1 = run(k1)
+        if abs(u1 / target - 1) <= FIT_TOLERANCE or u1 == u0:
+            k0, u0 = k1, u1
+            break
+        k0, u0, k1 = k1, u1, float(f"{k1 + (target - u1) * (k1 - k0) / (u1 - u0):.4g}")
+    return k0, runs
+
+
+def exponent(rows) -> float | None:
+    """Least-squares d ln u_p,max / d ln(scale) over the rows that scale all four constants."""
+    pts = [(math.log(EXPONENT_ROWS[r["case"]]), math.log(r["u_p_max_tirbc_um_s"]))
+           for r in rows if r["case"] in EXPONENT_ROWS and r["u_p_max_tirbc_um_s"]]  # fmt: skip
+    if len(pts) != len(EXPONENT_ROWS):
+        return None
+    x, y = (np.array(v) for v in zip(*pts, strict=True))
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def seed_exponent() -> float:
+    rows = [{"case": r[0], "u_p_max_tirbc_um_s": r[5]} for r in (*TABLE1, PLUS10_CORRECTED)]
+    return exponent([r for r in rows if r["case"] != "+10%"])
+
+
 def table1(out: Path, sweep) -> dict:
     seed_row0 = next(r for r in TABLE1 if r[0] == "0")
     guess = default_bond_stiffness()
-    first = sweep([Case("detachment", {**cell(*seed_row0[1:5]), "bond_stiffness": guess})])[0]
-    fitted = guess * seed_row0[5] / first["u_p_max_um_s"]
+    fitted, fit_runs = fit_bond_stiffness(sweep, seed_row0, guess)
     rows_in = [*TABLE1, PLUS10_CORRECTED]
     cases = [Case("detachment", {**cell(*r[1:5]), "bond_stiffness": fitted}) for r in rows_in]
     results = sweep(cases)
@@ -103,6 +158,7 @@ def table1(out: Path, sweep) -> dict:
             "case": r[0], "ks_membrane": r[1], "ks_cytosol": r[2], "av_membrane": r[3],
             "av_cytosol": r[4], "u_p_max_seed_um_s": r[5], "u_p_max_tirbc_um_s": u,
             "rel_err": None if u is None else (u - r[5]) / r[5],
+            "u_last_break_um_s": s.get("u_last_break_um_s"),
             "role": "calibrated" if r[0] == "0" else ("variant" if r is PLUS10_CORRECTED else "predicted"),
             "status": s.get("status"),
         })  # fmt: skip
@@ -116,28 +172,36 @@ def table1(out: Path, sweep) -> dict:
         ax.bar(names, [r["u_p_max_tirbc_um_s"] or 0 for r in rows], label="tirbc")
         ax.plot(names, [r["u_p_max_seed_um_s"] for r in rows], "kD", label="seed, Table 1")
         ax.set_ylabel("u_p,max [µm/s]")
-        ax.set_title(f"Table 1 (k_b fitted on row 0: {fitted:.3g} N/m)", fontsize=9)
+        ax.set_ylim(30, None)
+        ax.set_title(f"Table 1 (k_b fitted on row 0: {fitted:.4g} N/m)", fontsize=9)
         ax.tick_params(axis="x", labelsize=7)
-        ax.legend(fontsize=8, loc="lower right")
+        ax.legend(fontsize=8, loc="upper left")
 
     _plot(out / "table1.png", draw)
     predicted = [r for r in rows if r["role"] == "predicted"]
     errs = [abs(r["rel_err"]) for r in predicted if r["rel_err"] is not None]
+    ordered = [_u(rows, name) for name in SEED_ORDER]
     return {
         "table1": {
             "calibrated_on": "0",
+            "free_constant": "bond_stiffness",
             "bond_stiffness_first_guess_n_m": guess,
-            "u_p_max_at_first_guess_um_s": first["u_p_max_um_s"],
+            "fit_runs": fit_runs,
             "bond_stiffness_fitted_n_m": fitted,
             "rows": [
-                {k: r[k] for k in ("case", "u_p_max_seed_um_s", "u_p_max_tirbc_um_s", "rel_err", "role")}
+                {k: r[k] for k in ("case", "u_p_max_seed_um_s", "u_p_max_tirbc_um_s", "rel_err",
+                                   "u_last_break_um_s", "role")}
                 for r in table
             ],
             "variants": [
-                {k: r[k] for k in ("case", "u_p_max_seed_um_s", "u_p_max_tirbc_um_s", "rel_err")}
+                {k: r[k] for k in ("case", "u_p_max_seed_um_s", "u_p_max_tirbc_um_s", "rel_err",
+                                   "u_last_break_um_s")}
                 for r in variants
             ],
             "max_rel_err_uncalibrated_rows": max(errs) if len(errs) == len(predicted) else None,
+            "exponent": exponent(rows),
+            "exponent_seed": seed_exponent(),
+            "order_as_seed": all(b > a for a, b in zip(ordered, ordered[1:], strict=False)),
             "stiff_above_elastic": _u(rows, "stiff") > _u(rows, "elastic"),
         }
     }  # fmt: skip
@@ -227,7 +291,11 @@ def main(argv=None) -> int:
 
     result = {}
     if "table1" in chosen:
-        result.update(table1(out, sweep))
+        try:
+            result.update(table1(out, sweep))
+        except RuntimeError as err:
+            print(f"reproduce: error: {err}", file=sys.stderr)
+            return 1
     if "fig7" in chosen:
         result.update(impact_figure(out, sweep, "fig7", "Av", FIG7_AV,
                                     lambda av: cell(5e5, 5e5, av, av)))  # fmt: skip

@@ -41,6 +41,7 @@ DETACHMENT_CELLS = {
 
 
 def run(scene: str, out: Path, args: list[str]) -> dict:
+    out = out.resolve()  # the scene runs in the project's folder
     out.mkdir(parents=True, exist_ok=True)
     cmd = [sys.executable, str(ROOT / "scenes" / f"{scene}.py"), "--out", str(out), "--frames", "0", "--quiet", *args]  # fmt: skip
     started = time.perf_counter()

@@ -45,6 +45,28 @@ def test_a_local_pool_runs_every_case_and_lists_them(tmp_path):
         assert saved["params"]["ks_membrane"] == case.params["ks_membrane"]
 
 
+def test_a_sweep_run_from_another_folder_with_a_relative_out_finds_every_case(tmp_path):
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    cmd = [sys.executable, str(ROOT / "scripts" / "sweep.py"), "impact",
+           "--vary", "ks_membrane=5e5,1e6", "--set", "resolution=10", "--set", "max_steps=40",
+           "--set", "settle=false", "--workers", "2", "--out", "sweep"]  # fmt: skip
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.run(cmd, cwd=elsewhere, capture_output=True, text=True, env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    last = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert last == {"cases": 2, "done": 2, "failed": 0, "index": "sweep/index.csv"}
+    lines = (elsewhere / "sweep" / "index.csv").read_text().splitlines()
+    header, rows = lines[0].split(","), [line.split(",") for line in lines[1:]]
+    assert len(rows) == 2
+    for row in rows:
+        entry = dict(zip(header, row, strict=False))
+        assert entry["status"] == "max_steps"
+        summary = elsewhere / "sweep" / f"{entry['scene']}_{entry['key']}" / "summary.json"
+        assert json.loads(summary.read_text())["status"] == "max_steps"
+    assert not (ROOT / "sweep").exists()
+
+
 def test_a_dask_cluster_runs_the_same_cases(tmp_path):
     distributed = pytest.importorskip("distributed")
     cases = tiny_cases((5e5, 1e6))

@@ -19,6 +19,7 @@ from tirbc.cell.geometry import (
 from tirbc.cell.network import (
     LinkKind,
     Network,
+    adhered_rest_positions,
     cell_network,
     flatten,
     rbc_rest_positions,
@@ -185,8 +186,35 @@ def test_network_of_the_20_plus_3_cell():
 
 @pytest.mark.parametrize("n_membrane", [8, 20, 33, 64])
 def test_network_links_stay_inside_the_cell_and_make_it_rigid(n_membrane):
+    _assert_links_inside_and_rigid(cell_network(CellParams(n_membrane=n_membrane)))
+
+
+@pytest.mark.parametrize("n_membrane", [20, 40])
+def test_the_adhered_shape_lies_flat_on_its_patch_keeps_the_area_and_is_stress_free(n_membrane):
     params = CellParams(n_membrane=n_membrane)
-    net = cell_network(params)
+    rest = rbc_rest_positions(params)
+    adhered, patch = adhered_rest_positions(params)
+    ring = adhered[:n_membrane]
+    # the patch: the membrane particles from rim to rim, on one line, ordered by x
+    assert np.all(np.diff(ring[patch, 0]) > 0)
+    np.testing.assert_allclose(ring[patch, 1], rest[:n_membrane, 1].min(), rtol=0, atol=1e-18)
+    rims = np.flatnonzero(np.isclose(rest[:n_membrane, 1], rest[:n_membrane, 1].min()))
+    assert set(rims.tolist()) == {int(patch[0]), int(patch[-1])}
+    # every column keeps its thickness: the area is the biconcave polygon's to round-off
+    assert polygon_area(ring) == pytest.approx(polygon_area(rest[:n_membrane]), rel=1e-12)
+    # outside the rims nothing moved
+    outside = np.abs(rest[:, 0]) >= abs(rest[patch[0], 0])
+    np.testing.assert_array_equal(adhered[outside], rest[outside])
+    net = cell_network(params, rest_positions_m=adhered)
+    np.testing.assert_array_equal(net.links, cell_network(params).links)
+    lengths = np.linalg.norm(adhered[net.links[:, 1]] - adhered[net.links[:, 0]], axis=1)
+    np.testing.assert_allclose(net.rest_length_m, lengths, rtol=1e-14)  # no link strained
+    assert net.rest_area_m2 == pytest.approx(polygon_area(ring), rel=1e-14)
+    _assert_links_inside_and_rigid(net)
+
+
+def _assert_links_inside_and_rigid(net):
+    n_membrane = net.n_membrane
     pos, mem = net.positions_m, net.positions_m[:n_membrane]
     for i, j in net.links[n_membrane:]:
         mid = 0.5 * (pos[i] + pos[j])

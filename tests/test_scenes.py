@@ -31,7 +31,10 @@ TINY = [
 SCENES = {
     "impact": ([], ("E_max", "E_min", "t_E_min_s", "E_final")),
     "channel": (["--width-um", "12"], ("deformation_index", "cell_velocity_um_s")),
-    "detachment": (["--width-um", "12"], ("u_p_max_um_s", "detached", "u_first_break_um_s")),
+    "detachment": (
+        ["--width-um", "12"],
+        ("u_p_max_um_s", "detached", "first_rupture_step", "u_last_break_um_s", "patch_length_um"),
+    ),
 }
 """Scene -> (extra options, summary keys it must report). The channel and detachment runs widen the
 channel so that ten nodes per diameter leave room between the cell and the walls."""
@@ -91,7 +94,13 @@ def test_csv_has_the_scene_columns_and_a_row_per_sample(tiny_run):
     scene = next(v for v in vars(module).values() if getattr(v, "NAME", None) == name)
     with open(out / "series.csv") as fh:
         rows = list(csv.reader(fh))
-    assert tuple(rows[0]) == scene.COLUMNS
+    assert tuple(rows[0][: len(scene.COLUMNS)]) == scene.COLUMNS
+    extra = rows[0][len(scene.COLUMNS) :]
+    if name == "detachment":  # then a force column per bond, upstream first
+        summary = json.loads((out / "summary.json").read_text())
+        assert extra == [f"bond{k}_force_pn" for k in range(summary["bonds"])]
+    else:
+        assert extra == []
     assert [int(r[0]) for r in rows[1:]] == [0, 10, 20, 30, 40]
 
 
@@ -235,3 +244,28 @@ def test_a_run_that_breaks_exits_1_and_keeps_what_it_wrote(tmp_path):
     for buffer in ("fluid/f.0", "fluid/f.1"):
         assert np.all(np.isfinite(good[buffer])) and np.all(good[buffer].sum(axis=2) > 0)
     assert np.all(np.isfinite(good["cells/position"]))
+
+
+RUPTURE = [
+    "--resolution", "10", "--width-um", "12", "--ramp", "40", "--bond-stiffness", "3e-6",
+    "--max-velocity", "200", "--image-width", "160", "--quiet",
+]  # fmt: skip
+"""A detachment whose first bond breaks near step 90: a ramp 160 times the default's (no longer
+quasi-static, which does not matter here) and bonds 8 times softer."""
+
+
+def test_how_often_the_detachment_writes_does_not_change_when_it_lets_go(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    first = run_scene(
+        "detachment", *RUPTURE, "--frames", "0", "--sample-every", "7", "--out", str(a)
+    )
+    second = run_scene(
+        "detachment", *RUPTURE, "--every", "3", "--sample-every", "5", "--out", str(b)
+    )
+    assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
+    sa, sb = (json.loads((d / "summary.json").read_text()) for d in (a, b))
+    assert sa["first_rupture_step"] is not None and sa["first_rupture_step"] > 0
+    assert sb["outputs"]["frames"] > 10 and sa["outputs"]["frames"] == 0
+    for key in ("first_rupture_step", "last_rupture_step", "u_p_max_um_s", "u_last_break_um_s"):
+        assert sa[key] == sb[key], key
+    assert sa["steps"] == sb["steps"]

@@ -100,8 +100,10 @@ def is_done(root, case: Case) -> bool:
 
 def run_case(root, case: Case, timeout_s: float | None = None) -> dict:
     """Run one case (blocking) and return its summary with ``case``, ``key`` and ``exit_code``
-    added. A run that fails returns what it wrote, or a summary saying why it wrote nothing."""
-    out = case_dir(root, case)
+    added. A run that fails returns what it wrote, or a summary saying why it wrote nothing.
+    A relative ``root`` is taken from the caller's working directory (the scene runs in the
+    project's)."""
+    out = case_dir(Path(root).resolve(), case)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(
         out / "case.json", json.dumps({"scene": case.scene, "params": case.params}, indent=2)
@@ -117,7 +119,10 @@ def run_case(root, case: Case, timeout_s: float | None = None) -> dict:
         code, stderr = proc.returncode, proc.stderr
     except subprocess.TimeoutExpired:
         code, stderr = -1, f"timed out after {timeout_s} s"
-    summary = read_summary(root, case) or {"status": "failed", "message": stderr.strip()[-500:]}
+    summary = read_summary(out.parent, case) or {
+        "status": "failed",
+        "message": stderr.strip()[-500:],
+    }
     summary.update(
         case=case.params,
         scene=case.scene,

@@ -8,7 +8,8 @@ from pathlib import Path
 
 
 def ensure_writable_dir(path) -> Path:
-    """Create ``path`` if needed and check that files can be written there.
+    """Create ``path`` if needed and check that files can be written there; returns it as an
+    absolute path (what a subprocess started in another folder must be given).
 
     Raises:
         ValueError: the folder cannot be created or written, with the path and the reason.
@@ -22,7 +23,7 @@ def ensure_writable_dir(path) -> Path:
         raise ValueError(
             f"output folder {str(path)!r} is not writable: {err.strerror or err}"
         ) from None
-    return path
+    return path.resolve()
 
 
 def atomic_write_bytes(path, data: bytes) -> None:

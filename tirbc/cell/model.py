@@ -219,10 +219,14 @@ class CellModel:
         placements: Sequence[Placement],
         dynamics: Dynamics,
         check_stability: bool = True,
+        rest_positions_m=None,
     ) -> "CellModel":
-        """Red cells of one kind (``params``), one per :class:`~tirbc.cell.network.Placement`."""
+        """Red cells of one kind (``params``), one per :class:`~tirbc.cell.network.Placement`;
+        ``rest_positions_m``: another stress-free shape for all of them (see
+        :func:`~tirbc.cell.network.cell_network`)."""
         networks = [
-            cell_network(params, p.center_m, p.angle_rad, p.velocity_m_s) for p in placements
+            cell_network(params, p.center_m, p.angle_rad, p.velocity_m_s, rest_positions_m)
+            for p in placements
         ]
         return cls(networks, dynamics, check_stability=check_stability)
 

@@ -206,11 +206,46 @@ def rbc_rest_positions(params: CellParams) -> np.ndarray:
     )
 
 
+def adhered_rest_positions(params: CellParams) -> tuple[np.ndarray, np.ndarray]:
+    """The rest shape of a cell lying on a flat surface, and the membrane particles of its contact
+    patch.
+
+    The biconcave rest positions (:func:`rbc_rest_positions`) are sheared vertically, column by
+    column: between the two lowest membrane particles (the rims, |x| <= x_e), every particle moves
+    down by h_e − h(x), where h is the Evans–Fung half thickness and h_e = h(x_e). The lower
+    surface between the rims then lies on the line y = −h_e, the upper dimple deepens by as much,
+    and every vertical column keeps its thickness, so the enclosed area is that of the biconcave
+    polygon (exactly: the upper and lower particles share their x). Outside the rims nothing
+    moves. With an even ``n_membrane`` the ring is symmetric about the vertical axis and the
+    patch runs from rim to rim; with an odd one the lowest particle is one rim alone, and the
+    patch is the particles that fall on its line.
+
+    Returns:
+        positions: (n_membrane + 3, 2) [m], body frame (diameter along x, the patch at the bottom).
+        patch: indices of the membrane particles on the flat line, ordered by x (upstream first
+            for a flow along +x).
+    """
+    rest = rbc_rest_positions(params)
+    n = params.n_membrane
+    ring = rest[:n]
+    y_flat = float(ring[:, 1].min())
+    x_edge = float(np.abs(ring[np.isclose(ring[:, 1], y_flat, rtol=0.0, atol=1e-12), 0]).max())
+    h_edge = -y_flat
+    inside = np.abs(rest[:, 0]) < x_edge * (1.0 - 1e-9)  # the rims themselves stay put
+    shift = h_edge - params.shape.half_thickness(np.abs(rest[inside, 0]))
+    adhered = rest.copy()
+    adhered[inside, 1] -= shift
+    lower = np.flatnonzero(np.isclose(adhered[:n, 1], y_flat, rtol=0.0, atol=1e-9 * h_edge))
+    patch = lower[np.argsort(adhered[lower, 0])]
+    return adhered, patch
+
+
 def cell_network(
     params: CellParams,
     center_m=(0.0, 0.0),
     angle_rad: float = 0.0,
     velocity_m_s=(0.0, 0.0),
+    rest_positions_m: np.ndarray | None = None,
 ) -> Network:
     """A red cell at rest shape, its body frame rotated by ``angle_rad`` and centred at
     ``center_m``, every particle moving at ``velocity_m_s``.
@@ -218,9 +253,15 @@ def cell_network(
     Membrane ring links get (Ks, Av) of the membrane, all other links those of the cytosol. Membrane
     particles carry the drag 3 pi eta d_p; cytosol particles none (the seed: the fluid acts on the
     surface particles only). Each particle has mass cell_mass / (n_membrane + 3).
+
+    ``rest_positions_m`` (n_membrane + 3, 2) [m], body frame: another stress-free shape (e.g.
+    :func:`adhered_rest_positions`); the links are always those of the biconcave network, their
+    rest lengths and the rest area those of this shape.
     """
     rest = rbc_rest_positions(params)
     topo = rbc_topology(rest, params.n_membrane)
+    if rest_positions_m is not None:
+        rest = _array(rest_positions_m, rest.shape, "rest_positions_m")
     pos = place(rest, center_m, angle_rad)
     i, j = topo.links.T
     rest_length = np.linalg.norm(rest[j] - rest[i], axis=1)

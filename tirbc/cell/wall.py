@@ -10,7 +10,9 @@ below one node, so without it a cell driven at a wall would cross the wall line.
 
 Bonds (adhesion, the seed's cell-wall connections): a bond joins a membrane particle to an anchor on
 the wall, a linear spring of rest length L0 and stiffness k_b, force -k_b (L - L0) along it. A bond
-longer than ``break_length_m`` breaks for good, at the start of the step that finds it so.
+longer than ``break_length_m`` breaks for good, at the start of the step that finds it so; the
+number of applies before that one (the coupled step's index) is kept as the bond's break step, so a
+break is dated to the step whatever the cadence at which it is read.
 
 Drive: a constant force on each particle (n, 2) [N], e.g. a uniform push on the whole cell.
 
@@ -110,6 +112,8 @@ class WallForces:
         self.bond_k = ti.field(real, shape=m)
         self.bond_intact = ti.field(ti.i32, shape=m)
         self.bond_length = ti.field(real, shape=m)
+        self.bond_broken_at = ti.field(ti.i32, shape=m)
+        self.applies = ti.field(ti.i32, shape=())
         self.contact_force = ti.field(real, shape=())
         self.contact_k = ti.field(real, shape=())
         self.contact_range = ti.field(real, shape=())
@@ -129,6 +133,10 @@ class WallForces:
             ):
                 field.from_numpy(np.array([getattr(b, name) for b in bonds], runtime.numpy_real()))
             self.bond_intact.fill(1)
+            self.bond_length.from_numpy(
+                np.array([b.rest_length_m for b in bonds], runtime.numpy_real())
+            )
+        self.bond_broken_at.fill(-1)
         self.contact_range[None] = self.contact.range_m if self.contact is not None else 0.0
         self.contact_k[None] = self.contact.stiffness_n_m if self.contact is not None else 0.0
 
@@ -156,9 +164,11 @@ class WallForces:
                     self.bond_length[b] = length
                     if length > self.bond_break[b]:
                         self.bond_intact[b] = 0
+                        self.bond_broken_at[b] = self.applies[None]
                     else:
                         tension = self.bond_k[b] * (length - self.bond_rest[b])
                         cells.external_force[p] -= tension * d / length
+        self.applies[None] += 1
 
     @ti.kernel
     def apply(self):
@@ -192,8 +202,20 @@ class WallForces:
         """(n_bonds,) bool: bonds not yet broken."""
         return self.bond_intact.to_numpy()[: self.n_bonds].astype(bool)
 
+    def broken_at(self) -> np.ndarray:
+        """(n_bonds,) int: the step at whose start each bond was found broken (the number of
+        applies before it), -1 for an intact bond."""
+        return self.bond_broken_at.to_numpy()[: self.n_bonds].astype(int)
+
+    def tensions_n(self) -> np.ndarray:
+        """(n_bonds,) k_b (L − L0) at the last apply [N] (0 for a broken bond)."""
+        rest = np.array([b.rest_length_m for b in self.bonds], dtype=float)
+        k = np.array([b.stiffness_n_m for b in self.bonds], dtype=float)
+        return np.where(self.intact(), k * (self.lengths_m() - rest), 0.0)
+
     def lengths_m(self) -> np.ndarray:
-        """(n_bonds,) bond lengths at the last apply [m] (a broken bond keeps its last length)."""
+        """(n_bonds,) bond lengths at the last apply [m] (a broken bond keeps its last length;
+        before the first apply, the rest lengths)."""
         return self.bond_length.to_numpy()[: self.n_bonds].astype(float)
 
     def anchors_m(self) -> np.ndarray:

@@ -39,7 +39,7 @@ import math
 import numpy as np
 
 from tirbc.cell.model import CellModel
-from tirbc.cell.network import Placement
+from tirbc.cell.network import Placement, adhered_rest_positions
 from tirbc.cell.wall import Bond, Contact, WallForces
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
@@ -59,12 +59,12 @@ from tirbc.scenes.base import (
 from tirbc.scenes.params import COMMON, Param, SceneInputError, positive, with_defaults
 from tirbc.units import nu_from_tau
 
-UM, NM = 1e-6, 1e-9
+UM, NM, PN = 1e-6, 1e-9, 1e-12
 
 CONTACT_RELAXATION_STEPS = 8.0
 """The contact spring relaxes under a particle's drag in this many steps (stiffest stable)."""
 RAMP_EVERY = 20
-"""Steps between two updates of the ramped body force."""
+"""Steps between two updates of the ramped body force (and of the scene's look at its bonds)."""
 AFTER_DETACHMENT = 0.5
 """Keep running for this many cell diameters of travel after the last bond broke (frames)."""
 
@@ -76,10 +76,11 @@ class Detachment(Scene):
     NAME = "detachment"
     TITLE = "detachment"
     PARAMS = with_defaults(COMMON, resolution=20.0) + (
-        positive("gap_nm", 10.0, "nm", "L0: gap between the rims and the wall, the bonds' rest length"),
+        Param("contact_shape", "adhered", "-", "rest shape on the wall: adhered (lower side flat along a contact patch, a bond on each patch particle) or biconcave (bonds under the two rims)", choices=("adhered", "biconcave")),
+        positive("gap_nm", 10.0, "nm", "L0: gap between the contact and the wall, the bonds' rest length"),
         positive("break_nm", 20.0, "nm", "L_gr: a bond longer than this breaks"),
-        positive("bond_stiffness", 4.7e-5, "N/m", "k_b of each bond (physical, before similarity scaling)"),
-        Param("bond_reach_um", 0.0, "µm", "bond every membrane particle of the lower side this close to the lowest one (0: the two rims)", low=0.0, high=2.0),
+        positive("bond_stiffness", 2.5e-5, "N/m", "k_b of each bond (physical, before similarity scaling)"),
+        Param("bond_reach_um", 0.0, "µm", "also bond every membrane particle this close in height to the lowest one", low=0.0, high=2.0),
         positive("ramp", 0.25, "µm/s per ms", "growth rate of the mean flow velocity"),
         positive("velocity_ref", 60.0, "µm/s", "velocity that sets the lattice time step (the end of the expected ramp)"),
         positive("width_um", 9.3, "µm", "channel width (wall to wall)"),
@@ -129,8 +130,12 @@ class Detachment(Scene):
         self.ny = ny
         fluid = walled_channel(v, nx, ny, body_force=(1e-30, 0.0))  # ramped before each chunk
         wall_y = -0.5 * dx
+        rest = adhered_rest_positions(params)[0] if v["contact_shape"] == "adhered" else None
         cells = CellModel.from_cells(
-            params, [Placement(center_m=(0.35 * nx * dx, 0.5 * ny * dx))], cell_dynamics(v, dt)
+            params,
+            [Placement(center_m=(0.35 * nx * dx, 0.5 * ny * dx))],
+            cell_dynamics(v, dt),
+            rest_positions_m=rest,
         )
         s = cells.slices[0]
         pos = cells.positions()
@@ -141,9 +146,8 @@ class Detachment(Scene):
         cells.set_positions(pos)
         ring = pos[s.membrane]
         reach = v["bond_reach_um"] * UM + 1e-3 * gap
-        rims = np.flatnonzero(ring[:, 1] - ring[:, 1].min() < reach) + s.membrane.start
-        if len(rims) < 1:
-            raise SceneInputError(f"--gap-nm={v['gap_nm']}: no membrane particle touches the wall")
+        bonded = np.flatnonzero(ring[:, 1] - ring[:, 1].min() < reach) + s.membrane.start
+        bonded = bonded[np.argsort(pos[bonded, 0])]  # upstream first
         k_b = flow.similarity.stiffness(v["bond_stiffness"])
         stretch = (v["break_nm"] - v["gap_nm"]) * NM
         bonds = [
@@ -154,7 +158,7 @@ class Detachment(Scene):
                 break_length_m=float(pos[i, 1] - wall_y) + stretch,
                 stiffness_n_m=k_b,
             )
-            for i in rims
+            for i in bonded
         ]
         # the drag a membrane particle has in the coupling (set by Simulation) bounds the
         # stiffness an explicit step can take: the wall forces come after the simulation
@@ -174,20 +178,23 @@ class Detachment(Scene):
         self.sim.attach_wall_forces(self.wall)
         self.units, self.flow, self.params = units, flow, params
         self.rest_area = cells.observe(0).area_m2
+        self.rest_lengths_m = np.array([b.rest_length_m for b in bonds])
+        self.COLUMNS = type(self).COLUMNS + tuple(f"bond{k}_force_pn" for k in range(len(bonds)))
         self.ramp_m_s2 = v["ramp"] * UM / 1e-3
         self.max_steps = int(v["max_velocity"] * UM / self.ramp_m_s2 / dt)
         self.expected_steps = min(self.max_steps, int(ref / self.ramp_m_s2 / dt))
         self.sample_every = max(1, self.expected_steps // 500)
         self.after_s = AFTER_DETACHMENT * CELL_DIAMETER_M / ref
-        self.first_break = None
-        self.detached = None
-        self.upstream = int(rims[np.argmin(pos[rims, 0])])
+        self.detached_at_s = None
+        patch = pos[bonded, 0]
+        self.patch_length_m = float(patch.max() - patch.min())
         scale = 1.6 * v["velocity_ref"] if v["field"] == "speed" else 8 * ref / (ny * dx)
         self.view = walled_view(v, nx, ny, dx, scale, "detachment")
         self.derived = {
             **lattice_summary(flow, nx, ny),
             "bonds": len(bonds),
-            "bond_particles": [int(i) for i in rims],
+            "bond_particles": [int(i) for i in bonded],
+            "patch_length_um": self.patch_length_m / UM,
             "bond_stiffness_model_n_m": k_b,
             "bond_stiffness_limit_model_n_m": limit,
             "ramp_m_s2": self.ramp_m_s2,
@@ -196,40 +203,43 @@ class Detachment(Scene):
             "max_steps": self.max_steps,
         }
 
-    def mean_velocity(self) -> float:
-        """Mean velocity of the cell-free channel at the current body force [m/s]: the ramp at
-        the last multiple of RAMP_EVERY steps (the force is a staircase of that step)."""
-        steps = (self.sim.steps // RAMP_EVERY) * RAMP_EVERY
-        return self.ramp_m_s2 * steps * self.units.dt_s
+    def mean_velocity(self, step: int | None = None) -> float:
+        """Mean velocity of the cell-free channel under the body force of ``step`` (default:
+        the current one) [m/s]: the ramp at the last multiple of RAMP_EVERY steps (the force is
+        a staircase of that step)."""
+        step = self.sim.steps if step is None else step
+        return self.ramp_m_s2 * (step // RAMP_EVERY) * RAMP_EVERY * self.units.dt_s
 
     def next_event_step(self):
         return (self.sim.steps // RAMP_EVERY + 1) * RAMP_EVERY
 
     def before_chunk(self):
-        self._note_breaks()
+        if self.sim.steps % RAMP_EVERY == 0:
+            if self.detached_at_s is None and not self.wall.intact().any():
+                # free now: keep the membrane half a node off the wall, as in the impact scene
+                self.detached_at_s = self.sim.time_s
+                self.wall.set_contact_range(0.5 * self.units.dx_m)
         mean_lu = self.units.velocity_to_lattice(self.mean_velocity())
         self.sim.fluid.set_body_force(poiseuille_body_force(self.nu_lu, mean_lu, self.ny), 0.0)
+
+    def bond_tensions_pn(self) -> np.ndarray:
+        """(n_bonds,) tension of each bond at the last step, upstream first [pN, physical]."""
+        return self.flow.similarity.force_to_physical(self.wall.tensions_n()) / PN
 
     def sample(self) -> dict:
         sim = self.sim
         obs = sim.cells.observe(0)
         wall = self.wall
         intact = wall.intact()
-        lengths = wall.lengths_m()
-        stretch = (lengths - np.array([b.rest_length_m for b in wall.bonds])) / NM
-        parts = wall.particles()
-        up = stretch[parts == self.upstream]
-        down = stretch[parts != self.upstream]
-        u = self.mean_velocity() / UM
-        self._note_breaks()
-        return {
+        stretch = (wall.lengths_m() - self.rest_lengths_m) / NM
+        row = {
             "step": sim.steps,
             "time_s": sim.time_s,
-            "mean_velocity_um_s": u,
+            "mean_velocity_um_s": self.mean_velocity() / UM,
             "bonds_intact": int(intact.sum()),
             "bond_stretch_max_nm": float(stretch[intact].max()) if intact.any() else math.nan,
-            "bond_upstream_nm": float(up[0]) if len(up) else math.nan,
-            "bond_downstream_nm": float(down[0]) if len(down) else math.nan,
+            "bond_upstream_nm": float(stretch[0]),
+            "bond_downstream_nm": float(stretch[-1]),
             "centroid_x_um": obs.centroid_m[0] / UM,
             "centroid_y_um": obs.centroid_m[1] / UM,
             "velocity_x_um_s": obs.velocity_m_s[0] / UM,
@@ -237,31 +247,54 @@ class Detachment(Scene):
             "area_ratio": obs.area_m2 / self.rest_area,
             "hydro_force_x_n": float(sim.hydrodynamic_force(0)[0]),
         }
+        for k, f in enumerate(self.bond_tensions_pn()):
+            row[f"bond{k}_force_pn"] = float(f)
+        return row
 
-    def _note_breaks(self) -> None:
-        """Record the ramp's velocity when the first and the last bond are found broken (checked
-        every RAMP_EVERY steps, whatever the sampling)."""
-        intact = self.wall.intact()
-        u = self.mean_velocity() / UM
-        if self.first_break is None and not intact.all():
-            self.first_break = u
-        if self.detached is None and not intact.any():
-            self.detached = (u, self.sim.time_s)
-            # free now: keep the membrane half a node off the wall, as in the impact scene
-            self.wall.set_contact_range(0.5 * self.units.dx_m)
+    def breaks(self) -> dict:
+        """The first and the last rupture: the step at whose start it was found, and the mean
+        velocity of the ramp during that step [µm/s] (None while no bond, or not every bond,
+        has broken)."""
+        at = self.wall.broken_at()
+        broken = at[at >= 0]
+        out = {}
+        for name, step in (
+            ("first", int(broken.min()) if len(broken) else None),
+            ("last", int(at.max()) if len(broken) == len(at) else None),
+        ):
+            out[f"{name}_step"] = step
+            out[f"{name}_um_s"] = None if step is None else self.mean_velocity(step) / UM
+        return out
+
+    def frame_state(self, label: str = ""):
+        state = super().frame_state(label)
+        state.bond_stretch = (self.wall.lengths_m() - self.rest_lengths_m) / (
+            self.wall.bonds[0].break_length_m - self.wall.bonds[0].rest_length_m
+        )
+        # drawn for intact bonds only, which hold their particles within nanometres of the anchors
+        state.bond_points_m = self.sim.cells.positions()[self.wall.particles()]
+        return state
 
     def settled(self, log) -> bool:
-        return self.detached is not None and self.sim.time_s - self.detached[1] > self.after_s
+        return (
+            self.detached_at_s is not None and self.sim.time_s - self.detached_at_s > self.after_s
+        )
 
     def label(self, row) -> str:
         return f"u = {row['mean_velocity_um_s']:5.1f} µm/s  bonds {row['bonds_intact']}"
 
     def summary(self, log) -> dict:
+        b = self.breaks()
         return {
-            "u_p_max_um_s": self.detached[0] if self.detached else None,
-            "detached": self.detached is not None,
-            "u_first_break_um_s": self.first_break,
+            "u_p_max_um_s": b["first_um_s"],
+            "detached": b["last_step"] is not None,
+            "first_rupture_step": b["first_step"],
+            "u_last_break_um_s": b["last_um_s"],
+            "last_rupture_step": b["last_step"],
             "bonds": self.wall.n_bonds,
+            "patch_length_um": self.patch_length_m / UM,
+            "patch_particles": self.wall.n_bonds,
+            "contact_shape": self.values["contact_shape"],
             "bond_stiffness_n_m": self.values["bond_stiffness"],
             "ramp_um_s_per_ms": self.values["ramp"],
             **cell_summary(self.values),

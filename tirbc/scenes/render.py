@@ -13,6 +13,8 @@ import numpy as np
 
 UM = 1e6
 """Metres to micrometres."""
+BOND_COLOURS = "RdYlGn_r"
+"""Colour map of an intact bond's stretch: green at rest, yellow half-way, red about to break."""
 
 
 @dataclass(frozen=True)
@@ -53,7 +55,11 @@ class FrameState:
         covered: (nx, ny) bool, nodes inside cells.
         cells: per cell, a dict with ``membrane_m`` (n_m, 2), ``particles_m`` (n, 2) and
             ``links`` (m, 2) indices into ``particles_m``.
-        bond_anchors_m: (k, 2) anchor points of bonds; ``bond_intact`` (k,) bool.
+        bond_anchors_m: (k, 2) anchor points of bonds; ``bond_intact`` (k,) bool;
+            ``bond_stretch`` (k,) stretch over the stretch that breaks the bond (0: at rest, 1:
+            breaking), drawn as the colour of an intact bond (empty: one colour);
+            ``bond_points_m`` (k, 2) the bonded membrane points, where intact bonds are drawn
+            (empty: at the anchors; a bond of nanometres is invisible at a frame's scale).
         label: extra text for the header (the scene's observable now).
     """
 
@@ -63,6 +69,8 @@ class FrameState:
     cells: list[dict]
     bond_anchors_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     bond_intact: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    bond_stretch: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    bond_points_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     label: str = ""
 
 
@@ -152,8 +160,17 @@ class Renderer:
         self._polygon = Polygon
         self.membrane_dots = ax.scatter([], [], s=9, c="#b2182b", zorder=8)
         self.cytosol_dots = ax.scatter([], [], s=9, c="#2166ac", zorder=8)
-        self.bonds_intact = ax.scatter([], [], s=36, marker="^", c="#1a9850", zorder=9)
-        self.bonds_broken = ax.scatter([], [], s=30, marker="x", c="#7f7f7f", zorder=9)
+        self.bonds_intact = ax.scatter(
+            [], [], s=42, marker="v", c=[], cmap=BOND_COLOURS, vmin=0.0, vmax=1.0,
+            edgecolors="black", linewidths=0.5, zorder=9, clip_on=False,
+        )  # fmt: skip
+        self.bonds_broken = ax.scatter(
+            [], [], s=36, marker="x", c="#d9d9d9", zorder=9, clip_on=False
+        )
+        self.bond_key = ax.text(
+            x1 - 0.01 * (x1 - x0), y1 - 0.04 * (y1 - y0), "", color="white", fontsize=7,
+            ha="right", va="top", zorder=10,
+        )  # fmt: skip
         # scale bar: a round length near a fifth of the domain width
         width_um = x1 - x0
         bar = max(v for v in (0.5, 1, 2, 5, 10, 20, 50, 100) if v <= max(width_um / 5, 0.5))
@@ -221,8 +238,18 @@ class Renderer:
         self.cytosol_dots.set_offsets(np.vstack(cytosol) if cytosol else np.zeros((0, 2)))
         anchors = np.asarray(state.bond_anchors_m, dtype=float).reshape(-1, 2) * UM
         intact = np.asarray(state.bond_intact, dtype=bool)
-        self.bonds_intact.set_offsets(anchors[intact])
+        points = np.asarray(state.bond_points_m, dtype=float).reshape(-1, 2) * UM
+        self.bonds_intact.set_offsets((points if len(points) == len(anchors) else anchors)[intact])
+        stretch = np.asarray(state.bond_stretch, dtype=float)
+        if stretch.shape != intact.shape:
+            stretch = np.zeros(intact.shape)
+        self.bonds_intact.set_array(np.clip(stretch[intact], 0.0, 1.0))
         self.bonds_broken.set_offsets(anchors[~intact])
+        if len(anchors):
+            self.bond_key.set_text(
+                f"bonds ▼ {intact.sum()} intact, coloured by stretch / breaking stretch "
+                "(green 0, red 1); × broken"
+            )
         title = f"{self.scene.title}   {_time_text(state.time_s)}"
         if state.label:
             title += f"   {state.label}"
