@@ -1,37 +1,46 @@
-"""Detachment: a red cell bound to a capillary wall is torn off by a flow that grows until its
-bonds break (the seed's Fig. 12 and Table 1); reports u_p,max, the flow velocity at detachment.
+"""Detachment: a red cell adhered to a capillary wall is peeled off by a flow that grows until its
+bonds break (the seed's Fig. 12 and Table 1); reports u_p,max, the flow velocity at the first
+rupture.
 
-Physics. The cell lies flat on the bottom wall of a 9.3 µm channel (periodic along it), its two
-rims, the lowest points of its rest shape, L0 = 10 nm above the wall. Each rim particle is tied to
-the point of the wall below it by a bond: a linear spring of rest length L0 and stiffness k_b that
-breaks for good when longer than L_gr = 20 nm (the seed, after Yoon and You 2016). The seed does
-not say how many bonds there are, how stiff they are or how the flow grows; here: one bond per rim
-(the two points where a resting cell touches the wall), k_b = ``--bond-stiffness``, and a
-uniform body force ramped linearly in time so that the mean velocity of the cell-free channel
-grows at ``--ramp`` (slowly enough that the flow is steady at each instant: the ramp takes many of
-the model's viscous times). A frictionless contact force keeps the membrane from closing the last
-few nanometres (half a node once the cell is free). The cell is detached when its last bond breaks; u_p,max is the mean velocity of
-the cell-free channel at that instant (also reported: at the first break).
+Physics. The cell lies on the bottom wall of a 9.3 µm channel (periodic along it) over a contact
+patch, its membrane L0 = 10 nm above the wall along the patch (the seed: "initially attached ...
+distance between surfaces L0 = 10 nm"). Its rest shape is the adhered one
+(:func:`tirbc.cell.network.adhered_rest_positions`): the biconcave network sheared column by column
+so that its lower side lies flat from rim to rim, every column keeping its thickness (the area is
+unchanged), the links stress-free in that shape. A cell at rest with every bond at its rest length
+carries no load, so the attached shape must be a stress-free one. The patch is the 7 membrane
+particles from rim to rim (5.45 µm). Each is tied to the wall point below it by a bond: a linear
+spring of rest length L0 and stiffness k_b (a physical constant in N/m, the same for every cell)
+that breaks for good when longer than L_gr = 20 nm (the seed, after Yoon and You 2016). A uniform
+body force is ramped linearly in time so that the mean velocity of the cell-free channel grows at
+``--ramp``, slowly enough that the flow is steady at each instant (the ramp takes many of the
+model's viscous times). The flow drags the cell downstream, which tilts and stretches every bond
+about alike, and its moment about the wall lifts the upstream edge: the upstream bond is stretched
+about 2.2 times the mean, and the patch peels from there. u_p,max is the mean velocity of the cell-free channel during the step at whose start
+the first bond was found broken (the seed's criterion: "the length of the connection exceeded
+L_gr"); the last rupture is reported too. A frictionless contact force keeps the membrane from
+closing the last 5 nm (half a node once the cell is free). ``--contact-shape biconcave`` keeps the
+biconcave rest shape, bonded under its two rims (and ``--bond-reach-um`` adds the lower-side
+particles within that height of them).
 
-A 10 nm gap is far below a lattice node (0.25 µm): the lattice sees the cell lying on the wall,
+A 10 nm gap is far below a lattice node (0.39 µm): the lattice sees the cell lying on the wall,
 sharing boundary links with it; the bonds live in the cell model, which resolves nanometres.
 
 Dimensionless numbers kept (similarity scaling): capillary number, relaxation-time ratio, and the
-bond stiffness relative to the links (k_b is scaled with Ks); the Reynolds number is raised to
-``--reynolds`` at the reference velocity ``--velocity-ref``.
+bond stiffness relative to the links (k_b is scaled with the forces); the Reynolds number is raised
+to ``--reynolds`` at the reference velocity ``--velocity-ref``.
 
-The seed's stiffer cells need a higher velocity (its "elastic" row 38.5, "stiff" row 47.8 µm/s).
-Default: the seed's row "0" cell. ``--bond-stiffness`` is a free constant: its default is set so that row "0" lets go near
-the seed's 42.3 µm/s (u_p,max scales as k_b), one number fitted on one row. In tirbc the stiffer
-cells let go *earlier*, the opposite of the seed's claim (docs/scenes.md says why).
+The seed's stiffer cells need a higher velocity (its "elastic" row 38.5, "stiff" row 47.8 µm/s),
+and so do tirbc's (40.0 and 45.0 µm/s), with about half the seed's spread. Default: the seed's
+row "0" cell. ``--bond-stiffness`` is the one free constant: its default, 2.5e-5 N/m, lets row
+"0" go at 42.14 µm/s (the seed: 42.3); ``python scripts/reproduce.py --table1`` fits it on that
+row and predicts the others (docs/reproduction.md). Which bond takes the load, and why the stiffer
+cell holds longer: docs/scenes.md.
 
-Numerical defaults, from ``python scripts/study.py --quick`` (docs/accuracy.md): 20 nodes per
-cell diameter, tau = 1.0, Re = 0.2: the cheapest settings measured with u_p,max within 2% of the
-reference (40 nodes, Re = 0.1, 42.72 µm/s): 1.1% off (42.25 µm/s). Every setting of the study but
-the drag coupling (refused at a wall) was within 1.4%.
+Numerical defaults: 20 nodes per cell diameter, tau = 1.0, Re = 0.2 (docs/accuracy.md).
 
-Cost of the default run: an 80 x 24 lattice, 2.1e4 steps (231 ms of physical time), 18 s on
-2 CPU cores (f64) with 59 frames, of which 12 s of stepping.
+Cost of the default run: an 80 x 24 lattice, 2.5e4 steps (273 ms of physical time), 27 s on
+2 CPU cores (f64) with 70 frames, of which 14 s of stepping.
 """
 
 import math
