@@ -92,3 +92,47 @@ def test_resuming_with_other_physical_parameters_exits_2(tmp_path):
     assert again.returncode == 2
     assert "--ks-membrane=300000.0 differs from the checkpoint's 250000.0" in again.stderr
     assert "Traceback" not in again.stderr
+
+
+def test_ctrl_c_writes_a_checkpoint_and_resuming_it_gives_the_uninterrupted_summary(tmp_path):
+    """Ctrl-C once the run has started (its config.json is written): the run stops after the
+    stretch it is in, writes checkpoint.npz, exits 130; --resume (into the same folder by
+    default) then finishes the run as if it had not been stopped."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from test_scenes import ROOT
+
+    args = [*IMPACT, "--max-steps", "400", "--no-settle"]
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    first = run_scene("impact", *args, "--out", str(whole))
+    assert first.returncode == 0, first.stderr[-2000:]
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    script = str(ROOT / "scenes" / "impact.py")
+    proc = subprocess.Popen(
+        [sys.executable, script, *args, "--out", str(cut)],
+        stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env,
+    )  # fmt: skip
+    deadline = time.monotonic() + 300
+    while not (cut / "config.json").exists():
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 130, stderr[-2000:]
+    stopped = json.loads((cut / "summary.json").read_text())
+    assert stopped["status"] == "interrupted" and 0 < stopped["steps"] < 400, stopped
+    assert stopped["outputs"]["checkpoint"] == "checkpoint.npz" and "--resume" in stopped["message"]
+    rest = subprocess.run(
+        [sys.executable, script, *args, "--resume", str(cut / "checkpoint.npz")],
+        capture_output=True, text=True, env=env, timeout=300,
+    )  # fmt: skip
+    assert rest.returncode == 0, rest.stderr[-2000:]
+    a = json.loads((whole / "summary.json").read_text())
+    b = json.loads((cut / "summary.json").read_text())
+    for key in ("status", "steps", "E_min", "E_max", "t_E_min_s", "E_final"):
+        assert a[key] == b[key], key
+    assert b["outputs"]["frames"] == a["outputs"]["frames"]  # the animation covers the whole run

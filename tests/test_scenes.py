@@ -28,6 +28,11 @@ TINY = [
 ]  # fmt: skip
 """Ten nodes per cell diameter, 40 steps, a frame every 20 steps and a CSV row every 10."""
 
+TINY_STATUS = {"impact": ("max_steps", 0), "channel": ("max_steps", 0),
+               "detachment": ("no_observable", 3)}  # fmt: skip
+"""Status and exit code of each tiny run: 40 steps break no bond, so the detachment ends without
+its u_p,max."""
+
 SCENES = {
     "impact": ([], ("E_max", "E_min", "t_E_min_s", "E_final")),
     "channel": (["--width-um", "12"], ("deformation_index", "cell_velocity_um_s")),
@@ -63,7 +68,7 @@ def tiny_run(request, tmp_path_factory):
 
 def test_a_tiny_run_exits_cleanly(tiny_run):
     name, out, _, result = tiny_run
-    assert result.returncode == 0, result.stderr[-3000:]
+    assert result.returncode == TINY_STATUS[name][1], result.stderr[-3000:]
     assert "Traceback" not in result.stderr
 
 
@@ -107,7 +112,7 @@ def test_csv_has_the_scene_columns_and_a_row_per_sample(tiny_run):
 def test_summary_and_config_say_what_ran(tiny_run):
     name, out, keys, result = tiny_run
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == "max_steps" and summary["steps"] == 40
+    assert summary["status"] == TINY_STATUS[name][0] and summary["steps"] == 40
     for key in keys:
         assert key in summary, key
     config = json.loads((out / "config.json").read_text())

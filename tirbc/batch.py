@@ -28,8 +28,9 @@ from tirbc.io_utils import atomic_write_text, ensure_writable_dir
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ("impact", "channel", "detachment")
-FINISHED = ("settled", "max_steps")
-"""Statuses of a case that counts as done."""
+FINISHED = ("settled", "max_steps", "no_observable")
+"""Statuses of a case that ran to its end (not run again); "no_observable" ended without its
+observable, which a rerun would not change."""
 
 
 @dataclass(frozen=True)

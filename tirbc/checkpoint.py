@@ -8,14 +8,18 @@ parameters and loaded from a checkpoint continues exactly as the saved one would
 backend and thread count (the membrane forces are summed with atomics, whose order varies between
 threads; with one thread every run repeats to the bit).
 
-The file is a numpy ``.npz`` written whole (temp file + rename). Its ``extra`` part is pickled: load
-only checkpoints you wrote.
+The file is a numpy ``.npz`` written whole (temp file + rename), and read as data only: the
+numbers and the ``extra`` are one JSON text (numpy arrays inside ``extra`` are stored as arrays of
+their own and referenced from it), loaded with ``allow_pickle=False``. A file that is not such a
+checkpoint (truncated, foreign, of another format, or carrying pickled objects) is refused with a
+ValueError; nothing in it is ever executed.
 """
 
 from __future__ import annotations
 
 import io
-import pickle
+import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -23,8 +27,11 @@ import taichi as ti
 
 from tirbc.io_utils import atomic_write_bytes
 
-FORMAT = 1
-"""Version of the file layout; a file of another version is refused."""
+FORMAT = 2
+"""Version of the file layout; a file of another version is refused (format 1 pickled its
+metadata)."""
+_EXTRA = "extra/"
+"""Prefix of the arrays that ``extra`` holds."""
 
 _PLAIN = (bool, int, float, str, type(None), np.generic)
 
@@ -83,7 +90,22 @@ def restore(obj, arrays: dict[str, np.ndarray], numbers: dict, label: str) -> No
             )
         field.from_numpy(data)
     for name, value in numbers.items():
+        now = getattr(obj, name, _MISSING)
+        if now is _MISSING or not (
+            now is None or value is None or type(now) is type(value) or _both_numbers(now, value)
+        ):
+            raise ValueError(
+                f"checkpoint: {label}.{name} = {value!r} does not fit this simulation's "
+                f"{label}.{name}"
+            )
         setattr(obj, name, value)
+
+
+_MISSING = object()
+
+
+def _both_numbers(a, b) -> bool:
+    return all(isinstance(v, int | float) and not isinstance(v, bool) for v in (a, b))
 
 
 def _numpy_shape(field) -> tuple[int, ...]:
@@ -96,16 +118,50 @@ def _numpy_shape(field) -> tuple[int, ...]:
 
 
 def state(sim, extra=None) -> dict[str, np.ndarray]:
-    """The simulation's state as arrays of an npz file (``extra`` pickled into it)."""
+    """The simulation's state as arrays of an npz file, ``extra`` (plain data: numbers, strings,
+    None, numpy arrays, and lists, tuples or string-keyed dicts of them) included."""
     out: dict[str, np.ndarray] = {"format": np.array(FORMAT)}
     sim.fluid.refresh_moments()  # rho and vel, computed on demand, made to match the populations
     numbers = {}
     for label, obj in parts(sim).items():
         arrays, numbers[label] = capture(obj)
         out.update({f"{label}/{k}": v for k, v in arrays.items()})
-    blob = pickle.dumps({"numbers": numbers, "extra": extra})
-    out["meta"] = np.frombuffer(blob, dtype=np.uint8)
+    text = json.dumps({"numbers": numbers, "extra": _encode(extra, out)})
+    out["meta"] = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
     return out
+
+
+def _encode(value, arrays: dict):
+    """``value`` as JSON data; its numpy arrays go into ``arrays`` (under ``extra/<n>``)."""
+    if isinstance(value, np.ndarray):
+        key = f"{_EXTRA}{sum(k.startswith(_EXTRA) for k in arrays)}"
+        arrays[key] = value
+        return {"__array__": key}
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, tuple):
+        return {"__tuple__": [_encode(v, arrays) for v in value]}
+    if isinstance(value, list):
+        return [_encode(v, arrays) for v in value]
+    if isinstance(value, dict):
+        if not all(isinstance(k, str) for k in value) or {"__array__", "__tuple__"} & set(value):
+            raise TypeError(f"checkpoint extra: a dict with keys {sorted(map(str, value))}")
+        return {k: _encode(v, arrays) for k, v in value.items()}
+    if isinstance(value, bool | int | float | str) or value is None:
+        return value
+    raise TypeError(f"checkpoint extra: {type(value).__name__} is not plain data")
+
+
+def _decode(value, arrays: dict):
+    if isinstance(value, list):
+        return [_decode(v, arrays) for v in value]
+    if isinstance(value, dict):
+        if set(value) == {"__array__"}:
+            return arrays[value["__array__"]]
+        if set(value) == {"__tuple__"}:
+            return tuple(_decode(v, arrays) for v in value["__tuple__"])
+        return {k: _decode(v, arrays) for k, v in value.items()}
+    return value
 
 
 def write(path, arrays: dict[str, np.ndarray]) -> Path:
@@ -122,28 +178,58 @@ def save(path, sim, extra=None) -> Path:
 
 
 def read(path) -> dict[str, np.ndarray]:
-    """The arrays of a checkpoint file, checked for its format."""
+    """The arrays of a checkpoint file, checked for its format and its metadata (read as data).
+
+    Raises:
+        ValueError: the file cannot be read, is truncated, is not a tirbc checkpoint of this
+            format, or holds anything but plain arrays and JSON metadata.
+    """
     path = Path(path)
     try:
-        with np.load(path) as data:
+        with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError) as err:
-        raise ValueError(f"checkpoint {str(path)!r}: cannot read: {err}") from None
-    if "meta" not in arrays or int(arrays.get("format", -1)) != FORMAT:
-        raise ValueError(f"checkpoint {str(path)!r}: not a tirbc checkpoint of format {FORMAT}")
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as err:
+        reason = str(err) or type(err).__name__
+        if isinstance(err, zipfile.BadZipFile | EOFError):
+            reason = f"truncated or not an npz file ({reason})"
+        raise ValueError(f"checkpoint {str(path)!r}: cannot read: {reason}") from None
+    fmt = arrays.get("format")
+    if fmt is None or fmt.shape != () or not np.issubdtype(fmt.dtype, np.integer):
+        raise ValueError(f"checkpoint {str(path)!r}: not a tirbc checkpoint")
+    if int(fmt) != FORMAT:
+        raise ValueError(
+            f"checkpoint {str(path)!r}: format {int(fmt)}, this tirbc reads format {FORMAT} only"
+        )
+    _meta(arrays, path)  # refuse unreadable metadata here, not half-way through a load
     return arrays
+
+
+def _meta(arrays: dict[str, np.ndarray], path="checkpoint") -> dict:
+    meta = arrays.get("meta")
+    try:
+        if meta is None or meta.dtype != np.uint8 or meta.ndim != 1:
+            raise ValueError("no metadata")
+        value = json.loads(meta.tobytes().decode("utf-8"))
+        if not isinstance(value, dict) or not {"numbers", "extra"} <= set(value):
+            raise ValueError("metadata without numbers and extra")
+        value["extra"] = _decode(value["extra"], arrays)
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError) as err:
+        raise ValueError(
+            f"checkpoint {str(path)!r}: its metadata is not a tirbc checkpoint's ({err})"
+        ) from None
+    return value
 
 
 def extra_of(arrays: dict[str, np.ndarray]):
     """The ``extra`` object saved with a checkpoint."""
-    return pickle.loads(arrays["meta"].tobytes())["extra"]
+    return _meta(arrays)["extra"]
 
 
 def load(path, sim):
     """Load the checkpoint at ``path`` into ``sim`` (built with the same parameters); returns the
     ``extra`` saved with it."""
     arrays = read(path)
-    meta = pickle.loads(arrays["meta"].tobytes())
+    meta = _meta(arrays, path)
     named = parts(sim)
     missing = set(meta["numbers"]) ^ set(named)
     if missing:
@@ -153,6 +239,11 @@ def load(path, sim):
         )
     for label, obj in named.items():
         prefix = f"{label}/"
+        if not isinstance(meta["numbers"].get(label), dict):
+            raise ValueError(f"checkpoint {str(path)!r}: no numbers of {label}")
         own = {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
-        restore(obj, own, meta["numbers"][label], label)
+        try:
+            restore(obj, own, meta["numbers"][label], label)
+        except (TypeError, RuntimeError) as err:  # e.g. an array of a kind no field takes
+            raise ValueError(f"checkpoint {str(path)!r}: {label}: {err}") from None
     return meta["extra"]

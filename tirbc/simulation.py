@@ -42,6 +42,17 @@ RELAXATION_FACTOR = 2.0
 """Momentum-exchange coupling: the drag through which membrane particles take up the lattice force,
 as a multiple of the lattice's immediate response to a moving membrane (stable above 1/2)."""
 
+
+def relaxation_drag(drag_n_s_m, membrane, ring_mean_m: float, units, depth_m: float) -> np.ndarray:
+    """The drag [N s/m] of each particle under momentum-exchange coupling: on the membrane, the
+    larger of its own drag and RELAXATION_FACTOR times the lattice's immediate response to a
+    membrane moving at U (about rho U per unit length of membrane: the moving-wall term of the
+    normal and diagonal links); 0 off it. Pure numpy, for checks made before Taichi starts."""
+    length_lu = ring_mean_m / units.dx_m
+    response = length_lu * units.rho_kg_m3 * units.dx_m**2 * depth_m / units.dt_s
+    return np.where(membrane, np.maximum(drag_n_s_m, RELAXATION_FACTOR * response), 0.0)
+
+
 RESTORE_MASS_EVERY = 100
 """Steps between two restorations of the fluid's mass (closed domains, see restore_mass)."""
 
@@ -150,10 +161,8 @@ class Simulation:
             # The lattice answers a membrane moving at U at once with about rho U per unit length
             # of membrane (the moving-wall term of the normal and diagonal links); the relaxation
             # drag must exceed half of that or the force take-up oscillates and grows.
-            length_lu = float(ring.mean()) / units.dx_m
-            response = length_lu * units.rho_kg_m3 * units.dx_m**2 * self.depth_m / units.dt_s
-            relax = np.where(
-                membrane, np.maximum(lay.drag_n_s_m, RELAXATION_FACTOR * response), 0.0
+            relax = relaxation_drag(
+                lay.drag_n_s_m, membrane, float(ring.mean()), units, self.depth_m
             )
             cells.set_drag(relax)
             self.relaxation_drag_n_s_m = float(relax[membrane].max())

@@ -7,10 +7,13 @@ samples its observables into rows, says when they have settled and sums the run 
 """
 
 import math
+import os
+from dataclasses import dataclass
 
 import numpy as np
 
 from tirbc.cell.geometry import EvansFung
+from tirbc.cell.network import cell_network
 from tirbc.cell.params import (
     AREA_MODULUS_FORCE_SCALE,
     CellParams,
@@ -18,13 +21,14 @@ from tirbc.cell.params import (
     Integrator,
     scaled_for_similarity,
 )
+from tirbc.cell.stability import stability_limit
 from tirbc.coupling import CellForce, CouplingConfig, Refill
 from tirbc.fluid.boundaries import Axis, Periodic, Side, Wall
 from tirbc.fluid.config import FluidConfig
 from tirbc.fluid.solver import FluidSolver
 from tirbc.scenes.params import SceneInputError
 from tirbc.scenes.render import FrameState, Scene2D
-from tirbc.units import FlowScaling, PaperUnits, nu_from_tau, similar_flow
+from tirbc.units import PLASMA_NU_M2_S, FlowScaling, PaperUnits, nu_from_tau, similar_flow
 
 CELL_DIAMETER_M = 2 * EvansFung().radius_m
 """The seed's cell diameter, 7.82 µm [m]."""
@@ -35,12 +39,22 @@ CELL_THICKNESS_M = 2 * float(
 """Largest thickness of the rest shape (at the rim), about 2.6 µm [m]."""  # fmt: skip
 
 
-def flow_scaling(values: dict, velocity_m_s: float) -> FlowScaling:
+def flow_scaling(values: dict, velocity_m_s: float, velocity_flag: str = "") -> FlowScaling:
     """Lattice units and similarity factor for a flow of ``velocity_m_s`` past the cell, at the
     scene's resolution (nodes per cell diameter), tau and model Reynolds number
-    Re = U D / nu_model (so the lattice velocity is Re nu_lu / N)."""
+    Re = U D / nu_model (so the lattice velocity is Re nu_lu / N). ``velocity_flag``: the flag
+    that set the velocity, named when the physical Re is above the model's."""
     n, tau, re = values["resolution"], values["tau"], values["reynolds"]
     velocity_lu = re * nu_from_tau(tau) / n
+    re_physical = velocity_m_s * CELL_DIAMETER_M / PLASMA_NU_M2_S
+    if velocity_flag and re_physical > re:
+        value = values[velocity_flag[2:].replace("-", "_")]
+        highest = value * re / re_physical
+        raise SceneInputError(
+            f"{velocity_flag}={value:g}: the flow's physical Reynolds number {re_physical:.3g} "
+            f"is above the model's --reynolds={re:g}, and similarity scaling can only raise it; "
+            f"lower {velocity_flag} to {highest:.3g} or below, or raise --reynolds (at most 10)"
+        )
     try:
         return similar_flow(
             length_m=CELL_DIAMETER_M,
@@ -52,8 +66,69 @@ def flow_scaling(values: dict, velocity_m_s: float) -> FlowScaling:
     except ValueError as err:
         raise SceneInputError(
             f"--reynolds={re}, --tau={tau}, --resolution={n}: {err} (the physical flow's Re is "
-            f"{velocity_m_s * CELL_DIAMETER_M / 1.2e-6:.3g}; the model's must not be lower)"
+            f"{re_physical:.3g}; the model's must not be lower)"
         ) from None
+
+
+MIN_NODES = 4
+"""A scene lattice has at least this many nodes each way."""
+BYTES_PER_NODE = 600
+"""Memory a run takes per lattice node, an upper estimate: 521 (f64) and 436 (f32) bytes per node
+measured as the resident-set growth of a 1000 x 1023 channel scene built and stepped."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What a run will be, from its parameter values alone (nothing allocated, Taichi not
+    started): its lattice, time step and step limit, and the flags that set them (for messages).
+
+    Attributes:
+        flow: the similarity-scaled lattice units of the run.
+        nx, ny: lattice size [nodes].
+        dt_s: the lattice time step [s].
+        max_steps: the scene's own step limit.
+        size_flags: the flags that set nx and ny, e.g. "--resolution, --width-um".
+        too_short: the message, naming the flags that set max_steps, for a run that cannot reach
+            its observable within them.
+    """
+
+    flow: FlowScaling
+    nx: int
+    ny: int
+    max_steps: int
+    size_flags: str
+    too_short: str
+
+    @property
+    def dt_s(self) -> float:
+        return self.flow.units.dt_s
+
+    def check(self, values: dict) -> None:
+        """SceneInputError when the run cannot reach its observable (no step to take) or its
+        lattice would not fit in this machine's memory."""
+        if min(self.nx, self.ny) < MIN_NODES:
+            raise SceneInputError(
+                f"{self.size_flags}: the lattice would be {self.nx} x {self.ny} nodes; need at "
+                f"least {MIN_NODES} each way (raise --resolution={values['resolution']})"
+            )
+        if self.max_steps < 1:
+            raise SceneInputError(self.too_short)
+        need = self.nx * self.ny * BYTES_PER_NODE
+        have = available_memory_bytes()
+        if have is not None and need > have:
+            raise SceneInputError(
+                f"{self.size_flags}: a {self.nx} x {self.ny} lattice needs about "
+                f"{need / 2**30:.3g} GiB, more than the {have / 2**30:.3g} GiB of memory free; "
+                "lower them"
+            )
+
+
+def available_memory_bytes() -> int | None:
+    """Physical memory not in use now [bytes] (None where the system does not say)."""
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
 
 
 def cell_params(values: dict, flow: FlowScaling) -> CellParams:
@@ -101,9 +176,9 @@ def poiseuille_body_force(nu_lu: float, mean_lu: float, ny: int) -> float:
     return 12.0 * nu_lu * mean_lu / ny**2
 
 
-def walled_view(values: dict, nx: int, ny: int, dx_m: float, scale: float, title: str):
-    """The frames' Scene2D of a walled_channel: ``scale`` is the colour-scale maximum of the
-    chosen field (µm/s for speed, 1/s for vorticity)."""
+def walled_view(values: dict, nx: int, ny: int, dx_m: float, title: str):
+    """The frames' Scene2D of a walled_channel; the colour scale tops at --color-max, or at each
+    frame's own range without it."""
     return Scene2D(
         nx=nx,
         ny=ny,
@@ -111,7 +186,7 @@ def walled_view(values: dict, nx: int, ny: int, dx_m: float, scale: float, title
         walls=("bottom", "top"),
         periodic_x=True,
         field=values["field"],
-        scale=scale,
+        scale=values["color_max"],
         title=title,
     )
 
@@ -199,11 +274,41 @@ class Scene:
     TITLE = "scene"
     PARAMS: tuple = ()
     COLUMNS: tuple[str, ...] = ("step", "time_s")
+    OBSERVABLES: tuple[str, ...] = ()
     wall = None
 
     @classmethod
     def check(cls, values: dict) -> None:
         """Checks on the values alone, before Taichi starts; raise SceneInputError."""
+
+    @classmethod
+    def plan(cls, values: dict) -> Plan:
+        """The run's lattice, time step and step limit from the values alone (see :class:`Plan`);
+        the runner checks it before Taichi starts."""
+        raise NotImplementedError
+
+    @classmethod
+    def rest_positions(cls, values: dict, params: CellParams):
+        """The cell's stress-free shape if not the biconcave one ((n, 2) [m], body frame)."""
+        return None
+
+    @classmethod
+    def preflight(cls, values: dict, plan: Plan) -> None:
+        """Checks that need the cell's numbers (pure numpy, before Taichi starts): the links'
+        stability at the cell's time step. Raise SceneInputError naming the flags."""
+        params = cell_params(values, plan.flow)
+        dynamics = cell_dynamics(values, plan.dt_s)
+        net = cell_network(params, rest_positions_m=cls.rest_positions(values, params))
+        limit = stability_limit(net, dynamics.integrator)
+        if dynamics.dt_s > limit:
+            links = ", ".join(f"--{n.replace('_', '-')}={values[n]:g}" for n in PAPER_CONSTANTS)
+            need = math.ceil(values["cell_substeps"] * dynamics.dt_s / limit)
+            fix = f"raise --cell-substeps to {need}" if need <= 64 else "lower them"
+            raise SceneInputError(
+                f"{links}: the links are too stiff for the cell's time step "
+                f"({dynamics.dt_s:.3g} s; the {dynamics.integrator.value} integrator is stable "
+                f"below {limit:.3g} s); {fix}"
+            )
 
     def before_chunk(self) -> None:
         """Called before each stretch of steps between samples (ramps, phase changes)."""
@@ -233,7 +338,15 @@ class Scene:
         return {k: v for k, v in vars(self).items() if k != "values" and _plain(v)}
 
     def restore_state(self, state: dict) -> None:
-        """Set the attributes :meth:`checkpoint_state` returned (the simulation is loaded apart)."""
+        """Set the attributes :meth:`checkpoint_state` returned (the simulation is loaded apart).
+
+        Raises:
+            ValueError: ``state`` names an attribute that is not such plain data of this scene.
+        """
+        own = self.checkpoint_state()
+        unknown = sorted(set(state) - set(own))
+        if unknown or not _plain(state):
+            raise ValueError(f"the saved scene state has attributes {unknown} this scene lacks")
         for key, value in state.items():
             setattr(self, key, value)
 

@@ -40,6 +40,7 @@ from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
+    Plan,
     Scene,
     build_simulation,
     cell_dynamics,
@@ -70,6 +71,8 @@ class Channel(Scene):
 
     NAME = "channel"
     TITLE = "channel"
+    OBSERVABLES = ("deformation_index",)
+    """Summary keys printed on the last line."""
     PARAMS = with_defaults(COMMON, resolution=20.0) + (
         positive("velocity_um_s", 100.0, "µm/s", "mean flow velocity of the cell-free channel"),
         positive("width_um", 9.3, "µm", "channel width (wall to wall)"),
@@ -103,16 +106,33 @@ class Channel(Scene):
                 "raise the resolution)"
             )
 
+    @classmethod
+    def plan(cls, v) -> Plan:
+        flow = flow_scaling(v, v["velocity_um_s"] * UM, "--velocity-um-s")
+        units = flow.units
+        n = v["resolution"]
+        return Plan(
+            flow=flow,
+            nx=max(int(math.ceil(v["length"] * n)), 8),
+            ny=int(round(v["width_um"] * UM / units.dx_m)),
+            max_steps=int(v["max_time_ms"] * 1e-3 / units.dt_s),
+            size_flags="--resolution, --width-um, --length",
+            too_short=(
+                f"--max-time-ms={v['max_time_ms']}: shorter than one step ({units.dt_s:.3g} s); "
+                "the run would end before its first"
+            ),
+        )
+
     def __init__(self, v):
         self.values = v
         speed = v["velocity_um_s"] * UM
-        flow = flow_scaling(v, speed)
+        flow = flow_scaling(v, speed, "--velocity-um-s")
         units = flow.units
         dx = units.dx_m
         params = cell_params(v, flow)
         n = v["resolution"]
-        ny = int(round(v["width_um"] * UM / dx))
-        nx = max(int(math.ceil(v["length"] * n)), 8)
+        plan = self.plan(v)
+        nx, ny = plan.nx, plan.ny
         nu = nu_from_tau(v["tau"])
         mean_lu = units.velocity_to_lattice(speed)
         g = poiseuille_body_force(nu, mean_lu, ny)
@@ -130,15 +150,14 @@ class Channel(Scene):
         self.sim = build_simulation(v, fluid, cells, units, coupling_config(v))
         self.rest_area = cells.observe(0).area_m2
         self.speed = speed
-        self.max_steps = int(v["max_time_ms"] * 1e-3 / units.dt_s)
+        self.max_steps = plan.max_steps
         self.settle_window_s = v["settle_window"] * CELL_DIAMETER_M / speed
         development = 1.0 * n**2 / nu  # the cell's disturbance spreads over D in ~ D^2 / nu
         self.expected_steps = min(
             self.max_steps, int(development + 2 * self.settle_window_s / units.dt_s)
         )
         self.sample_every = max(1, self.expected_steps // 400)
-        scale = 1.6 * v["velocity_um_s"] if v["field"] == "speed" else 8 * speed / (ny * dx)
-        self.view = walled_view(v, nx, ny, dx, scale, "channel")
+        self.view = walled_view(v, nx, ny, dx, "channel")
         self.derived = {
             **lattice_summary(flow, nx, ny),
             "body_force_lu": g,

@@ -48,10 +48,12 @@ import math
 import numpy as np
 
 from tirbc.cell.model import CellModel
-from tirbc.cell.network import Placement, adhered_rest_positions
+from tirbc.cell.network import Placement, adhered_rest_positions, cell_network
 from tirbc.cell.wall import Bond, Contact, WallForces
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
+    CELL_THICKNESS_M,
+    Plan,
     Scene,
     build_simulation,
     cell_dynamics,
@@ -66,6 +68,7 @@ from tirbc.scenes.base import (
     walled_view,
 )
 from tirbc.scenes.params import COMMON, Param, SceneInputError, positive, with_defaults
+from tirbc.simulation import relaxation_drag
 from tirbc.units import nu_from_tau
 
 UM, NM, PN = 1e-6, 1e-9, 1e-12
@@ -84,6 +87,8 @@ class Detachment(Scene):
 
     NAME = "detachment"
     TITLE = "detachment"
+    OBSERVABLES = ("u_p_max_um_s", "u_last_break_um_s")
+    """Summary keys printed on the last line."""
     PARAMS = with_defaults(COMMON, resolution=20.0) + (
         Param("contact_shape", "adhered", "-", "rest shape on the wall: adhered (lower side flat along a contact patch, a bond on each patch particle) or biconcave (bonds under the two rims)", choices=("adhered", "biconcave")),
         positive("gap_nm", 10.0, "nm", "L0: gap between the contact and the wall, the bonds' rest length"),
@@ -120,26 +125,70 @@ class Detachment(Scene):
                 f"--break-nm={v['break_nm']}: must exceed --gap-nm={v['gap_nm']} (a bond must "
                 "stretch before it breaks)"
             )
+        top = v["gap_nm"] * NM + CELL_THICKNESS_M
+        if top > 0.75 * v["width_um"] * UM:
+            raise SceneInputError(
+                f"--gap-nm={v['gap_nm']}: the cell would reach {top / UM:.3g} µm above the wall, "
+                f"more than three quarters of --width-um={v['width_um']}; the gap is the bonds' "
+                "rest length, tens of nanometres"
+            )
         if v["width_um"] * UM < 1.5 * CELL_DIAMETER_M / 2:
             raise SceneInputError(
                 f"--width-um={v['width_um']}: too narrow for a cell lying on the wall"
             )
 
+    @classmethod
+    def plan(cls, v) -> Plan:
+        flow = flow_scaling(v, v["velocity_ref"] * UM, "--velocity-ref")
+        units = flow.units
+        ramp_m_s2 = v["ramp"] * UM / 1e-3
+        return Plan(
+            flow=flow,
+            nx=max(int(math.ceil(v["length"] * v["resolution"])), 8),
+            ny=int(round(v["width_um"] * UM / units.dx_m)),
+            max_steps=int(v["max_velocity"] * UM / ramp_m_s2 / units.dt_s),
+            size_flags="--resolution, --width-um, --length",
+            too_short=(
+                f"--max-velocity={v['max_velocity']}: reached by --ramp={v['ramp']} within the "
+                f"first step ({units.dt_s:.3g} s); the run would end before it starts (raise "
+                "--max-velocity or lower --ramp)"
+            ),
+        )
+
+    @classmethod
+    def rest_positions(cls, v, params):
+        return adhered_rest_positions(params)[0] if v["contact_shape"] == "adhered" else None
+
+    @classmethod
+    def preflight(cls, v, plan) -> None:
+        super().preflight(v, plan)
+        if v["coupling"] != "momentum_exchange":
+            return
+        params = cell_params(v, plan.flow)
+        net = cell_network(params, rest_positions_m=cls.rest_positions(v, params))
+        ring = net.rest_length_m[: params.n_membrane]
+        membrane = np.arange(net.n_particles) < params.n_membrane
+        drag = relaxation_drag(net.drag_n_s_m, membrane, float(ring.mean()), plan.flow.units,
+                               coupling_config(v).depth_m or float(ring.mean()))  # fmt: skip
+        limit = float(drag[membrane].min()) / (CONTACT_RELAXATION_STEPS * plan.dt_s)
+        k_b = plan.flow.similarity.stiffness(v["bond_stiffness"])
+        if k_b > limit:
+            raise SceneInputError(_too_stiff(v, k_b, limit, plan.dt_s))
+
     def __init__(self, v):
         self.values = v
         ref = v["velocity_ref"] * UM
-        flow = flow_scaling(v, ref)
+        flow = flow_scaling(v, ref, "--velocity-ref")
         units = flow.units
         dx, dt = units.dx_m, units.dt_s
         params = cell_params(v, flow)
-        n = v["resolution"]
-        ny = int(round(v["width_um"] * UM / dx))
-        nx = max(int(math.ceil(v["length"] * n)), 8)
+        plan = self.plan(v)
+        nx, ny = plan.nx, plan.ny
         self.nu_lu = nu_from_tau(v["tau"])
         self.ny = ny
         fluid = walled_channel(v, nx, ny, body_force=(1e-30, 0.0))  # ramped before each chunk
         wall_y = -0.5 * dx
-        rest = adhered_rest_positions(params)[0] if v["contact_shape"] == "adhered" else None
+        rest = self.rest_positions(v, params)
         cells = CellModel.from_cells(
             params,
             [Placement(center_m=(0.35 * nx * dx, 0.5 * ny * dx))],
@@ -176,12 +225,7 @@ class Detachment(Scene):
         gamma = float(cells.drag.to_numpy()[membrane].min())
         limit = gamma / (CONTACT_RELAXATION_STEPS * dt)
         if k_b > limit:
-            raise SceneInputError(
-                f"--bond-stiffness={v['bond_stiffness']}: {k_b:.3g} N/m in the scaled model, "
-                f"above the {limit:.3g} N/m an explicit cell step takes at dt = {dt:.3g} s; "
-                "lower it, or raise --reynolds (a larger dt is not the fix: lower dt by raising "
-                "--resolution)"
-            )
+            raise SceneInputError(_too_stiff(v, k_b, limit, dt))
         contact = Contact(range_m=0.5 * gap, stiffness_n_m=limit)
         self.wall = WallForces(cells, wall_y, contact, bonds)
         self.sim.attach_wall_forces(self.wall)
@@ -190,15 +234,14 @@ class Detachment(Scene):
         self.rest_lengths_m = np.array([b.rest_length_m for b in bonds])
         self.COLUMNS = type(self).COLUMNS + tuple(f"bond{k}_force_pn" for k in range(len(bonds)))
         self.ramp_m_s2 = v["ramp"] * UM / 1e-3
-        self.max_steps = int(v["max_velocity"] * UM / self.ramp_m_s2 / dt)
+        self.max_steps = plan.max_steps
         self.expected_steps = min(self.max_steps, int(ref / self.ramp_m_s2 / dt))
         self.sample_every = max(1, self.expected_steps // 500)
         self.after_s = AFTER_DETACHMENT * CELL_DIAMETER_M / ref
         self.detached_at_s = None
         patch = pos[bonded, 0]
         self.patch_length_m = float(patch.max() - patch.min())
-        scale = 1.6 * v["velocity_ref"] if v["field"] == "speed" else 8 * ref / (ny * dx)
-        self.view = walled_view(v, nx, ny, dx, scale, "detachment")
+        self.view = walled_view(v, nx, ny, dx, "detachment")
         self.derived = {
             **lattice_summary(flow, nx, ny),
             "bonds": len(bonds),
@@ -308,6 +351,14 @@ class Detachment(Scene):
             "ramp_um_s_per_ms": self.values["ramp"],
             **cell_summary(self.values),
         }
+
+
+def _too_stiff(v, k_b: float, limit: float, dt: float) -> str:
+    return (
+        f"--bond-stiffness={v['bond_stiffness']}: {k_b:.3g} N/m in the scaled model, above the "
+        f"{limit:.3g} N/m an explicit cell step takes at dt = {dt:.3g} s; lower it, or raise "
+        "--resolution (which lowers dt)"
+    )
 
 
 def main(argv=None) -> int:

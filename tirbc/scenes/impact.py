@@ -45,6 +45,7 @@ from tirbc.cell.wall import Contact, WallForces
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
     CELL_THICKNESS_M,
+    Plan,
     Scene,
     build_simulation,
     cell_dynamics,
@@ -84,6 +85,8 @@ class Impact(Scene):
 
     NAME = "impact"
     TITLE = "impact"
+    OBSERVABLES = ("E_min", "E_max")
+    """Summary keys printed on the last line."""
     PARAMS = with_defaults(
         COMMON, tau=1.5, ks_membrane=2.5e5, av_membrane=10.0, ks_cytosol=2.5e5, av_cytosol=10.0
     ) + (
@@ -122,17 +125,45 @@ class Impact(Scene):
         if v["width"] * 1.0 < 1.2:
             raise SceneInputError(f"--width={v['width']}: the box must be >= 1.2 cell diameters")
 
+    @classmethod
+    def plan(cls, v) -> Plan:
+        speed = v["speed_um_s"] * UM
+        flow = flow_scaling(v, speed, "--speed-um-s")
+        units = flow.units
+        n = v["resolution"]
+        height_m = v["gap_um"] * UM + CELL_THICKNESS_M + v["headroom"] * CELL_DIAMETER_M
+        launch_s = cls.launch_steps_of(v) * units.dt_s
+        # the run must last past the launch and the approach to the wall to see the impact
+        reach_s = launch_s + v["gap_um"] * UM / speed
+        return Plan(
+            flow=flow,
+            nx=max(int(math.ceil(v["width"] * n)), 8),
+            ny=int(math.ceil(height_m / units.dx_m)),
+            max_steps=int(v["max_time_us"] * UM / units.dt_s)
+            if v["max_time_us"] * UM > reach_s
+            else 0,
+            size_flags="--resolution, --width, --headroom, --gap-um",
+            too_short=(
+                f"--max-time-us={v['max_time_us']}: the cell reaches the wall only after "
+                f"{reach_s / UM:.4g} µs (the launch and the approach over --gap-um); raise it"
+            ),
+        )
+
+    @staticmethod
+    def launch_steps_of(v) -> int:
+        """Steps of the launch: --launch-time viscous times D²/nu of the model."""
+        nu_lu = (v["tau"] - 0.5) / 3
+        return max(1, int(round(v["launch_time"] * v["resolution"] ** 2 / nu_lu)))
+
     def __init__(self, v):
         self.values = v
         speed = v["speed_um_s"] * UM
-        flow = flow_scaling(v, speed)
+        flow = flow_scaling(v, speed, "--speed-um-s")
         units = flow.units
         dx = units.dx_m
         params = cell_params(v, flow)
-        n = v["resolution"]
-        nx = max(int(math.ceil(v["width"] * n)), 8)
-        height_m = v["gap_um"] * UM + CELL_THICKNESS_M + v["headroom"] * CELL_DIAMETER_M
-        ny = int(math.ceil(height_m / dx))
+        plan = self.plan(v)
+        nx, ny = plan.nx, plan.ny
         wall_y = -0.5 * dx
         fluid = walled_channel(v, nx, ny)
         center = (0.5 * (nx - 1) * dx, wall_y + v["gap_um"] * UM + 0.5 * CELL_THICKNESS_M)
@@ -147,9 +178,8 @@ class Impact(Scene):
         coupling = replace(coupling_config(v), window_growth=WINDOW_GROWTH)
         self.sim = build_simulation(v, fluid, cells, units, coupling, wall_forces=self.wall)
         self.flow, self.params, self.wall_y, self.speed = flow, params, wall_y, speed
-        nu_lu = (v["tau"] - 0.5) / 3
-        self.launch_steps = max(1, int(round(v["launch_time"] * n**2 / nu_lu)))
-        self.max_steps = max(self.launch_steps + 1, int(v["max_time_us"] * UM / units.dt_s))
+        self.launch_steps = self.launch_steps_of(v)
+        self.max_steps = max(self.launch_steps + 1, plan.max_steps)
         tau_cell = max(params.tau_membrane_s, params.tau_cytosol_s)
         approach = v["gap_um"] * UM / speed
         self.settle_window_s = max(approach, tau_cell, 20 * units.dt_s)
@@ -158,8 +188,7 @@ class Impact(Scene):
             self.launch_steps + int((6 * approach + 4 * tau_cell) / units.dt_s),
         )
         self.sample_every = max(1, self.expected_steps // 400)
-        scale = 1.5 * v["speed_um_s"] if v["field"] == "speed" else 4 * speed / CELL_DIAMETER_M
-        self.view = walled_view(v, nx, ny, dx, scale, "impact")
+        self.view = walled_view(v, nx, ny, dx, "impact")
         self.released_at = None
         self.contact_at = None
         self.drive_n = 0.0

@@ -93,8 +93,17 @@ def write_png(path, image: np.ndarray) -> None:
     atomic_write_bytes(path, iio.imwrite("<bytes>", image, extension=".png"))
 
 
+GIF_MAX_FRAMES = 200
+"""The GIF shows at most this many frames, evenly spaced over the run (the MP4 shows every
+frame); Pillow holds a GIF's frames until it writes the file."""
+
+
 def assemble_animations(frames: list[Path], gif_path, mp4_path, fps: int):
-    """Write an animated GIF and an H.264 MP4 of the PNG ``frames``.
+    """Write an animated GIF and an H.264 MP4 of the PNG ``frames``, reading one frame at a time,
+    so memory stays bounded however many frames there are: the MP4 is streamed to ffmpeg with
+    every frame; the GIF keeps at most GIF_MAX_FRAMES of them, evenly spaced over the run, as
+    one-byte-per-pixel palette images until it is written (each shown for the time of the frames
+    it stands for).
 
     Returns ({"gif": written?, "mp4": written?}, {format: error text} for those that failed);
     one failing does not stop the other. The MP4 needs the ffmpeg binary of ``imageio-ffmpeg`` (a
@@ -103,27 +112,43 @@ def assemble_animations(frames: list[Path], gif_path, mp4_path, fps: int):
     """
     import imageio.v2 as imageio
     import imageio.v3 as iio
+    from PIL import Image
 
     written = {"gif": False, "mp4": False}
     failures: dict[str, str] = {}
     if not frames:
         return written, failures
-    images = [iio.imread(p) for p in frames]
     gif_path, mp4_path = Path(gif_path), Path(mp4_path)
+
+    picked = frames
+    if len(frames) > GIF_MAX_FRAMES:
+        picked = [frames[int(k)] for k in np.linspace(0, len(frames) - 1, GIF_MAX_FRAMES)]
+
+    def palette_frames():
+        for p in picked:
+            with Image.open(p) as im:
+                yield im.convert("RGB").quantize(colors=255, method=Image.Quantize.MEDIANCUT)
+
+    gif_tmp = gif_path.with_name(f".{gif_path.stem}.tmp.gif")
     try:
-        gif = iio.imwrite("<bytes>", images, extension=".gif", duration=1000.0 / fps, loop=0)
-        atomic_write_bytes(gif_path, gif)
+        images = palette_frames()
+        first = next(images)
+        first.save(gif_tmp, format="GIF", save_all=True, append_images=images,
+                   duration=int(round(1000.0 * len(frames) / (fps * len(picked)))), loop=0)  # fmt: skip
+        gif_tmp.replace(gif_path)
         written["gif"] = True
     except Exception as err:
         failures["gif"] = f"{type(err).__name__}: {err}"
+    finally:
+        gif_tmp.unlink(missing_ok=True)
     tmp = mp4_path.with_name(f".{mp4_path.stem}.tmp.mp4")
     try:
         writer = imageio.get_writer(
             tmp, fps=fps, codec="libx264", quality=7, macro_block_size=16, ffmpeg_log_level="error"
         )
         try:
-            for image in images:
-                writer.append_data(image)
+            for p in frames:
+                writer.append_data(iio.imread(p))
         finally:
             writer.close()
         tmp.replace(mp4_path)

@@ -9,7 +9,10 @@ work starts (:class:`SceneInputError`, exit code 2).
 from __future__ import annotations
 
 import argparse
+import difflib
 import math
+import os
+import sys
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,6 +20,10 @@ from pathlib import Path
 
 class SceneInputError(ValueError):
     """A parameter a scene cannot run with; the message names it, its value and the limit."""
+
+
+MAX_THREADS = 4 * (os.cpu_count() or 1)
+"""--threads above this is refused: more threads than four per core only cost."""
 
 
 @dataclass(frozen=True)
@@ -58,6 +65,14 @@ class Param:
         kind = self.type
         if value is None:
             return None
+        if isinstance(value, bool) and kind is not bool:
+            raise SceneInputError(
+                f"{self.flag}={value!r}: must be a {kind.__name__} ({self.unit}), not a boolean"
+            )
+        if kind is str and not isinstance(value, str):
+            raise SceneInputError(f"{self.flag}={value!r}: must be a string ({self.unit})")
+        if kind is str and self.unit == "path" and not value.strip():
+            raise SceneInputError(f"{self.flag}={value!r}: must be a non-empty path")
         try:
             if kind is bool:
                 if isinstance(value, bool):
@@ -111,7 +126,7 @@ def positive(name, default, unit, help, **kw) -> Param:
 COMMON = (
     Param("arch", "cpu", "-", "Taichi backend", choices=("cpu", "cuda", "vulkan", "auto")),
     Param("precision", "f64", "-", "floating-point precision of all fields", choices=("f32", "f64")),
-    Param("threads", None, "-", "CPU threads (default: all cores)", low=1, kind=int),
+    Param("threads", None, "-", "CPU threads (default: all cores)", low=1, high=MAX_THREADS, kind=int),
     Param("out", None, "path", "output folder (default: results/<scene>)", kind=str),
     Param("frames", 60, "-", "frames to render over the expected run (0: none)", low=0),
     Param("every", None, "steps", "steps between frames (overrides --frames)", low=1, kind=int),
@@ -119,6 +134,8 @@ COMMON = (
     Param("max_steps", None, "steps", "stop after this many steps even if not settled", low=1, kind=int),
     Param("settle", True, "-", "stop when the observable has settled (false: run to --max-steps)"),
     Param("field", "speed", "-", "flow field drawn behind the cell", choices=("speed", "vorticity")),
+    positive("color_max", None, "µm/s or 1/s", "top of the colour scale of --field (default: each frame's own range)", kind=float),
+    Param("hold", True, "-", "keep the --gui window open on the last frame until it is closed"),
     Param("image_width", 800, "px", "width of the frames", low=160, high=4096),
     Param("fps", 15, "1/s", "frame rate of the GIF and MP4", low=1, high=120),
     Param("vtk", False, "-", "also write VTK files (fluid and cells) at each frame"),
@@ -154,11 +171,32 @@ def with_defaults(params: tuple[Param, ...], **defaults) -> tuple[Param, ...]:
     return tuple(replace(p, default=defaults[p.name]) if p.name in defaults else p for p in params)
 
 
+class _Parser(argparse.ArgumentParser):
+    """Exact flag names only (no prefixes), and every error in one line naming the flag, with a
+    "did you mean" for a near miss; exits 2 like argparse."""
+
+    def error(self, message: str):
+        flags = [f for a in self._actions for f in a.option_strings if f.startswith("--")]
+        if message.startswith("unrecognized arguments:"):
+            given = [w for w in message.split(":", 1)[1].split() if w.startswith("-")]
+            hints = []
+            for word in given:
+                stem = word.split("=")[0]
+                near = [f for f in flags if f.startswith(stem)]  # a prefix is not taken
+                near = near or difflib.get_close_matches(stem, flags, n=1, cutoff=0.6)
+                hints.append(f"{word} (did you mean {' or '.join(near[:3])}?)" if near else word)
+            if hints:
+                message = "unknown option " + ", ".join(hints) + "; see --help"
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def build_parser(prog: str, description: str, params: tuple[Param, ...]) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog=prog,
         description=description,
         formatter_class=argparse.RawDescriptionHelpFormatter,
+        allow_abbrev=False,
     )
     parser.add_argument(
         "--config", metavar="FILE.toml", help="TOML file of parameter values (names as below)"
@@ -199,7 +237,11 @@ def resolve(params: tuple[Param, ...], args: argparse.Namespace) -> dict:
     if args.config:
         path = Path(args.config)
         try:
-            table = tomllib.loads(path.read_text())
+            table = tomllib.loads(path.read_text(encoding="utf-8"))
+        except UnicodeDecodeError as err:
+            raise SceneInputError(
+                f"--config={str(path)!r}: not UTF-8 text (byte {err.start}); TOML files are UTF-8"
+            ) from None
         except OSError as err:
             raise SceneInputError(
                 f"--config={str(path)!r}: cannot read: {err.strerror or err}"

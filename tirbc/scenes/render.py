@@ -13,6 +13,8 @@ import numpy as np
 
 UM = 1e6
 """Metres to micrometres."""
+AUTO_PERCENTILE = 99.5
+"""Without a fixed colour scale, each frame's scale tops at this percentile of its field."""
 BOND_COLOURS = "RdYlGn_r"
 """Colour map of an intact bond's stretch: green at rest, yellow half-way, red about to break."""
 
@@ -27,7 +29,8 @@ class Scene2D:
         walls: which sides are walls ("bottom", "top", "left", "right"); drawn on the frame edge.
         solid: (nx, ny) bool, fixed obstacle nodes (drawn grey), or None.
         field: "speed" (|u| in µm/s) or "vorticity" (in 1/s).
-        scale: colour-scale maximum (µm/s for speed, 1/s for vorticity).
+        scale: colour-scale maximum (µm/s for speed, 1/s for vorticity); None: each frame's own
+            (AUTO_PERCENTILE of the field's magnitude over the fluid).
         title: the scene's name, shown in the header.
         periodic_x: the domain repeats along x every nx dx; cells (whose coordinates keep
             growing as they travel) are drawn at their image inside it, and again across the
@@ -40,7 +43,7 @@ class Scene2D:
     walls: tuple[str, ...] = ()
     solid: np.ndarray | None = None
     field: str = "speed"
-    scale: float = 1.0
+    scale: float | None = None
     title: str = ""
     periodic_x: bool = False
 
@@ -113,10 +116,11 @@ class Renderer:
         cax = fig.add_axes(((left + aw + 10) / w, bottom / h + 0.05 * ah / h, 12 / w, 0.9 * ah / h))
         dx = scene.dx_m * UM
         self.extent = (-0.5 * dx, (scene.nx - 0.5) * dx, -0.5 * dx, (scene.ny - 0.5) * dx)
+        top = 1.0 if scene.scale is None else scene.scale
         if scene.field == "speed":
-            cmap, vmin, vmax, label = "viridis", 0.0, scene.scale, "|u| [µm/s]"
+            cmap, vmin, vmax, label = "viridis", 0.0, top, "|u| [µm/s]"
         else:
-            cmap, vmin, vmax, label = "RdBu_r", -scene.scale, scene.scale, "vorticity [1/s]"
+            cmap, vmin, vmax, label = "RdBu_r", -top, top, "vorticity [1/s]"
         import matplotlib.pyplot as plt
 
         cm = plt.get_cmap(cmap).copy()
@@ -167,17 +171,21 @@ class Renderer:
         self.bonds_broken = ax.scatter(
             [], [], s=36, marker="x", c="#d9d9d9", zorder=9, clip_on=False
         )
+        from matplotlib import patheffects
+
+        outline = [patheffects.withStroke(linewidth=2.5, foreground="black")]  # reads on any field
         self.bond_key = ax.text(
             x1 - 0.01 * (x1 - x0), y1 - 0.04 * (y1 - y0), "", color="white", fontsize=7,
-            ha="right", va="top", zorder=10,
+            ha="right", va="top", zorder=10, path_effects=outline,
         )  # fmt: skip
         # scale bar: a round length near a fifth of the domain width
         width_um = x1 - x0
         bar = max(v for v in (0.5, 1, 2, 5, 10, 20, 50, 100) if v <= max(width_um / 5, 0.5))
         bx, by = x0 + 0.03 * width_um, y0 + 0.06 * (y1 - y0)
-        ax.plot([bx, bx + bar], [by, by], color="white", lw=3, zorder=10)
+        ax.plot([bx, bx + bar], [by, by], color="white", lw=3, zorder=10, solid_capstyle="butt",
+                path_effects=[patheffects.withStroke(linewidth=5, foreground="black")])  # fmt: skip
         ax.text(bx + bar / 2, by + 0.02 * (y1 - y0), f"{bar:g} µm", color="white", fontsize=8,
-                ha="center", va="bottom", zorder=10)  # fmt: skip
+                ha="center", va="bottom", zorder=10, path_effects=outline)  # fmt: skip
         self.header = fig.text(left / w, 1 - 8 / h, "", fontsize=9, va="top", family="monospace")
         self.ax = ax
 
@@ -215,7 +223,13 @@ class Renderer:
 
     def render(self, state: FrameState) -> np.ndarray:
         """The frame as an (H, W, 3) uint8 array."""
-        self.image.set_data(self._field(state))
+        field = self._field(state)
+        self.image.set_data(field)
+        if self.scene.scale is None:
+            magnitude = np.abs(field[np.isfinite(field)])
+            top = float(np.percentile(magnitude, AUTO_PERCENTILE)) if magnitude.size else 0.0
+            top = top if top > 0 else 1.0
+            self.image.set_clim(0.0 if self.scene.field == "speed" else -top, top)
         for patch in self.cell_patches:
             patch.remove()
         self.cell_patches = []

@@ -5,13 +5,16 @@ before Taichi starts where the check allows), start Taichi, build the scene, wri
 then step in stretches between samples and frames: sample a CSV row, render a frame, report
 progress, stop when the scene says its observable has settled or at ``--max-steps``. However the
 run ends (settled, step limit, divergence, Ctrl-C) the frames so far are assembled into a GIF and
-an MP4 and summary.json says how it ended. Exit codes: 0 done, 1 the run failed, 2 bad input, 130 stopped by Ctrl-C.
+an MP4 and summary.json says how it ended. Exit codes: 0 done, 1 the run failed, 2 bad input,
+3 the run ended without its observable (a null in summary.json), 130 stopped by Ctrl-C.
 """
 
 import logging
 import math
 import os
 import platform
+import signal
+import socket
 import sys
 import time
 from pathlib import Path
@@ -35,7 +38,8 @@ SNAPSHOT_COST_FACTOR = 50.0
 the last refresh is this many times what a refresh costs (at most 2% of the run)."""
 RUN_CONTROL = frozenset(
     ("arch", "threads", "out", "frames", "every", "sample_every", "max_steps", "settle", "field")
-    + ("image_width", "fps", "vtk", "gui", "quiet", "checkpoint_every", "resume")
+    + ("image_width", "fps", "vtk", "gui", "quiet", "checkpoint_every", "resume", "color_max")
+    + ("hold",)
 )
 """Parameters that may differ between a checkpointed run and its continuation (they do not change
 the physics)."""
@@ -46,10 +50,72 @@ def _error(prog: str, message: str) -> int:
     return 2
 
 
-def _has_display() -> bool:
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) or (
-        sys.platform in ("darwin", "win32")
-    )
+def display_problem() -> str | None:
+    """Why Taichi's window cannot open here, or None when it can: on Linux the window is an X11
+    one, so DISPLAY must name an X server that accepts a connection (a set variable is not
+    enough)."""
+    if sys.platform in ("darwin", "win32"):
+        return None
+    display = os.environ.get("DISPLAY", "")
+    if not display:
+        if os.environ.get("WAYLAND_DISPLAY"):
+            return "WAYLAND_DISPLAY is set but DISPLAY is not; Taichi's window needs an X server"
+        return "no display (DISPLAY is not set)"
+    host, _, rest = display.rpartition(":")
+    number = rest.split(".")[0]
+    if not number.isdigit():
+        return f"DISPLAY={display!r} is not of the form [host]:N"
+    try:
+        if host in ("", "unix"):
+            path = f"/tmp/.X11-unix/X{number}"
+            with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
+                sock.settimeout(DISPLAY_TIMEOUT_S)
+                try:
+                    sock.connect(path)
+                except OSError:
+                    sock.connect("\0" + path)  # Linux's abstract socket, used by some servers
+        else:
+            with socket.create_connection((host, 6000 + int(number)), DISPLAY_TIMEOUT_S):
+                pass
+    except OSError as err:
+        return f"DISPLAY={display!r}: no X server answers ({err.strerror or err})"
+    return None
+
+
+DISPLAY_TIMEOUT_S = 2.0
+"""How long the display check waits for the X server to accept a connection."""
+
+
+class OutputLock:
+    """An exclusive lock on an output folder for the life of a run (``.tirbc.lock`` in it, held
+    with ``flock``, so a run that dies releases it). Taken at construction; a folder a live run
+    holds is refused (SceneInputError naming --out)."""
+
+    NAME = ".tirbc.lock"
+
+    def __init__(self, out: Path):
+        import fcntl
+
+        path = Path(out) / self.NAME
+        self._fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.pread(self._fd, 64, 0).decode(errors="replace").strip() or "?"
+            os.close(self._fd)
+            raise SceneInputError(
+                f"--out={str(out)!r}: in use by a live run (pid {holder}); wait for it or choose "
+                "another --out"
+            ) from None
+        os.ftruncate(self._fd, 0)
+        os.pwrite(self._fd, str(os.getpid()).encode(), 0)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        os.close(self._fd)  # closing releases the flock
+        return False
 
 
 class _Window:
@@ -62,9 +128,24 @@ class _Window:
         self.gui = ti.GUI(title, res=(w, h))
 
     def show(self, image: np.ndarray) -> bool:
-        self.gui.set_image(np.ascontiguousarray(np.flipud(image).transpose(1, 0, 2)) / 255.0)
+        self._image = np.ascontiguousarray(np.flipud(image).transpose(1, 0, 2)) / 255.0
+        self.gui.set_image(self._image)
         self.gui.show()
         return self.gui.running
+
+    def hold(self) -> None:
+        """Keep showing the last frame until the window is closed (or Esc)."""
+        import taichi as ti
+
+        if getattr(self, "_image", None) is None:
+            return
+
+        while self.gui.running:
+            if self.gui.get_event(ti.GUI.ESCAPE):
+                break
+            self.gui.set_image(self._image)
+            self.gui.show()
+            time.sleep(0.05)
 
 
 def _wrapped_positions(sim, periodic_x: bool) -> np.ndarray:
@@ -77,6 +158,10 @@ def _wrapped_positions(sim, periodic_x: bool) -> np.ndarray:
             centre = pos[s.membrane, 0].mean()
             pos[s.particles, 0] -= np.floor((centre - x0) / period) * period
     return pos
+
+
+def _short(value) -> str:
+    return f"{value:.6g}" if isinstance(value, float) else str(value)
 
 
 def _frame_index(path: Path) -> int:
@@ -117,9 +202,13 @@ def main(scene_cls, argv=None) -> int:
     prog = f"scenes/{scene_cls.NAME}.py"
     parser = build_parser(prog, scene_cls.__doc__ or "", scene_cls.PARAMS)
     args = parser.parse_args(argv)
+    # every check first, before Taichi starts and before anything in --out is touched
     try:
         values = resolve(scene_cls.PARAMS, args)
-        out = Path(values["out"] or Path("results") / scene_cls.NAME)
+        if values["out"] is None and values["resume"]:
+            out = Path(values["resume"]).parent  # a resumed run writes beside its checkpoint
+        else:
+            out = Path(values["out"] or Path("results") / scene_cls.NAME)
         values["out"] = str(out)
         try:
             ensure_writable_dir(out)
@@ -135,27 +224,32 @@ def main(scene_cls, argv=None) -> int:
             from tirbc.scenes.vtk import require_meshio
 
             require_meshio()
-        if values["gui"] and not _has_display():
-            raise SceneInputError("--gui: no display found (DISPLAY is not set); run without --gui")
+        if values["gui"]:
+            problem = display_problem()
+            if problem:
+                raise SceneInputError(f"--gui: {problem}; run without --gui")
         scene_cls.check(values)
+        plan = scene_cls.plan(values)
+        plan.check(values)
+        scene_cls.preflight(values, plan)
+        resumed = _read_resume(values) if values["resume"] else None
+        lock = OutputLock(out)
     except (SceneInputError, ValueError) as err:
         return _error(prog, str(err))
-    resumed = None
-    if values["resume"]:
+    with lock:
+        runtime.init(arch=values["arch"], precision=values["precision"], threads=values["threads"])
+        started = time.perf_counter()
         try:
-            resumed = _read_resume(values)
-        except SceneInputError as err:
+            scene = scene_cls(values)
+        except (SceneInputError, ValueError) as err:
             return _error(prog, str(err))
-    runtime.init(arch=values["arch"], precision=values["precision"], threads=values["threads"])
-    started = time.perf_counter()
-    try:
-        scene = scene_cls(values)
         if resumed is not None:
-            checkpoint.load(values["resume"], scene.sim)
-            scene.restore_state(resumed["scene"])
-    except (SceneInputError, ValueError) as err:
-        return _error(prog, str(err))
-    return _run(scene, values, out, args, started, resumed)
+            try:
+                checkpoint.load(values["resume"], scene.sim)
+                scene.restore_state(resumed["scene"])
+            except (ValueError, TypeError, AttributeError) as err:
+                return _error(prog, f"--resume={values['resume']!r}: {err}")
+        return _run(scene, values, out, args, started, resumed)
 
 
 def _read_resume(values: dict) -> dict:
@@ -166,6 +260,15 @@ def _read_resume(values: dict) -> dict:
         extra = checkpoint.extra_of(checkpoint.read(path))
     except ValueError as err:
         raise SceneInputError(f"--resume={path!r}: {err}") from None
+    keys = ("values", "scene", "rows", "frames", "last_frame_step", "vtk_files")
+    if (
+        not isinstance(extra, dict)
+        or not set(keys) <= set(extra)
+        or not isinstance(extra["values"], dict)
+        or not isinstance(extra["scene"], dict)
+        or not isinstance(extra["rows"], list)
+    ):
+        raise SceneInputError(f"--resume={path!r}: not a checkpoint of a scene run")
     saved = extra["values"]
     for name, value in values.items():
         if name not in RUN_CONTROL and saved.get(name) != value:
@@ -193,6 +296,20 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
         "numerics": {k: values[k] for k in values if k in COMMON_NAMES},
         "derived": scene.derived,
     }
+    every = values["every"]
+    if every is None and values["frames"] > 0:
+        expected = scene.expected_steps
+        if values["max_steps"] is not None:
+            expected = min(expected, values["max_steps"])
+        every = max(1, expected // values["frames"])
+    renderer = Renderer(scene.view, values["image_width"]) if every else None
+    try:
+        window = _Window(scene.TITLE, renderer.size) if values["gui"] and renderer else None
+    except Exception as err:  # before anything in --out is removed
+        print(
+            f"scenes/{scene.NAME}.py: error: --gui: the window did not open: {err}", file=sys.stderr
+        )
+        return 2
     write_json(out / "config.json", config)
     frames_dir = out / "frames"
     frames_dir.mkdir(exist_ok=True)
@@ -204,14 +321,6 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
     stale += [out / f"{scene.NAME}.{ext}" for ext in ("gif", "mp4")] + [out / "summary.json"]
     for old in stale:
         old.unlink(missing_ok=True)
-    every = values["every"]
-    if every is None and values["frames"] > 0:
-        expected = scene.expected_steps
-        if values["max_steps"] is not None:
-            expected = min(expected, values["max_steps"])
-        every = max(1, expected // values["frames"])
-    renderer = Renderer(scene.view, values["image_width"]) if every else None
-    window = _Window(scene.TITLE, renderer.size) if values["gui"] and renderer else None
     vtk = None
     if values["vtk"]:
         from tirbc.scenes.vtk import VtkWriter
@@ -228,6 +337,10 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
         max_steps = min(max_steps, values["max_steps"])
     progress = Progress(max_steps, enabled=not values["quiet"])
     frames: list[Path] = [frame_path(frames_dir, k) for k in range(kept_frames)]
+    missing = [p for p in frames if not p.exists()]
+    if missing:  # deleted since the checkpoint: the animation shows the frames that are left
+        frames = [p for p in frames if p.exists()]
+    next_frame = [kept_frames]  # the index of the next frame file
     last_frame_step = resumed["last_frame_step"] if same_folder else -1
     checkpoint_every = values["checkpoint_every"]
     checkpoint_path = out / "checkpoint.npz"
@@ -239,7 +352,7 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
             "values": values,
             "scene": scene.checkpoint_state(),
             "rows": list(series.rows),
-            "frames": len(frames),
+            "frames": next_frame[0],
             "last_frame_step": last_frame_step,
             "vtk_files": vtk.count if vtk is not None else 0,
         }
@@ -269,7 +382,8 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
         if renderer is None or last_frame_step == sim.steps:
             return True
         image = renderer.render(scene.frame_state(scene.label(row)))
-        path = frame_path(frames_dir, len(frames))
+        path = frame_path(frames_dir, next_frame[0])
+        next_frame[0] += 1
         write_png(path, image)
         frames.append(path)
         last_frame_step = sim.steps
@@ -283,6 +397,16 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
         return True
 
     status, message, err_seen = "max_steps", "", None
+    # Ctrl-C asks the loop to stop after the stretch it is in, at a state a checkpoint can hold;
+    # a second Ctrl-C stops at once
+    stop = {"asked": False}
+
+    def on_interrupt(signum, frame):
+        if stop["asked"]:
+            raise KeyboardInterrupt
+        stop["asked"] = True
+
+    previous_handler = signal.signal(signal.SIGINT, on_interrupt)
     stepping_s = 0.0  # wall time spent stepping (and in the scene's phase changes)
     first_stretch = None  # (steps, seconds) of the first stretch, which compiles the kernels
     start_step = sim.steps
@@ -325,6 +449,10 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
                     status, message = "window_closed", "the live window was closed"
                     break
             after_checked_stretch()
+            if stop["asked"]:
+                status = "interrupted"
+                message = f"stopped by the user (Ctrl-C) at step {sim.steps}"
+                break
     except (DivergenceError, CouplingError) as err:
         status, message, err_seen = "diverged", str(err), err
     except KeyboardInterrupt:
@@ -332,20 +460,30 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
     except Exception as err:  # keep what was written; say what broke
         log.exception("the run failed")
         status, message, err_seen = "failed", f"{type(err).__name__}: {err}", err
+    signal.signal(signal.SIGINT, previous_handler)
     progress.close()
     notes = [message] if message else []
+    if missing:
+        notes.append(f"{len(missing)} frames drawn before the checkpoint were missing")
     outputs = {"csv": "series.csv", "config": "config.json"}
     report = None
     if status in ("diverged", "failed"):
         report = _failure_report(err_seen, good, out)
-    elif status != "interrupted":
-        # the state the run ended in, to continue it with --resume (after Ctrl-C, which may
-        # fall between the fluid and the cell half of a step, the last periodic one stands)
+    elif status != "interrupted" or stop["asked"]:
+        # the state the run ended in, to continue it with --resume (a second Ctrl-C, which may
+        # fall between the fluid and the cell half of a step, leaves the last periodic one)
         try:
             checkpoint.save(checkpoint_path, sim, extra())
             outputs["checkpoint"] = checkpoint_path.name
+            if status == "interrupted":
+                notes.append(
+                    f"resume with: scenes/{scene.NAME}.py --resume {checkpoint_path} and the "
+                    "same parameters"
+                )
         except Exception as err:
             notes.append(f"checkpoint not written: {type(err).__name__}: {err}")
+    elif checkpoint_path.exists() and checkpoint_every:
+        outputs["checkpoint"] = checkpoint_path.name  # the last periodic one
     try:
         if series.rows:
             series.flush()
@@ -370,6 +508,12 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
     except Exception as err:
         result = {}
         message += f"; the summary of the observables failed: {type(err).__name__}: {err}"
+    if status in ("max_steps", "settled") and scene.OBSERVABLES:
+        if result.get(scene.OBSERVABLES[0]) is None:
+            status = "no_observable"
+            message = "; ".join(
+                [f"the run ended before its {scene.OBSERVABLES[0]} was found"] + notes
+            )
     summary = {
         "scene": scene.NAME,
         "status": status,
@@ -386,13 +530,23 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
         **result,
     }
     write_json(out / "summary.json", summary)
+    found = ", ".join(f"{k} {_short(summary.get(k))}" for k in scene.OBSERVABLES)
     print(
         f"{scene.NAME}: {status} after {sim.steps} steps ({sim.time_s * 1e6:.1f} µs simulated, "
-        f"{summary['wall_time_s']:.1f} s); results in {out}/"
+        f"{summary['wall_time_s']:.1f} s); {found}; results in {out}/"
     )
+    if window is not None and values["hold"] and status in ("settled", "max_steps", "diverged"):
+        print(f"{scene.NAME}: the window stays open on the last frame; close it to finish")
+        try:
+            window.hold()
+        except KeyboardInterrupt:
+            pass
     if status in ("diverged", "failed"):
         print(f"{scene.NAME}: error: {message}", file=sys.stderr)
         return 1
     if status == "interrupted":
         return 130
+    if status == "no_observable":
+        print(f"{scene.NAME}: {message}", file=sys.stderr)
+        return 3
     return 0
