@@ -37,7 +37,8 @@ row "0" cell. ``--bond-stiffness`` is the one free constant: its default, 2.5e-5
 row and predicts the others (docs/reproduction.md). Which bond takes the load, and why the stiffer
 cell holds longer: docs/scenes.md.
 
-Numerical defaults: 20 nodes per cell diameter, tau = 1.0, Re = 0.2 (docs/accuracy.md).
+Numerical defaults: 20 nodes per cell diameter, tau = 1.0, Re = 0.2: u_p,max 1.7% from 40 nodes and
+0.3% from Re = 0.1; 31 nodes were 2.5% from 40, so 3% is the claim (docs/accuracy.md).
 
 Cost of the default run: an 80 x 24 lattice, 2.5e4 steps (273 ms of physical time), 27 s on
 2 CPU cores (f64) with 70 frames, of which 14 s of stepping.
