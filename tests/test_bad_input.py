@@ -140,10 +140,7 @@ def test_bad_input_exits_2_in_one_line_before_taichi_and_keeps_earlier_results(
     scene, argv, toml, named, tmp_path, monkeypatch, capsys
 ):
     out = tmp_path / "run"
-    for rel, text in EARLIER.items():
-        (out / rel).parent.mkdir(parents=True, exist_ok=True)
-        (out / rel).write_text(text)
-    before = _hashes(out)
+    before = _plant(out)
     args = list(argv)
     if toml is not None:
         config = tmp_path / "run.toml"
@@ -151,24 +148,12 @@ def test_bad_input_exits_2_in_one_line_before_taichi_and_keeps_earlier_results(
         args += ["--config", str(config)]
     if not any(a.startswith("--out") for a in args) and "out" not in str(toml):
         args += ["--out", str(out)]
-
-    def no_taichi(**kw):
-        raise AssertionError("Taichi was started")
-
-    monkeypatch.setattr(runner.runtime, "init", no_taichi)
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     monkeypatch.chdir(tmp_path)
-    try:
-        code = runner.main(SCENES[scene], args)
-    except SystemExit as exit_:
-        code = exit_.code
-    err = capsys.readouterr().err
-    assert code == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert "Traceback" not in err and lines[0].startswith(f"scenes/{scene}.py: error: ")
-    assert named in lines[0], lines[0]
+    line = _refused(scene, args, monkeypatch, capsys)
+    assert line.startswith(f"scenes/{scene}.py: error: ")
+    assert named in line, line
     assert _hashes(out) == before
 
 

@@ -136,3 +136,21 @@ def test_ctrl_c_writes_a_checkpoint_and_resuming_it_gives_the_uninterrupted_summ
     for key in ("status", "steps", "E_min", "E_max", "t_E_min_s", "E_final"):
         assert a[key] == b[key], key
     assert b["outputs"]["frames"] == a["outputs"]["frames"]  # the animation covers the whole run
+
+
+def test_resuming_after_the_frames_were_deleted_finishes_with_the_frames_left(tmp_path):
+    out = tmp_path / "run"
+    part = run_scene("impact", *IMPACT, "--max-steps", "40", "--out", str(out))
+    assert part.returncode == 0, part.stderr[-2000:]
+    for png in (out / "frames").glob("*.png"):
+        png.unlink()
+    rest = run_scene(
+        "impact", *IMPACT, "--max-steps", "120", "--resume", str(out / "checkpoint.npz")
+    )
+    assert rest.returncode == 0, rest.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "max_steps" and summary["steps"] == 120
+    assert "frames drawn before the checkpoint were missing" in summary["message"]
+    frames = sorted((out / "frames").glob("frame_*.png"))
+    assert len(frames) == summary["outputs"]["frames"] > 0
+    assert summary["outputs"]["gif"] == "impact.gif" and (out / "impact.gif").stat().st_size > 0

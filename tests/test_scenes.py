@@ -228,7 +228,7 @@ def test_a_run_that_breaks_exits_1_and_keeps_what_it_wrote(tmp_path):
     out = tmp_path / "broken"
     result = run_scene(
         "impact", "--resolution", "10", "--force-scale", "1e-24", "--every", "50",
-        "--image-width", "320", "--quiet", "--out", str(out),
+        "--checkpoint-every", "50", "--image-width", "320", "--quiet", "--out", str(out),
     )  # fmt: skip
     assert result.returncode == 1, result.stderr[-2000:]
     assert "step" in result.stderr and "node" in result.stderr
@@ -240,6 +240,8 @@ def test_a_run_that_breaks_exits_1_and_keeps_what_it_wrote(tmp_path):
     assert (out / "impact.gif").stat().st_size > 0 and (out / "impact.mp4").stat().st_size > 0
     with open(out / "series.csv") as fh:
         assert len(list(csv.reader(fh))) > 2
+    assert summary["outputs"]["checkpoint"] == "checkpoint.npz"  # the last periodic one, listed
+    assert checkpoint.read(out / "checkpoint.npz")
     report = summary["report"]
     assert report["step"] > 0 and len(report["location"]) == 2 and report["reason"]
     # the last state that passed the health check, before the failure, loadable and sound

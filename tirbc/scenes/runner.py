@@ -345,6 +345,7 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
     checkpoint_every = values["checkpoint_every"]
     checkpoint_path = out / "checkpoint.npz"
     last_checkpoint = time.perf_counter()
+    periodic = {"step": None}  # the step of the last periodic checkpoint this run wrote
     good = {"state": None, "at": -math.inf, "cost": 0.0}
 
     def extra():
@@ -369,6 +370,7 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
         if due:
             checkpoint.save(checkpoint_path, sim, extra())
             last_checkpoint = time.perf_counter()
+            periodic["step"] = sim.steps
         if now - good["at"] >= SNAPSHOT_COST_FACTOR * good["cost"]:
             first = good["state"] is None
             good["state"] = checkpoint.state(sim, extra())
@@ -450,6 +452,7 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
                     break
             after_checked_stretch()
             if stop["asked"]:
+                stop["between_steps"] = True  # the state a checkpoint can hold
                 status = "interrupted"
                 message = f"stopped by the user (Ctrl-C) at step {sim.steps}"
                 break
@@ -469,7 +472,7 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
     report = None
     if status in ("diverged", "failed"):
         report = _failure_report(err_seen, good, out)
-    elif status != "interrupted" or stop["asked"]:
+    elif status != "interrupted" or stop.get("between_steps"):
         # the state the run ended in, to continue it with --resume (a second Ctrl-C, which may
         # fall between the fluid and the cell half of a step, leaves the last periodic one)
         try:
@@ -482,8 +485,9 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
                 )
         except Exception as err:
             notes.append(f"checkpoint not written: {type(err).__name__}: {err}")
-    elif checkpoint_path.exists() and checkpoint_every:
+    if "checkpoint" not in outputs and periodic["step"] is not None:
         outputs["checkpoint"] = checkpoint_path.name  # the last periodic one
+        outputs["checkpoint_step"] = periodic["step"]
     try:
         if series.rows:
             series.flush()
