@@ -207,11 +207,14 @@ class WallForces:
         applies before it), -1 for an intact bond."""
         return self.bond_broken_at.to_numpy()[: self.n_bonds].astype(int)
 
+    def stretches_m(self) -> np.ndarray:
+        """(n_bonds,) L − L0 at the last apply [m] (a broken bond keeps its last stretch)."""
+        return self.lengths_m() - np.array([b.rest_length_m for b in self.bonds], dtype=float)
+
     def tensions_n(self) -> np.ndarray:
         """(n_bonds,) k_b (L − L0) at the last apply [N] (0 for a broken bond)."""
-        rest = np.array([b.rest_length_m for b in self.bonds], dtype=float)
         k = np.array([b.stiffness_n_m for b in self.bonds], dtype=float)
-        return np.where(self.intact(), k * (self.lengths_m() - rest), 0.0)
+        return np.where(self.intact(), k * self.stretches_m(), 0.0)
 
     def lengths_m(self) -> np.ndarray:
         """(n_bonds,) bond lengths at the last apply [m] (a broken bond keeps its last length;

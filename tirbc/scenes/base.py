@@ -295,7 +295,8 @@ class Scene:
     @classmethod
     def preflight(cls, values: dict, plan: Plan) -> None:
         """Checks that need the cell's numbers (pure numpy, before Taichi starts): the links'
-        stability at the cell's time step. Raise SceneInputError naming the flags."""
+        stability at the cell's time step, then the scene's own :meth:`check_cell`. Raise
+        SceneInputError naming the flags."""
         params = cell_params(values, plan.flow)
         dynamics = cell_dynamics(values, plan.dt_s)
         net = cell_network(params, rest_positions_m=cls.rest_positions(values, params))
@@ -309,6 +310,13 @@ class Scene:
                 f"({dynamics.dt_s:.3g} s; the {dynamics.integrator.value} integrator is stable "
                 f"below {limit:.3g} s); {fix}"
             )
+        cls.check_cell(values, plan, params, net)
+
+    @classmethod
+    def check_cell(cls, values: dict, plan: Plan, params: CellParams, net) -> None:
+        """A scene's own checks on its cell (``params``, and ``net``, its
+        :class:`~tirbc.cell.network.Network` at rest) before Taichi starts; raise
+        SceneInputError."""
 
     def before_chunk(self) -> None:
         """Called before each stretch of steps between samples (ramps, phase changes)."""

@@ -126,12 +126,12 @@ class Channel(Scene):
     def __init__(self, v):
         self.values = v
         speed = v["velocity_um_s"] * UM
-        flow = flow_scaling(v, speed, "--velocity-um-s")
+        plan = self.plan(v)
+        flow = plan.flow
         units = flow.units
         dx = units.dx_m
         params = cell_params(v, flow)
         n = v["resolution"]
-        plan = self.plan(v)
         nx, ny = plan.nx, plan.ny
         nu = nu_from_tau(v["tau"])
         mean_lu = units.velocity_to_lattice(speed)

@@ -49,7 +49,7 @@ import math
 import numpy as np
 
 from tirbc.cell.model import CellModel
-from tirbc.cell.network import Placement, adhered_rest_positions, cell_network
+from tirbc.cell.network import Placement, adhered_rest_positions
 from tirbc.cell.wall import Bond, Contact, WallForces
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
@@ -161,12 +161,9 @@ class Detachment(Scene):
         return adhered_rest_positions(params)[0] if v["contact_shape"] == "adhered" else None
 
     @classmethod
-    def preflight(cls, v, plan) -> None:
-        super().preflight(v, plan)
+    def check_cell(cls, v, plan, params, net) -> None:
         if v["coupling"] != "momentum_exchange":
             return
-        params = cell_params(v, plan.flow)
-        net = cell_network(params, rest_positions_m=cls.rest_positions(v, params))
         ring = net.rest_length_m[: params.n_membrane]
         membrane = np.arange(net.n_particles) < params.n_membrane
         drag = relaxation_drag(net.drag_n_s_m, membrane, float(ring.mean()), plan.flow.units,
@@ -179,11 +176,11 @@ class Detachment(Scene):
     def __init__(self, v):
         self.values = v
         ref = v["velocity_ref"] * UM
-        flow = flow_scaling(v, ref, "--velocity-ref")
+        plan = self.plan(v)
+        flow = plan.flow
         units = flow.units
         dx, dt = units.dx_m, units.dt_s
         params = cell_params(v, flow)
-        plan = self.plan(v)
         nx, ny = plan.nx, plan.ny
         self.nu_lu = nu_from_tau(v["tau"])
         self.ny = ny
@@ -232,7 +229,6 @@ class Detachment(Scene):
         self.sim.attach_wall_forces(self.wall)
         self.units, self.flow, self.params = units, flow, params
         self.rest_area = cells.observe(0).area_m2
-        self.rest_lengths_m = np.array([b.rest_length_m for b in bonds])
         self.COLUMNS = type(self).COLUMNS + tuple(f"bond{k}_force_pn" for k in range(len(bonds)))
         self.ramp_m_s2 = v["ramp"] * UM / 1e-3
         self.max_steps = plan.max_steps
@@ -284,7 +280,7 @@ class Detachment(Scene):
         obs = sim.cells.observe(0)
         wall = self.wall
         intact = wall.intact()
-        stretch = (wall.lengths_m() - self.rest_lengths_m) / NM
+        stretch = wall.stretches_m() / NM
         row = {
             "step": sim.steps,
             "time_s": sim.time_s,
@@ -321,9 +317,8 @@ class Detachment(Scene):
 
     def frame_state(self, label: str = ""):
         state = super().frame_state(label)
-        state.bond_stretch = (self.wall.lengths_m() - self.rest_lengths_m) / (
-            self.wall.bonds[0].break_length_m - self.wall.bonds[0].rest_length_m
-        )
+        bond = self.wall.bonds[0]
+        state.bond_stretch = self.wall.stretches_m() / (bond.break_length_m - bond.rest_length_m)
         # drawn for intact bonds only, which hold their particles within nanometres of the anchors
         state.bond_points_m = self.sim.cells.positions()[self.wall.particles()]
         return state

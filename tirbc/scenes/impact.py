@@ -158,11 +158,11 @@ class Impact(Scene):
     def __init__(self, v):
         self.values = v
         speed = v["speed_um_s"] * UM
-        flow = flow_scaling(v, speed, "--speed-um-s")
+        plan = self.plan(v)
+        flow = plan.flow
         units = flow.units
         dx = units.dx_m
         params = cell_params(v, flow)
-        plan = self.plan(v)
         nx, ny = plan.nx, plan.ny
         wall_y = -0.5 * dx
         fluid = walled_channel(v, nx, ny)
