@@ -39,6 +39,7 @@ def build(serial: bool | None):
     from tirbc.scenes.channel import Channel
 
     values = {p.name: p.default for p in Channel.PARAMS}
+    Channel.preflight(values, Channel.plan(values))  # chooses the cell substeps
     scene = Channel(values)
     sim = scene.sim
     plain = FluidSolver(sim.fluid.config)

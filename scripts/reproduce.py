@@ -59,6 +59,7 @@ def default_bond_stiffness() -> float:
 
 
 FIG7_AV = (5.0, 10.0, 25.0, 50.0, 75.0, 100.0)
+FIG7_KS = 5e5
 FIG8_KS = (2.5e5, 5e5, 7.5e5, 1e6, 1.5e6, 2e6)
 FIG11_U = (100.0, 250.0, 500.0, 750.0, 1000.0, 1250.0, 1500.0)
 
@@ -228,23 +229,61 @@ def impact_figure(out: Path, sweep, name: str, label: str, values, make) -> dict
         ax.legend(fontsize=8)
 
     _plot(out / f"{name}.png", draw)
+    figure = {
+        label: list(values),
+        "E_min": [r["E_min"] for r in rows],
+        "E_max": [r["E_max"] for r in rows],
+        "E_min_towards_1": towards_one([r["E_min"] for r in rows]),
+        "E_max_towards_1": towards_one([r["E_max"] for r in rows]),
+        "model": results[0].get("model"),
+        "max_area_change": [s.get("max_area_change") for s in results],
+    }
+    if label == "Av":
+        figure["Av_cannot_act"] = damper_against_contact(values, results)
+    return {name: figure}
+
+
+def damper_against_contact(av_values, results) -> dict:
+    """Why Av cannot move E: the links' relaxation time Av / Ks [s] against the time from first
+    contact to the resting state (t_E_min − contact time), from each run's summary. A damper acts
+    only on strain rates faster than its relaxation time; E_min is a resting state, reached long
+    after the links have relaxed."""
+    ks = FIG7_KS
+    relax = [av / ks for av in av_values]
+    settle = [
+        (s["t_E_min_s"] - s["contact_time_s"])
+        if s.get("t_E_min_s") is not None and s.get("contact_time_s") is not None
+        else None
+        for s in results
+    ]
+    ratios = [r / t if t else None for r, t in zip(relax, settle, strict=True)]
+    known = [x for x in ratios if x is not None]
     return {
-        name: {
-            label: list(values),
-            "E_min": [r["E_min"] for r in rows],
-            "E_max": [r["E_max"] for r in rows],
-            "E_min_towards_1": towards_one([r["E_min"] for r in rows]),
-            "E_max_towards_1": towards_one([r["E_max"] for r in rows]),
-        }
+        "relaxation_time_s": relax,
+        "contact_to_rest_s": settle,
+        "ratio": ratios,
+        "holds": bool(known) and max(known) < 0.1,
     }
 
 
+HOCHMUTH_BAND_UM = (4.4, 9.0)
+"""Cell lengths of Hochmuth et al. (1970) in 8.5-9.7 µm tubes at cell velocities of 0.4 mm/s or
+more (4.9-8.5 µm), widened by their scatter of about 0.5 µm."""
+HOCHMUTH_MIN_VELOCITY_UM_S = 400.0
+"""Below this cell velocity Hochmuth's band is not a test: nearly all its points lie above it."""
+FIG11_MIN_GROWTH = 0.15
+"""DI at the highest velocity must be at least this fraction above DI at the lowest."""
+
+
 def fig11(out: Path, sweep) -> dict:
+    from tirbc.scenes.channel import SETTLE_DI_RANGE
+
     row0 = next(r for r in TABLE1 if r[0] == "0")
     results = sweep([Case("channel", {**cell(*row0[1:5]), "velocity_um_s": u}) for u in FIG11_U])
     rows = [
         {"velocity_um_s": u, "DI": s.get("deformation_index"), "status": s.get("status"),
-         "cell_velocity_um_s": s.get("cell_velocity_um_s")}
+         "cell_velocity_um_s": s.get("cell_velocity_um_s"), "length_um": s.get("length_um"),
+         "max_area_change": s.get("max_area_change"), "model": s.get("model")}
         for u, s in zip(FIG11_U, results, strict=True)
     ]  # fmt: skip
     atomic_write_csv(out / "fig11.csv", rows)
@@ -253,18 +292,37 @@ def fig11(out: Path, sweep) -> dict:
         ax.plot(FIG11_U, [r["DI"] for r in rows], "o-")
         ax.set_xlabel("mean flow velocity [µm/s]")
         ax.set_ylabel("DI = L / D")
-        ax.set_title("seed Fig. 11: channel 9.3 µm, calibrated cell", fontsize=9)
+        ax.set_title(f"seed Fig. 11: channel 9.3 µm, {rows[0]['model']} model", fontsize=9)
 
     _plot(out / "fig11.png", draw)
     di = [r["DI"] for r in rows]
+    lengths = [r["length_um"] for r in rows]
+    velocities = [r["cell_velocity_um_s"] for r in rows]
+    complete = None not in di and None not in lengths and None not in velocities
+    lo, hi = HOCHMUTH_BAND_UM
+    in_band = complete and all(
+        lo <= length <= hi
+        for length, v in zip(lengths, velocities, strict=True)
+        if v >= HOCHMUTH_MIN_VELOCITY_UM_S
+    )
+    growth = (di[-1] / di[0] - 1.0) if complete else None
+    never_falls = complete and all(
+        b >= a * (1.0 - SETTLE_DI_RANGE) for a, b in zip(di, di[1:], strict=False)
+    )
     return {
         "fig11": {
             "velocity_um_s": list(FIG11_U),
+            "cell_velocity_um_s": velocities,
             "DI": di,
+            "length_um": lengths,
+            "max_area_change": [r["max_area_change"] for r in rows],
+            "model": rows[0]["model"],
             "DI_rest": 0.3281,
-            "DI_grows_with_velocity": None not in di
-            and di[-1] > di[0] * 1.01
-            and all(b > a * 0.99 for a, b in zip(di, di[1:], strict=False)),
+            "lengths_in_hochmuth_band": in_band,
+            "hochmuth_band_um": list(HOCHMUTH_BAND_UM),
+            "DI_growth": growth,
+            "DI_grows_15_percent": growth is not None and growth >= FIG11_MIN_GROWTH,
+            "DI_never_falls_beyond_settle_tolerance": never_falls,
         }
     }
 
@@ -298,7 +356,7 @@ def main(argv=None) -> int:
             return 1
     if "fig7" in chosen:
         result.update(impact_figure(out, sweep, "fig7", "Av", FIG7_AV,
-                                    lambda av: cell(5e5, 5e5, av, av)))  # fmt: skip
+                                    lambda av: cell(FIG7_KS, FIG7_KS, av, av)))  # fmt: skip
     if "fig8" in chosen:
         result.update(impact_figure(out, sweep, "fig8", "Ks", FIG8_KS,
                                     lambda ks: cell(ks, ks, 100.0, 100.0)))  # fmt: skip

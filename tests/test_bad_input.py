@@ -106,7 +106,7 @@ def corpus():
         ),
         ("impact", ["--speed-um-s", "1e9"], None, "--speed-um-s"),
         ("impact", ["--ks-membrane", "1e30"], None, "--ks-membrane"),
-        ("channel", ["--ks-cytosol", "1e30"], None, "--ks-cytosol"),
+        ("channel", ["--cytosol", "--ks-cytosol", "1e30"], None, "--ks-cytosol"),
         ("detachment", ["--ks-membrane", "1e30"], None, "--ks-membrane"),
         ("impact", ["--resolution", "0.5"], None, "--resolution"),
         ("channel", ["--resolution", "0.5"], None, "--resolution"),

@@ -21,6 +21,22 @@ def tiny_cases(values):
     return [Case("impact", {**TINY, "ks_membrane": ks}) for ks in values]
 
 
+def test_a_case_is_named_by_what_it_runs_defaults_included(monkeypatch):
+    """A value given equal to the scene's default names the same run as leaving it out; a changed
+    default names another, so a sweep folder kept from before it does not answer for it."""
+    from tirbc import batch
+
+    default = batch.scene_defaults("impact")["model"]
+    assert Case("impact", {"model": default}).key == Case("impact", {}).key
+    before = Case("impact", {"resolution": 10}).key
+    changed = {
+        **batch.scene_defaults("impact"),
+        "model": "seed" if default != "seed" else "membrane",
+    }
+    monkeypatch.setattr(batch, "scene_defaults", lambda scene: changed)
+    assert Case("impact", {"resolution": 10}).key != before
+
+
 def test_a_case_is_named_by_its_scene_and_parameters_whatever_their_order():
     a = Case("impact", {"ks_membrane": 1e6, "resolution": 10})
     b = Case("impact", {"resolution": 10, "ks-membrane": 1e6})

@@ -34,11 +34,22 @@ TINY_STATUS = {"impact": ("max_steps", 0), "channel": ("max_steps", 0),
 its u_p,max."""
 
 SCENES = {
-    "impact": ([], ("E_max", "E_min", "t_E_min_s", "E_final")),
-    "channel": (["--width-um", "12"], ("deformation_index", "cell_velocity_um_s")),
+    "impact": ([], ("E_max", "E_min", "t_E_min_s", "E_final", "max_area_change", "model")),
+    "channel": (
+        ["--width-um", "12"],
+        ("deformation_index", "cell_velocity_um_s", "length_um", "max_area_change", "model"),
+    ),
     "detachment": (
         ["--width-um", "12"],
-        ("u_p_max_um_s", "detached", "first_rupture_step", "u_last_break_um_s", "patch_length_um"),
+        (
+            "u_p_max_um_s",
+            "detached",
+            "first_rupture_step",
+            "u_last_break_um_s",
+            "patch_length_um",
+            "max_area_change",
+            "model",
+        ),
     ),
 }
 """Scene -> (extra options, summary keys it must report). The channel and detachment runs widen the
@@ -130,7 +141,8 @@ def test_vtk_files_are_readable(tiny_run):
     mesh = meshio.read(fluid[-1])
     assert mesh.point_data["velocity"].shape == (len(mesh.points), 3)
     cell_mesh = meshio.read(cells[-1])
-    assert len(cell_mesh.points) == 23
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(cell_mesh.points) == 20 + (3 if summary["cytosol"] else 0)  # membrane (+ cytosol)
 
 
 @pytest.mark.parametrize(
@@ -184,7 +196,7 @@ def test_a_config_file_sets_parameters_and_the_command_line_overrides_it(tmp_pat
 
 def _impact(tmp_path, ks, av):
     out = tmp_path / f"impact_{ks:g}_{av:g}"
-    cell = ["--ks-membrane", str(ks), "--ks-cytosol", str(ks)]
+    cell = ["--model", "seed", "--ks-membrane", str(ks), "--ks-cytosol", str(ks)]
     cell += ["--av-membrane", str(av), "--av-cytosol", str(av)]
     result = run_scene("impact", *cell, "--frames", "0", "--quiet", "--out", str(out))
     assert result.returncode == 0, result.stderr[-2000:]
@@ -208,8 +220,8 @@ def _impact(tmp_path, ks, av):
     ids=["Ks", "Av"],
 )
 def test_impact_E_max_moves_towards_1_as_the_cell_stiffens(tmp_path, sweep):
-    """Each step of the sweep must bring E_max closer to 1 by more than twice the noise of E
-    measured at the end of either run (the scatter of the area of the cell at rest on the wall,
+    """The seed's pure network (``--model seed``): each step of the sweep must bring E_max closer
+    to 1 by more than twice the noise of E measured at the end of either run (the scatter of the area of the cell at rest on the wall,
     from cover and refill events: up to 7e-4 here).
 
     E_min is not checked: the resting shape has two branches (the dimple bowed up, or snapped
@@ -227,7 +239,7 @@ def test_a_run_that_breaks_exits_1_and_keeps_what_it_wrote(tmp_path):
     and a summary that says it diverged."""
     out = tmp_path / "broken"
     result = run_scene(
-        "impact", "--resolution", "10", "--force-scale", "1e-24", "--every", "50",
+        "impact", "--model", "seed", "--resolution", "10", "--force-scale", "1e-24", "--every", "50",
         "--checkpoint-every", "50", "--image-width", "320", "--quiet", "--out", str(out),
     )  # fmt: skip
     assert result.returncode == 1, result.stderr[-2000:]

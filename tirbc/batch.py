@@ -57,8 +57,11 @@ class Case:
 
     @property
     def key(self) -> str:
-        """12 hex digits naming the case: a hash of its scene and parameters."""
-        text = json.dumps([self.scene, self.normalised()], sort_keys=True, default=str)
+        """12 hex digits naming the case: a hash of its scene and every parameter the run would
+        take, the scene's defaults filled in for those the case leaves out, so that a case run
+        before a default changed is not taken for the same case now."""
+        resolved = {**scene_defaults(self.scene), **self.normalised()}
+        text = json.dumps([self.scene, resolved], sort_keys=True, default=str)
         return hashlib.sha1(text.encode()).hexdigest()[:12]
 
     def arguments(self) -> list[str]:
@@ -70,6 +73,15 @@ class Case:
             else:
                 args += [flag, str(value)]
         return args
+
+
+def scene_defaults(scene: str) -> dict:
+    """The default value of every parameter of ``scene`` (its class's ``PARAMS``)."""
+    import importlib
+
+    module = importlib.import_module(f"tirbc.scenes.{scene}")
+    cls = next(v for v in vars(module).values() if getattr(v, "NAME", None) == scene)
+    return {p.name: p.default for p in cls.PARAMS}
 
 
 def parse_value(text: str):

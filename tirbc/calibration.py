@@ -23,10 +23,14 @@ def model_at(multiplier: float, model_u, model_di, u) -> np.ndarray:
 
 
 def fit_force_scale(
-    data_u, data_di, model_u, model_di, lo: float = 1e-3, hi: float = 1e3
+    data_u, data_di, model_u, model_di, lo: float = 1e-3, hi: float = 1e3, require_all=False
 ) -> tuple[float, float]:
     """The multiplier k of the model's force scale that best fits ``data_di`` at ``data_u``
     (least squares over the data points the model covers at that k), and the rms residual.
+    ``data_di`` may be any observable of the quasi-static cell (DI, a length). With
+    ``require_all``, only multipliers under which the model covers every data point count, so the
+    fit cannot improve by leaving points out; the best k may then lie at the edge of that range
+    (see :func:`covered_range`).
 
     Raises:
         ValueError: fewer than 2 data points, a model curve that does not increase in velocity,
@@ -42,7 +46,7 @@ def fit_force_scale(
     def cost(log_k):
         pred = model_at(np.exp(log_k), model_u, model_di, data_u)
         ok = np.isfinite(pred)
-        if ok.sum() < 2:
+        if ok.sum() < 2 or (require_all and not ok.all()):
             return np.inf
         return float(np.sqrt(np.mean((pred[ok] - data_di[ok]) ** 2)))
 
@@ -50,8 +54,8 @@ def fit_force_scale(
     costs = np.array([cost(g) for g in grid])
     if not np.isfinite(costs).any():
         raise ValueError(
-            "no force-scale multiplier in [{lo}, {hi}] lets the model's velocity range cover two "
-            "data points: widen the model sweep"
+            f"no force-scale multiplier in [{lo}, {hi}] lets the model's velocity range cover "
+            f"{'every' if require_all else 'two'} data point(s): widen the model sweep"
         )
     i = int(np.argmin(costs))
     a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
@@ -64,3 +68,11 @@ def fit_force_scale(
             a = c
     best = 0.5 * (a + b)
     return float(np.exp(best)), cost(best)
+
+
+def covered_range(data_u, model_u) -> tuple[float, float]:
+    """The multipliers k under which the model's velocity range, divided into U / k, covers every
+    data point: [max(data) / max(model), min(data) / min(model)] (empty when the first is
+    larger)."""
+    data_u, model_u = np.asarray(data_u, float), np.asarray(model_u, float)
+    return float(data_u.max() / model_u.max()), float(data_u.min() / model_u.min())

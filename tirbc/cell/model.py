@@ -18,6 +18,10 @@ fluid), ``velocity`` the particle velocities and ``position`` the new positions.
 
 One step, of length dt:
 
+Shape terms (off in the seed's network): a bending energy Σ ½ k_i (θ_i − θ0_i)² on the ring's
+turning angles and an area energy ½ k_A (A − A0)² (:mod:`tirbc.cell.reference`); their forces are
+taken at x_n with the springs, "F_spring" below.
+
 overdamped (massless particles)
     1. link spring forces Ks ε ê at x_n;
     2. solve, per cell, (Γ + C(x_n)) v = Γ u + F_spring + F_ext for v_n (conjugate gradients, Jacobi
@@ -88,6 +92,9 @@ class CellModel:
         link_ends: (m,) i32 pairs; rest_length, ks, av, strain, strain_prev: (m,)
         particle_start, link_start: (n_cells + 1,) i32; membrane_count: (n_cells,) i32
         cg_iterations: (n_cells,) i32, cg_residual: (n_cells,) (last overdamped solve)
+        bend_k, rest_angle: (n,) bending stiffness [J/rad²] and rest turning angle (0 off the
+            ring); area_k [N/m³], rest_area [m²]: (n_cells,) (shape terms; only when a network
+            has them, ``has_shape_terms``)
     """
 
     def __init__(
@@ -109,6 +116,7 @@ class CellModel:
         self.dynamics = dynamics
         self.overdamped = dynamics.integrator is Integrator.OVERDAMPED
         self.exact_rate = dynamics.strain_rate is StrainRate.EXACT
+        self.has_shape_terms = any(net.has_shape_terms for net in networks)
         self.time_s = 0.0
         self.steps = 0
 
@@ -185,6 +193,19 @@ class CellModel:
         self.cg_residual = ti.field(real, shape=cells)
         self.time_step = ti.field(real, shape=())
         self.time_step[None] = dynamics.dt_s
+        shape_size = (n, cells) if self.has_shape_terms else (1, 1)
+        self.bend_k = ti.field(real, shape=shape_size[0])
+        self.rest_angle = ti.field(real, shape=shape_size[0])
+        self.area_k = ti.field(real, shape=shape_size[1])
+        self.rest_area = ti.field(real, shape=shape_size[1])
+        if self.has_shape_terms:
+            for field, values in (
+                (self.bend_k, lay.bending_stiffness_j),
+                (self.rest_angle, lay.rest_angle_rad),
+                (self.area_k, lay.area_stiffness_n_m3),
+                (self.rest_area, lay.rest_area_m2),
+            ):
+                field.from_numpy(values.astype(self._np_real))
 
         for field, values in (
             (self.position, lay.positions_m),
@@ -258,6 +279,38 @@ class CellModel:
             f = kelvin_voigt_force(ks, av, eps, rate) * e
             self.link_force[i] += f
             self.link_force[j] -= f
+
+    @ti.func
+    def _shape_forces(self, c, p0):
+        """Add the area and bending forces of cell c's ring (serial within the cell) to
+        ``link_force``: −k_A (A − A0) ∂A/∂x and −k_i (θ_i − θ0_i) ∂θ_i/∂x."""
+        nm = self.membrane_count[c]
+        if self.area_k[c] > 0.0:
+            area = 0.0
+            for k in range(nm):
+                i = p0 + k
+                area += self.position[i].cross(self.position[self.ring_next[i]])
+            pressure = -self.area_k[c] * (0.5 * area - self.rest_area[c])
+            for k in range(nm):
+                i = p0 + k
+                d = self.position[self.ring_next[i]] - self.position[self.ring_prev[i]]
+                self.link_force[i] += 0.5 * pressure * ti.Vector([d[1], -d[0]])
+        for k in range(nm):
+            i = p0 + k
+            kb = self.bend_k[i]
+            if kb > 0.0:
+                h, j = self.ring_prev[i], self.ring_next[i]
+                a = self.position[i] - self.position[h]
+                b = self.position[j] - self.position[i]
+                theta = ti.atan2(a.cross(b), a.dot(b))
+                d = theta - self.rest_angle[i]
+                d -= 2.0 * ti.math.pi * ti.floor((d + ti.math.pi) / (2.0 * ti.math.pi))
+                g = -kb * d
+                pa = ti.Vector([-a[1], a[0]]) / a.dot(a)
+                pb = ti.Vector([-b[1], b[0]]) / b.dot(b)
+                self.link_force[h] += g * pa
+                self.link_force[i] -= g * (pa + pb)
+                self.link_force[j] += g * pb
 
     @ti.func
     def apply_system(self, src: ti.template(), dst: ti.template(), p0, p1, l0, l1):
@@ -359,6 +412,8 @@ class CellModel:
         p0, p1 = self.particle_start[c], self.particle_start[c + 1]
         l0, l1 = self.link_start[c], self.link_start[c + 1]
         self._clear_link_forces(p0, p1)
+        if ti.static(self.has_shape_terms):
+            self._shape_forces(c, p0)
         if ti.static(self.overdamped):
             self._link_forces(l0, l1, True, False, True)
             if self.held[c]:
@@ -385,6 +440,13 @@ class CellModel:
     @ti.kernel
     def clear_link_forces(self):
         self._clear_link_forces(0, self.n_particles)
+
+    @ti.kernel
+    def shape_forces(self):
+        """Add the bending and area forces of every cell to ``link_force``."""
+        if ti.static(self.has_shape_terms):
+            for c in range(self.n_cells):
+                self._shape_forces(c, self.particle_start[c])
 
     @ti.kernel
     def link_forces(self, spring: ti.template(), damper: ti.template(), exact_rate: ti.template()):
@@ -523,6 +585,20 @@ class CellModel:
         return reference.elastic_energy(
             self.positions(), lay.links[links], lay.rest_length_m[links], lay.ks_n[links]
         )
+
+    def shape_energy(self, cell: int | None = None) -> float:
+        """Bending plus area energy of ``cell`` (all cells when None) [J]; 0 for the seed's
+        network."""
+        cells = range(self.n_cells) if cell is None else [cell]
+        pos = self.positions()
+        total = 0.0
+        for c in cells:
+            net, ring = self.networks[c], pos[self.slices[c].membrane]
+            if net.n_membrane == 0:
+                continue
+            total += reference.bending_energy(ring, net.bending_stiffness_j, net.rest_angle_rad)
+            total += reference.area_energy(ring, net.area_stiffness_n_m3, net.rest_area_m2)
+        return total
 
     def observe(self, cell: int = 0, flow_direction=(1.0, 0.0)) -> observables.CellObservables:
         """Area, E, DI, centroid, velocity, strains and energy of one cell."""

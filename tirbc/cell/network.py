@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tirbc.cell import reference
 from tirbc.cell.geometry import cytosol_points, membrane_points, place, polygon_area
 from tirbc.cell.params import N_CYTOSOL, CellParams
 
@@ -50,9 +51,13 @@ class Topology:
 
 
 def rbc_topology(rest_positions: np.ndarray, n_membrane: int) -> Topology:
-    """The cell's links (see the module docstring) from its rest positions (n_membrane + 3, 2)."""
+    """The cell's links (see the module docstring) from its rest positions (n_membrane + 3, 2);
+    for a ring alone (n_membrane, 2), its n_membrane ring links."""
     pos = np.asarray(rest_positions, dtype=float)
     n = n_membrane
+    if pos.shape == (n, 2):
+        ring = [(k, (k + 1) % n) for k in range(n)]
+        return Topology(np.array(ring, dtype=np.int64), np.full(n, LinkKind.MEMBRANE), n, 0)
     if pos.shape != (n + N_CYTOSOL, 2):
         raise ValueError(f"rest_positions has shape {pos.shape}, expected ({n + N_CYTOSOL}, 2)")
     left, centre, right = n, n + 1, n + 2
@@ -115,6 +120,11 @@ class Network:
         kinds: (m,) LinkKind of each link.
         rest_area_m2: P0, the polygon area of the membrane ring at rest [m^2]; None: the area of
             the initial ring (0 without a ring).
+        bending_stiffness_j: (n_membrane,) k_i of the bending energy Σ ½ k_i (θ_i − θ0_i)² at each
+            ring vertex [J per rad²]; None: zeros (no bending).
+        rest_angle_rad: (n_membrane,) rest turning angles θ0_i; None: those of the initial ring.
+        area_stiffness_n_m3: k_A of the area energy ½ k_A (A − A0)², A0 = rest_area_m2 [N/m³];
+            0: none.
     """
 
     positions_m: np.ndarray
@@ -129,6 +139,9 @@ class Network:
     velocities_m_s: np.ndarray | None = None
     kinds: np.ndarray | None = None
     rest_area_m2: float | None = None
+    bending_stiffness_j: np.ndarray | None = None
+    rest_angle_rad: np.ndarray | None = None
+    area_stiffness_n_m3: float = 0.0
 
     def __post_init__(self):
         pos = np.array(self.positions_m, dtype=float)
@@ -179,6 +192,31 @@ class Network:
             )
         if self.rest_area_m2 is None:
             set_(self, "rest_area_m2", ring_area)
+        nm = self.n_membrane
+        bend = np.zeros(nm) if self.bending_stiffness_j is None else self.bending_stiffness_j
+        set_(self, "bending_stiffness_j", _array(bend, (nm,), "bending_stiffness_j"))
+        angles = (
+            (reference.turning_angles(pos[:nm]) if nm else np.zeros(0))
+            if self.rest_angle_rad is None
+            else self.rest_angle_rad
+        )
+        set_(self, "rest_angle_rad", _array(angles, (nm,), "rest_angle_rad"))
+        if np.any(self.bending_stiffness_j < 0):
+            i = int(np.flatnonzero(self.bending_stiffness_j < 0)[0])
+            raise ValueError(
+                f"bending_stiffness_j[{i}]={float(self.bending_stiffness_j[i])!r}: must be >= 0"
+            )
+        k_area = self.area_stiffness_n_m3
+        if isinstance(k_area, bool) or not (np.isfinite(k_area) and k_area >= 0):
+            raise ValueError(f"area_stiffness_n_m3={k_area!r}: must be a finite number >= 0")
+        if k_area > 0 and nm == 0:
+            raise ValueError("area_stiffness_n_m3 > 0 needs a membrane ring (n_membrane > 0)")
+        set_(self, "area_stiffness_n_m3", float(k_area))
+
+    @property
+    def has_shape_terms(self) -> bool:
+        """True when the ring has a bending or an area energy."""
+        return bool(np.any(self.bending_stiffness_j > 0) or self.area_stiffness_n_m3 > 0)
 
     @property
     def n_particles(self) -> int:
@@ -200,10 +238,10 @@ class Placement:
 
 
 def rbc_rest_positions(params: CellParams) -> np.ndarray:
-    """Rest positions in the body frame, membrane then cytosol, (n_membrane + 3, 2) [m]."""
-    return np.vstack(
-        [membrane_points(params.shape, params.n_membrane), cytosol_points(params.shape)]
-    )
+    """Rest positions in the body frame, membrane then cytosol, (n_particles, 2) [m] (no cytosol
+    particles when ``params.cytosol`` is False)."""
+    ring = membrane_points(params.shape, params.n_membrane)
+    return np.vstack([ring, cytosol_points(params.shape)]) if params.cytosol else ring
 
 
 def adhered_rest_positions(params: CellParams) -> tuple[np.ndarray, np.ndarray]:
@@ -268,6 +306,10 @@ def cell_network(
     membrane = topo.kinds == LinkKind.MEMBRANE
     n, nm = params.n_particles, params.n_membrane
     is_membrane_particle = np.arange(n) < nm
+    ring = rest[:nm]
+    rest_area = polygon_area(ring)
+    segment = np.linalg.norm(np.roll(ring, -1, axis=0) - ring, axis=1)  # link k: k -> k+1
+    vertex_length = 0.5 * (segment + np.roll(segment, 1))  # mean of the links at vertex k
     return Network(
         positions_m=pos,
         links=topo.links,
@@ -282,7 +324,10 @@ def cell_network(
         ),
         velocities_m_s=np.tile(np.asarray(velocity_m_s, dtype=float), (n, 1)),
         kinds=topo.kinds,
-        rest_area_m2=polygon_area(rest[:nm]),
+        rest_area_m2=rest_area,
+        bending_stiffness_j=params.bending_modulus_j * params.depth_m / vertex_length,
+        rest_angle_rad=reference.turning_angles(ring),
+        area_stiffness_n_m3=params.area_modulus_pa * params.depth_m / rest_area,
     )
 
 
@@ -311,6 +356,14 @@ class Layout:
     rest_length_m: np.ndarray
     ks_n: np.ndarray
     av_n_s: np.ndarray
+    bending_stiffness_j: np.ndarray
+    rest_angle_rad: np.ndarray
+    area_stiffness_n_m3: np.ndarray
+    rest_area_m2: np.ndarray
+
+    @property
+    def has_shape_terms(self) -> bool:
+        return bool(np.any(self.bending_stiffness_j > 0) or np.any(self.area_stiffness_n_m3 > 0))
 
     @property
     def n_cells(self) -> int:
@@ -340,6 +393,12 @@ def flatten(networks) -> Layout:
     def cat(name):
         return np.concatenate([getattr(net, name) for net in networks])
 
+    def per_particle(name):  # ring values, 0 off the ring
+        out = np.zeros(n)
+        for c, net in enumerate(networks):
+            out[p_start[c] : p_start[c] + net.n_membrane] = getattr(net, name)
+        return out
+
     return Layout(
         particle_start=p_start,
         link_start=l_start,
@@ -357,4 +416,8 @@ def flatten(networks) -> Layout:
         rest_length_m=cat("rest_length_m"),
         ks_n=cat("ks_n"),
         av_n_s=cat("av_n_s"),
+        bending_stiffness_j=per_particle("bending_stiffness_j"),
+        rest_angle_rad=per_particle("rest_angle_rad"),
+        area_stiffness_n_m3=np.array([net.area_stiffness_n_m3 for net in networks], dtype=float),
+        rest_area_m2=np.array([net.rest_area_m2 for net in networks], dtype=float),
     )

@@ -69,6 +69,72 @@ calibration fits the scale to one observable.
 """
 
 
+RBC_BENDING_MODULUS_J = 1.8e-19
+"""Bending modulus of the red-cell membrane, about 1.8e-19 J (Evans 1983; the seed prints
+"1.8e-9 Nm", a misprint) [J]."""
+
+MEMBRANE_AREA_PENALTY_PA = 1000.0
+"""Modulus of the enclosed-area penalty [Pa]: stiff enough that the scenes' pressure differences
+(a few Pa) change the area by well under 1% (each scene's ``max_area_change``) and that the
+channel's cell survives the start of fast runs (at 300 Pa it tore at 1.8 mm/s, at 1000 Pa it
+settled up to 2.2 mm/s); the cell's explicit step limit it sets (18 µs) is met by substeps where
+the lattice step is longer (docs/cell_model.md, section 7a)."""
+
+
+MEMBRANE_FORCE_SCALE = PaperUnits(newton_per_paper_force=2.88e-18)
+"""Force scale of the membrane model, 2.88e-18 N per paper force unit: 0.788 times
+:data:`SHEAR_MODULUS_FORCE_SCALE`, fitted to the cell lengths Hochmuth et al. (1970) measured in an
+8.5 µm tube at cell velocities of 0.3 mm/s and more (``python scripts/calibrate.py --length-curve
+../shared/reference/hochmuth1970_capillary_length.csv --tube-um 8.5 --check-tube-um 9.7``, in the
+seed's 9.3 µm channel). The fit lies at the softest scale under which the model still covers the
+data's top velocity without tearing: the 2D cell is shorter than the 3D one at every velocity, so
+the data ask for a softer cell than the model can carry (docs/scenes.md)."""
+
+
+@dataclass(frozen=True)
+class ModelDefaults:
+    """What a named cell model sets when a scene does not: force scale, bending, area penalty."""
+
+    name: str
+    force_scale: PaperUnits
+    bending_modulus_j: float
+    area_modulus_pa: float
+    cytosol: bool
+    description: str
+
+
+MODELS = {
+    "membrane": ModelDefaults(
+        "membrane",
+        MEMBRANE_FORCE_SCALE,
+        RBC_BENDING_MODULUS_J,
+        MEMBRANE_AREA_PENALTY_PA,
+        False,
+        "the seed's 20-particle membrane ring with its Kelvin-Voigt links, membrane bending and "
+        "an enclosed-area penalty for the incompressible interior (no cytosol particles), at the "
+        "force scale calibrated on capillary data",
+    ),
+    "network": ModelDefaults(
+        "network",
+        AREA_MODULUS_FORCE_SCALE,
+        RBC_BENDING_MODULUS_J,
+        MEMBRANE_AREA_PENALTY_PA,
+        True,
+        "the seed's pure 20 + 3 network at the area-modulus reading of its Ks, with membrane "
+        "bending and the enclosed-area penalty added",
+    ),
+    "seed": ModelDefaults(
+        "seed",
+        AREA_MODULUS_FORCE_SCALE,
+        0.0,
+        0.0,
+        True,
+        "the seed's pure 20 + 3 Kelvin-Voigt network at the area-modulus reading of its Ks",
+    ),
+}
+"""The cell models a scene can run (``--model``)."""
+
+
 class Integrator(enum.Enum):
     """Time integration of the particles."""
 
@@ -116,6 +182,15 @@ class CellParams:
             [kg].
         drag_sample_offset: where the fluid velocity for the drag is sampled, as a distance along
             the outward membrane normal in units of d_p (0: at the particle).
+        bending_modulus_j: bending modulus kappa of the membrane [J] (red cell: about 1.8e-19,
+            Evans 1983); 0: no bending energy (the seed's network). Mapped onto the ring per unit
+            depth d_p: vertex i stores kappa d_p / l_i (l_i: the mean rest length of its two ring
+            links) times the square of its turning-angle change (docs/cell_model.md).
+        area_modulus_pa: modulus K of the enclosed-area penalty [Pa], standing for the
+            incompressible cytosol; energy d_p K (A - A0)^2 / (2 A0), so a pressure difference p
+            across the membrane changes the area by p / K. 0: no penalty (the seed's network).
+        cytosol: True: the seed's 3 cytosol particles and their links (the cytosol Ks, Av); False:
+            the membrane ring alone (its interior then needs the area penalty).
     """
 
     shape: EvansFung = EvansFung()
@@ -128,6 +203,9 @@ class CellParams:
     viscosity_pa_s: float = PLASMA_ETA_PA_S
     cell_mass_kg: float = RBC_MASS_KG
     drag_sample_offset: float = 1.0
+    bending_modulus_j: float = 0.0
+    area_modulus_pa: float = 0.0
+    cytosol: bool = True
 
     def __post_init__(self):
         n = self.n_membrane
@@ -136,9 +214,23 @@ class CellParams:
         _check_positive(self, ("ks_membrane_paper", "ks_cytosol_paper", "cell_mass_kg"))
         _check_positive(
             self,
-            ("av_membrane_paper", "av_cytosol_paper", "viscosity_pa_s", "drag_sample_offset"),
+            (
+                "av_membrane_paper",
+                "av_cytosol_paper",
+                "viscosity_pa_s",
+                "drag_sample_offset",
+                "bending_modulus_j",
+                "area_modulus_pa",
+            ),
             allow_zero=True,
         )
+        if not isinstance(self.cytosol, bool):
+            raise ValueError(f"cytosol={self.cytosol!r}: must be True or False")
+        if not self.cytosol and self.area_modulus_pa <= 0:
+            raise ValueError(
+                "cytosol=False with area_modulus_pa=0: a ring without cytosol links or an area "
+                "penalty has nothing holding its interior (give area_modulus_pa > 0)"
+            )
         if not isinstance(self.paper_units, PaperUnits):
             raise ValueError(f"paper_units={self.paper_units!r}: must be a tirbc.units.PaperUnits")
 
@@ -170,7 +262,7 @@ class CellParams:
 
     @property
     def n_particles(self) -> int:
-        return self.n_membrane + N_CYTOSOL
+        return self.n_membrane + (N_CYTOSOL if self.cytosol else 0)
 
     @property
     def particle_diameter_m(self) -> float:
@@ -187,17 +279,31 @@ class CellParams:
     def particle_mass_kg(self) -> float:
         return self.cell_mass_kg / self.n_particles
 
+    @property
+    def depth_m(self) -> float:
+        """Depth of the 2D cell that turns the 3D bending and area moduli into ring terms: d_p, the
+        depth the seed's drag (and :data:`SHEAR_MODULUS_FORCE_SCALE`) implies [m]."""
+        return self.particle_diameter_m
+
+    @property
+    def has_shape_terms(self) -> bool:
+        """True when bending or the area penalty is on (not the seed's pure network)."""
+        return self.bending_modulus_j > 0 or self.area_modulus_pa > 0
+
 
 def scaled_for_similarity(params: CellParams, similarity: SimilarityScaling) -> CellParams:
-    """The same cell in a model scaled by :class:`tirbc.units.SimilarityScaling`: viscosity, Ks
-    and Av divided by the factor s. The paper-unit numbers stay as given; the force scale carries
-    the 1/s, so a reader still sees the seed's Ks and Av. Mass is unchanged (inertia is negligible
-    in the Stokes limit the scaling assumes)."""
+    """The same cell in a model scaled by :class:`tirbc.units.SimilarityScaling`: viscosity, Ks,
+    Av, the bending and the area modulus divided by the factor s (every elastic force scales as
+    1/s). The paper-unit numbers stay as given; the force scale carries the 1/s, so a reader still
+    sees the seed's Ks and Av. Mass is unchanged (inertia is negligible in the Stokes limit the
+    scaling assumes)."""
     scale = params.paper_units.newton_per_paper_force
     return replace(
         params,
         viscosity_pa_s=similarity.viscosity(params.viscosity_pa_s),
         paper_units=PaperUnits(newton_per_paper_force=similarity.stiffness(scale)),
+        bending_modulus_j=similarity.stiffness(params.bending_modulus_j),
+        area_modulus_pa=similarity.stiffness(params.area_modulus_pa),
     )
 
 

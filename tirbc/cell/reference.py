@@ -71,8 +71,111 @@ def link_matrix(positions, links, rest_length, coefficient):
 
 def network_matrices(network):
     """(K, C, drag, mass) of a :class:`tirbc.cell.network.Network` linearised at its initial
-    positions (material stiffness only: no prestress term): K and C are (2n, 2n), drag and mass the
-    per-coordinate diagonals (2n,)."""
+    positions (material stiffness only: no prestress term): K (links, bending and area terms) and
+    C are (2n, 2n), drag and mass the per-coordinate diagonals (2n,)."""
     k = link_matrix(network.positions_m, network.links, network.rest_length_m, network.ks_n)
+    k += shape_stiffness(network)
     c = link_matrix(network.positions_m, network.links, network.rest_length_m, network.av_n_s)
     return k, c, np.repeat(network.drag_n_s_m, 2), np.repeat(network.mass_kg, 2)
+
+
+# --- shape terms of the membrane ring: bending and the enclosed-area penalty ------------------
+#
+# The ring x_0 .. x_{n-1} runs counter-clockwise. At vertex i, a = x_i − x_{i−1} and
+# b = x_{i+1} − x_i; the turning angle θ_i = atan2(a × b, a · b) (> 0 where the ring is convex; the
+# angles of a simple ring sum to 2π). The bending energy is Σ ½ k_i (θ_i − θ0_i)², the area energy
+# ½ k_A (A − A0)² with A the polygon area (shoelace formula).
+
+
+def _perp(v):
+    """v rotated by +90°: (−v_y, v_x), for (..., 2) arrays."""
+    return np.stack([-v[..., 1], v[..., 0]], axis=-1)
+
+
+def _ring_edges(ring):
+    x = np.asarray(ring, dtype=float)
+    return x - np.roll(x, 1, axis=0), np.roll(x, -1, axis=0) - x
+
+
+def wrap_angle(angle):
+    """Angles mapped into [−π, π)."""
+    return (np.asarray(angle, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def turning_angles(ring) -> np.ndarray:
+    """(n,) turning angle θ_i at each vertex of the ring (n, 2) [rad]."""
+    a, b = _ring_edges(ring)
+    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return np.arctan2(cross, np.einsum("nd,nd->n", a, b))
+
+
+def angle_jacobian(ring) -> np.ndarray:
+    """dθ_i/dx_j as an (n, 2n) matrix (coordinates interleaved as in :func:`link_matrix`).
+
+    With perp(v) = (−v_y, v_x): dθ_i/dx_{i−1} = perp(a)/|a|², dθ_i/dx_{i+1} = perp(b)/|b|²,
+    dθ_i/dx_i = −(both).
+    """
+    a, b = _ring_edges(ring)
+    pa = _perp(a) / np.einsum("nd,nd->n", a, a)[:, None]
+    pb = _perp(b) / np.einsum("nd,nd->n", b, b)[:, None]
+    n = len(a)
+    jac = np.zeros((n, n, 2))
+    idx = np.arange(n)
+    jac[idx, (idx - 1) % n] += pa
+    jac[idx, idx] -= pa + pb
+    jac[idx, (idx + 1) % n] += pb
+    return jac.reshape(n, 2 * n)
+
+
+def bending_energy(ring, stiffness_j, rest_angle_rad) -> float:
+    """Σ ½ k_i (θ_i − θ0_i)² [J]; k_i (n,) [J per rad²]."""
+    d = wrap_angle(turning_angles(ring) - rest_angle_rad)
+    return float(0.5 * np.sum(np.asarray(stiffness_j) * d**2))
+
+
+def bending_forces(ring, stiffness_j, rest_angle_rad) -> np.ndarray:
+    """(n, 2) forces −∂E_bend/∂x on the ring's particles [N]."""
+    d = wrap_angle(turning_angles(ring) - rest_angle_rad)
+    g = -np.asarray(stiffness_j) * d
+    return (g @ angle_jacobian(ring)).reshape(-1, 2)
+
+
+def ring_area(ring) -> float:
+    """Signed polygon area of the ring (> 0 counter-clockwise) [m²]."""
+    x = np.asarray(ring, dtype=float)
+    nxt = np.roll(x, -1, axis=0)
+    return float(0.5 * np.sum(x[:, 0] * nxt[:, 1] - nxt[:, 0] * x[:, 1]))
+
+
+def area_gradient(ring) -> np.ndarray:
+    """(n, 2) dA/dx_i = ½ (y_{i+1} − y_{i−1}, x_{i−1} − x_{i+1}) [m]."""
+    x = np.asarray(ring, dtype=float)
+    d = np.roll(x, -1, axis=0) - np.roll(x, 1, axis=0)
+    return 0.5 * np.stack([d[:, 1], -d[:, 0]], axis=1)
+
+
+def area_energy(ring, stiffness_n_m3: float, rest_area_m2: float) -> float:
+    """½ k_A (A − A0)² [J]."""
+    return 0.5 * stiffness_n_m3 * (ring_area(ring) - rest_area_m2) ** 2
+
+
+def area_forces(ring, stiffness_n_m3: float, rest_area_m2: float) -> np.ndarray:
+    """(n, 2) forces −k_A (A − A0) dA/dx on the ring's particles [N]."""
+    return -stiffness_n_m3 * (ring_area(ring) - rest_area_m2) * area_gradient(ring)
+
+
+def shape_stiffness(network) -> np.ndarray:
+    """Stiffness (2n, 2n) of the bending and area terms of a network at its initial positions: the
+    Gauss–Newton part Jᵀ diag(k) J + k_A ∇A ∇Aᵀ, exact where the ring is at its rest angles and
+    area (the network's rest shape, however placed)."""
+    n, nm = network.n_particles, network.n_membrane
+    mat = np.zeros((2 * n, 2 * n))
+    if nm == 0:
+        return mat
+    ring = network.positions_m[:nm]
+    jac = angle_jacobian(ring)
+    ring_block = jac.T @ (network.bending_stiffness_j[:, None] * jac)
+    g = area_gradient(ring).reshape(-1)
+    ring_block += network.area_stiffness_n_m3 * np.outer(g, g)
+    mat[: 2 * nm, : 2 * nm] = ring_block
+    return mat

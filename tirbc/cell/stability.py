@@ -147,4 +147,6 @@ def _mechanics_key(net) -> tuple:
         net.av_n_s.tobytes(),
         net.drag_n_s_m.tobytes(),
         net.mass_kg.tobytes(),
+        net.bending_stiffness_j.tobytes(),
+        net.area_stiffness_n_m3,
     )

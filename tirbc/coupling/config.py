@@ -51,7 +51,8 @@ class CouplingConfig:
             newtons (momentum exchange); None: the cell's particle diameter d_p, the depth the
             seed's 3D drag on a particle of diameter d_p implies [m].
         cell_substeps: cell steps per fluid step (the cell's dt is the fluid's dt over this).
-        window_growth: the largest bounding box a cell may reach, as a multiple of its rest one
+        window_growth: the largest bounding box a cell may reach along either axis, as a multiple
+            of the largest extent of its rest ring (a cell may turn or fold)
             (room to deform; loops over the nodes near a cell are sized by it; checked every
             step).
         conserve_mass: every ``RESTORE_MASS_EVERY`` (100) steps, give the fluid back the mass that

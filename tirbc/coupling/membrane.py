@@ -98,17 +98,25 @@ class MembraneBoundary:
                 raise ValueError(f"body {c} has no membrane ring: it cannot bound the fluid")
             ring = net.positions_m[: net.n_membrane] * self.inv_dx
             sizes.append(np.ptp(ring, axis=0))
-        extent = np.max(sizes, axis=0) * config.window_growth
-        # the region is the bounding box grown by one node on each side, rounded outwards
-        self.window = tuple(int(math.ceil(e)) + 4 for e in extent)
-        for axis, (w, n, periodic) in enumerate(
-            ((self.window[0], self.nx, self.per_x), (self.window[1], self.ny, self.per_y))
+        # the region is the bounding box grown by one node on each side, rounded outwards; a cell
+        # may turn or fold, so along either axis it may reach its largest rest extent, but along a
+        # periodic axis never more than the domain (each node once); a cell that outgrows the
+        # window is stopped by the per-step check
+        own = np.max(sizes, axis=0) * config.window_growth
+        largest = float(np.max(sizes)) * config.window_growth
+        window = []
+        for axis, (e, n, periodic) in enumerate(
+            ((own[0], self.nx, self.per_x), (own[1], self.ny, self.per_y))
         ):
-            if periodic and w > n:
+            needed = int(math.ceil(e)) + 4
+            if periodic and needed > n:
                 raise ValueError(
-                    f"the cell needs a window of {w} nodes along {'xy'[axis]} but the periodic "
-                    f"domain has {n}: the cell would touch its own periodic image"
+                    f"the cell needs a window of {needed} nodes along {'xy'[axis]} but the "
+                    f"periodic domain has {n}: the cell would touch its own periodic image"
                 )
+            w = int(math.ceil(largest)) + 4
+            window.append(min(w, n) if periodic else w)
+        self.window = tuple(window)
         perimeter = sum(2 * w for w in self.window)
         self.capacity = self.n_cells * 3 * perimeter
 

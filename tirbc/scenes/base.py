@@ -8,14 +8,14 @@ samples its observables into rows, says when they have settled and sums the run 
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from tirbc.cell.geometry import EvansFung
 from tirbc.cell.network import cell_network
 from tirbc.cell.params import (
-    AREA_MODULUS_FORCE_SCALE,
+    MODELS,
     CellParams,
     Dynamics,
     Integrator,
@@ -134,15 +134,20 @@ def available_memory_bytes() -> int | None:
 def cell_params(values: dict, flow: FlowScaling) -> CellParams:
     """The cell in paper units from the scene's values, scaled with the lattice (viscosity, Ks,
     Av divided by the similarity factor; the paper numbers stay visible)."""
-    scale = values["force_scale"]
-    units = AREA_MODULUS_FORCE_SCALE if scale is None else PaperUnits(scale)
-    params = CellParams(
-        ks_membrane_paper=values["ks_membrane"],
-        av_membrane_paper=values["av_membrane"],
-        ks_cytosol_paper=values["ks_cytosol"],
-        av_cytosol_paper=values["av_cytosol"],
-        paper_units=units,
-    )
+    model = cell_model(values)
+    try:
+        params = CellParams(
+            ks_membrane_paper=values["ks_membrane"],
+            av_membrane_paper=values["av_membrane"],
+            ks_cytosol_paper=values["ks_cytosol"],
+            av_cytosol_paper=values["av_cytosol"],
+            paper_units=PaperUnits(model["force_scale_n_per_paper"]),
+            bending_modulus_j=model["bending_modulus_j"],
+            area_modulus_pa=model["area_modulus_pa"],
+            cytosol=model["cytosol"],
+        )
+    except ValueError as err:
+        raise SceneInputError(f"--model={values['model']}: {err}") from None
     return scaled_for_similarity(params, flow.similarity)
 
 
@@ -194,24 +199,51 @@ def walled_view(values: dict, nx: int, ny: int, dx_m: float, title: str):
 PAPER_CONSTANTS = ("ks_membrane", "av_membrane", "ks_cytosol", "av_cytosol")
 
 
+def cell_model(values: dict) -> dict:
+    """The cell model's effective constants: ``--model``'s defaults (:data:`MODELS`) under any of
+    --force-scale, --bending-modulus, --area-modulus, --cytosol given (physical values, before the
+    similarity scaling)."""
+    defaults = MODELS[values["model"]]
+
+    def pick(name, default):
+        return default if values[name] is None else float(values[name])
+
+    return {
+        "model": defaults.name,
+        "force_scale_n_per_paper": pick("force_scale", defaults.force_scale.newton_per_paper_force),
+        "bending_modulus_j": pick("bending_modulus", defaults.bending_modulus_j),
+        "area_modulus_pa": pick("area_modulus", defaults.area_modulus_pa),
+        "cytosol": defaults.cytosol if values["cytosol"] is None else bool(values["cytosol"]),
+    }
+
+
 def cell_summary(values: dict) -> dict:
-    """The cell's constants in paper units, for summary.json (comparable with the seed)."""
-    return {f"{name}_paper": values[name] for name in PAPER_CONSTANTS}
+    """The cell's model and constants (Ks, Av in paper units, comparable with the seed), for
+    summary.json."""
+    return {**{f"{name}_paper": values[name] for name in PAPER_CONSTANTS}, **cell_model(values)}
 
 
 def coupling_config(values: dict) -> CouplingConfig:
     return CouplingConfig(
         force=CellForce(values["coupling"]),
         refill=Refill(values["refill"]),
-        cell_substeps=values["cell_substeps"],
+        cell_substeps=cell_substeps(values),
     )
+
+
+def cell_substeps(values: dict) -> int:
+    """--cell-substeps, given or chosen by :meth:`Scene.preflight`."""
+    n = values["cell_substeps"]
+    if n is None:
+        raise ValueError(
+            "cell_substeps is not chosen yet: run the scene's preflight(values, plan) first"
+        )
+    return int(n)
 
 
 def cell_dynamics(values: dict, dt_s: float) -> Dynamics:
     """The cells' integrator and time step: the lattice's ``dt_s`` over --cell-substeps."""
-    return Dynamics(
-        dt_s=dt_s / values["cell_substeps"], integrator=Integrator(values["integrator"])
-    )
+    return Dynamics(dt_s=dt_s / cell_substeps(values), integrator=Integrator(values["integrator"]))
 
 
 def build_simulation(values: dict, fluid, cells, units, coupling, wall_forces=None):
@@ -298,15 +330,33 @@ class Scene:
         stability at the cell's time step, then the scene's own :meth:`check_cell`. Raise
         SceneInputError naming the flags."""
         params = cell_params(values, plan.flow)
-        dynamics = cell_dynamics(values, plan.dt_s)
         net = cell_network(params, rest_positions_m=cls.rest_positions(values, params))
+        if values["cell_substeps"] is None:  # the fewest stable substeps, when not given
+            one_step = stability_limit(net, Integrator(values["integrator"]))
+            need = max(1, math.ceil(plan.dt_s / one_step)) if one_step > 0 else 65
+            values["cell_substeps"] = need if need <= 64 else 1  # beyond 64: refused below
+        dynamics = cell_dynamics(values, plan.dt_s)
         limit = stability_limit(net, dynamics.integrator)
         if dynamics.dt_s > limit:
-            links = ", ".join(f"--{n.replace('_', '-')}={values[n]:g}" for n in PAPER_CONSTANTS)
             need = math.ceil(values["cell_substeps"] * dynamics.dt_s / limit)
             fix = f"raise --cell-substeps to {need}" if need <= 64 else "lower them"
+            links_alone = replace(
+                net, bending_stiffness_j=np.zeros(net.n_membrane), area_stiffness_n_m3=0.0
+            )
+            shape_terms = net.has_shape_terms and dynamics.dt_s <= stability_limit(
+                links_alone, dynamics.integrator
+            )
+            if shape_terms:
+                model = cell_model(values)
+                culprit = (
+                    f"--area-modulus={model['area_modulus_pa']:g}, --bending-modulus="
+                    f"{model['bending_modulus_j']:g} (--model={model['model']}): the shape terms are"
+                )
+            else:
+                links = ", ".join(f"--{n.replace('_', '-')}={values[n]:g}" for n in PAPER_CONSTANTS)
+                culprit = f"{links}: the links are"
             raise SceneInputError(
-                f"{links}: the links are too stiff for the cell's time step "
+                f"{culprit} too stiff for the cell's time step "
                 f"({dynamics.dt_s:.3g} s; the {dynamics.integrator.value} integrator is stable "
                 f"below {limit:.3g} s); {fix}"
             )

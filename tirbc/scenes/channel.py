@@ -10,17 +10,22 @@ entering a capillary narrower than itself turns so), in the undisturbed profile.
 along, bends into a parachute and settles to a steady shape in the frame moving with it.
 DI = L / D: its length along the flow over its width across it (the seed's Fig. 9), sampled in
 time; the run stops when DI has varied by less than 1% (``SETTLE_DI_RANGE``) over the last window
-(the time the cell takes to travel its diameter). Reported: the settled DI, the cell's speed,
-the DI history (series.csv).
+(the time the cell takes to travel its diameter). Reported: the settled DI, the cell's length
+along the flow (µm), its speed, its largest area change, the DI history (series.csv).
 
 Dimensionless numbers kept (similarity scaling): the capillary number eta U / Ks, the link relaxation
 time over the flow time (Av/Ks)/(D/U), the confinement D / W = 0.84, all exactly; the Reynolds
 number is raised to ``--reynolds`` (physical Re 6e-4 at 0.1 mm/s).
 
-Defaults: the seed's calibrated cell (membrane Ks = 1.58e6, Av = 52.6; cytosol Ks = 2.38e5,
-Av = 11.3, paper units) at 0.1 mm/s (Fig. 10). Paper units become newtons with the area-modulus
-reading of the seed's Ks (uncalibrated) unless ``--force-scale`` is given; under it this cell keeps
-its rest shape up to about 0.7 mm/s (docs/scenes.md).
+Defaults: the seed's calibrated cell (membrane Ks = 1.58e6, Av = 52.6, paper units) at 0.1 mm/s
+(Fig. 10), in the ``membrane`` cell model: the seed's membrane ring with bending (1.8e-19 J) and
+the enclosed-area penalty, no cytosol particles, at the force scale fitted to Hochmuth et al.'s
+(1970) cell lengths (2.88e-18 N per paper unit). Why this model, measured with ``python
+scripts/reproduce.py --fig11``: the seed's network (``--model seed``) keeps its rest shape up to
+0.7 mm/s (DI 0.328), where real cells are strongly deformed; at the softer scale without the area
+penalty it lost 33% of its area at 0.4 mm/s; with the cytosol links kept, a cytosol link tore
+(strain 1) at 1.5 mm/s. The membrane model's cell becomes a parachute 3.7-6.5 µm long over
+0.1-1.5 mm/s, losing at most 0.05% of its area.
 
 Numerical defaults, from ``python scripts/study.py --quick`` (docs/accuracy.md): 20 nodes per
 cell diameter (dx = 0.39 µm, 1.9 nodes between the cell's rim and each wall), tau = 1.0, Re = 0.2:
@@ -208,6 +213,7 @@ class Channel(Scene):
             "deformation_index_window_range": float(
                 np.ptp(log.column("deformation_index")[window])
             ),
+            "length_um": float(np.mean(log.column("length_um")[window])),
             "cell_velocity_um_s": float(np.mean(log.column("velocity_x_um_s")[window])),
             "mean_flow_velocity_um_s": self.values["velocity_um_s"],
             "area_ratio": last["area_ratio"],

@@ -90,7 +90,7 @@ class Detachment(Scene):
     TITLE = "detachment"
     OBSERVABLES = ("u_p_max_um_s", "u_last_break_um_s")
     """Summary keys printed on the last line."""
-    PARAMS = with_defaults(COMMON, resolution=20.0) + (
+    PARAMS = with_defaults(COMMON, resolution=20.0, model="network") + (
         Param("contact_shape", "adhered", "-", "rest shape on the wall: adhered (lower side flat along a contact patch, a bond on each patch particle) or biconcave (bonds under the two rims)", choices=("adhered", "biconcave")),
         positive("gap_nm", 10.0, "nm", "L0: gap between the contact and the wall, the bonds' rest length"),
         positive("break_nm", 20.0, "nm", "L_gr: a bond longer than this breaks"),

@@ -18,9 +18,18 @@ number is raised to ``--reynolds`` (0.2 by default, physical 7e-3 at 1 mm/s; the
 viscous-dominated; its effect on E is a measured number in the accuracy study, not assumed).
 
 The seed's Fig. 6 cell (Ks = 2.5e5, Av = 10 for all links, paper units) is the default; Figs. 7 and
-8 sweep Av at Ks = 5e5 and Ks at Av = 100 (``scripts/scene_trends.py``). Paper units become
-newtons with the area-modulus reading of the seed's Ks (``AREA_MODULUS_FORCE_SCALE``, uncalibrated)
-unless ``--force-scale`` is given.
+8 sweep Av at Ks = 5e5 and Ks at Av = 100 (``scripts/scene_trends.py``).
+
+Cell model: ``network`` by default, the seed's 20 + 3 network at the area-modulus reading of its
+Ks (``AREA_MODULUS_FORCE_SCALE``) with the membrane's bending and enclosed-area penalty turned on.
+Why not the channel's calibrated ``membrane`` model: the impact drives each particle with its share
+of the drag at 1 mm/s (about 1e-11 N), and the calibrated ring's links (7e-13 N per unit strain at
+Ks = 2.5e5) cannot carry the mismatch between that drive and the fluid's force as the cell nears
+the wall. Measured: ``--model membrane`` stopped at step 200 (link 13, strain 1.02: the lower
+dimple drawn out into a spike), with ``--cytosol`` at step 208, and at the calibrated cell's own Ks
+(1.58e6, Av 52.6) at step 360. Why the area penalty: without it (``--model seed``) the network
+loses 4.9% of its area at rest on the wall (E_min 0.951), a cell whose interior is incompressible
+cannot; with it the area moves by 0.1% at most (E_min 0.99925, E_max 1.00100 at the defaults).
 
 Numerical defaults, from ``python scripts/study.py --quick`` (docs/accuracy.md): 12 nodes per
 diameter, tau = 1.5, Re = 0.2. The cheapest settings measured with 1 - E_min within 20% of the
@@ -88,7 +97,13 @@ class Impact(Scene):
     OBSERVABLES = ("E_min", "E_max")
     """Summary keys printed on the last line."""
     PARAMS = with_defaults(
-        COMMON, tau=1.5, ks_membrane=2.5e5, av_membrane=10.0, ks_cytosol=2.5e5, av_cytosol=10.0
+        COMMON,
+        tau=1.5,
+        ks_membrane=2.5e5,
+        av_membrane=10.0,
+        ks_cytosol=2.5e5,
+        av_cytosol=10.0,
+        model="network",
     ) + (
         positive("speed_um_s", 1000.0, "µm/s", "impact speed U the cell is launched and driven at"),
         positive("gap_um", 2.0, "µm", "initial gap between the cell's lowest point and the wall"),

@@ -150,11 +150,15 @@ COMMON = (
     Param("av_membrane", 52.6, "paper units", "membrane link damping Av (the seed's 'N s')", low=0.0),
     positive("ks_cytosol", 2.38e5, "paper units", "cytosol link stiffness Ks"),
     Param("av_cytosol", 11.3, "paper units", "cytosol link damping Av", low=0.0),
-    positive("force_scale", None, "N per paper unit", "newtons per paper force unit (default: 1.83e-16, the area-modulus reading of the seed's Ks)", kind=float),
+    Param("model", "membrane", "-", "cell model: membrane (the seed's ring with bending and an area penalty, no cytosol, calibrated scale), network (the seed's 20 + 3 network at its area-modulus scale with bending and the area penalty) or seed (the paper's pure network)", choices=("membrane", "network", "seed")),
+    positive("force_scale", None, "N per paper unit", "newtons per paper force unit (default: the model's; membrane 2.88e-18, fitted on capillary data; network and seed 1.83e-16, the area-modulus reading of the seed's Ks)", kind=float),
+    Param("bending_modulus", None, "J", "membrane bending modulus (default: the model's; membrane and network 1.8e-19, seed 0)", low=0.0, kind=float),
+    Param("area_modulus", None, "Pa", "modulus of the enclosed-area penalty (default: the model's; membrane and network 1000, seed 0)", low=0.0, kind=float),
+    Param("cytosol", None, "-", "the seed's 3 cytosol particles and their links (default: the model's; membrane no, network and seed yes)", kind=bool),
     Param("coupling", "momentum_exchange", "-", "fluid force on the cell", choices=("momentum_exchange", "drag")),
     Param("refill", "extrapolation", "-", "how nodes the membrane uncovers are filled", choices=("extrapolation", "equilibrium")),
     Param("integrator", "overdamped", "-", "time integration of the cell's particles", choices=("overdamped", "inertial")),
-    Param("cell_substeps", 1, "-", "cell steps per lattice step (the cell's dt is the lattice's over this)", low=1, high=64),
+    Param("cell_substeps", None, "-", "cell steps per lattice step (the cell's dt is the lattice's over this; default: the fewest the cell's stability limit allows)", low=1, high=64, kind=int),
 )  # fmt: skip
 """Parameters every scene takes."""
 

@@ -509,6 +509,9 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
         outputs["vtk_files"] = vtk.count
     try:
         result = scene.summary(series) if series.rows else {}
+        if series.rows and "area_ratio" in series.columns:
+            change = np.abs(series.column("area_ratio") - 1.0)
+            result["max_area_change"] = float(change.max())
     except Exception as err:
         result = {}
         message += f"; the summary of the observables failed: {type(err).__name__}: {err}"

@@ -1,0 +1,155 @@
+"""The membrane's shape terms: bending on the ring's turning angles and the enclosed-area penalty.
+
+Their forces are checked against their energies (central finite differences, whose error here is
+round-off of order eps E / h ~ 1e-9 relative), for Newton's third law (no net force, no net torque:
+the energies depend on shape only), for zero force at the rest shape and for invariance under
+rotation; the Taichi kernel against the numpy reference to round-off; the stability limit that
+includes them against the growth of a perturbation stepped on either side of it (tests in f64).
+"""
+
+import numpy as np
+import pytest
+
+from tirbc.cell import reference as ref
+from tirbc.cell.model import CellModel
+from tirbc.cell.network import Placement, cell_network
+from tirbc.cell.params import RBC_BENDING_MODULUS_J, CellParams, Dynamics, Integrator
+from tirbc.cell.stability import overdamped_limit, stability_limit
+
+UM = 1e-6
+# Moduli far above the membrane model's, so the shape terms dominate the links in the checks below.
+PARAMS = CellParams(bending_modulus_j=1e3 * RBC_BENDING_MODULUS_J, area_modulus_pa=1e4)
+NET = cell_network(PARAMS)
+RING = NET.positions_m[: NET.n_membrane]
+
+
+def perturbed(seed=0, size=0.15 * UM):
+    rng = np.random.default_rng(seed)
+    return RING + size * rng.standard_normal(RING.shape)
+
+
+def energy(ring):
+    return ref.bending_energy(ring, NET.bending_stiffness_j, NET.rest_angle_rad) + ref.area_energy(
+        ring, NET.area_stiffness_n_m3, NET.rest_area_m2
+    )
+
+
+def forces(ring):
+    return ref.bending_forces(ring, NET.bending_stiffness_j, NET.rest_angle_rad) + ref.area_forces(
+        ring, NET.area_stiffness_n_m3, NET.rest_area_m2
+    )
+
+
+def rotate(points, angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return points @ np.array([[c, s], [-s, c]])
+
+
+def test_moduli_map_onto_the_ring_per_unit_depth():
+    segment = np.linalg.norm(np.roll(RING, -1, axis=0) - RING, axis=1)
+    vertex = 0.5 * (segment + np.roll(segment, 1))
+    np.testing.assert_allclose(
+        NET.bending_stiffness_j, PARAMS.bending_modulus_j * PARAMS.depth_m / vertex, rtol=1e-14
+    )
+    assert NET.area_stiffness_n_m3 == pytest.approx(
+        PARAMS.area_modulus_pa * PARAMS.depth_m / NET.rest_area_m2, rel=1e-14
+    )
+    assert ref.turning_angles(RING).sum() == pytest.approx(2 * np.pi, rel=1e-12)
+
+
+def test_the_seed_network_has_no_shape_terms():
+    net = cell_network(CellParams())
+    assert not net.has_shape_terms
+    assert np.all(net.bending_stiffness_j == 0) and net.area_stiffness_n_m3 == 0
+    assert not CellModel([net], Dynamics(1e-7)).has_shape_terms
+
+
+def test_no_force_at_the_rest_shape_however_placed():
+    placed = cell_network(PARAMS, center_m=(3 * UM, -2 * UM), angle_rad=0.7)
+    f = forces(placed.positions_m[: placed.n_membrane])
+    # round-off of the rest angles and area: far below the forces of a 1 nm perturbation
+    scale = np.abs(forces(perturbed(1, 1e-3 * UM))).max()
+    assert np.abs(f).max() < 1e-6 * scale
+
+
+def test_forces_are_minus_the_energy_gradient():
+    ring = perturbed()
+    f = forces(ring)
+    h = 1e-6 * UM
+    grad = np.zeros_like(ring)
+    for i in range(len(ring)):
+        for d in range(2):
+            up, down = ring.copy(), ring.copy()
+            up[i, d] += h
+            down[i, d] -= h
+            grad[i, d] = (energy(up) - energy(down)) / (2 * h)
+    np.testing.assert_allclose(f, -grad, atol=1e-7 * np.abs(f).max())
+
+
+def test_newtons_third_law_no_net_force_or_torque():
+    ring = perturbed(2)
+    f = forces(ring)
+    scale = np.abs(f).max()
+    assert np.abs(f.sum(axis=0)).max() < 1e-12 * scale * len(ring)
+    torque = np.sum(ring[:, 0] * f[:, 1] - ring[:, 1] * f[:, 0])
+    assert abs(torque) < 1e-12 * scale * len(ring) * np.abs(ring).max()
+
+
+def test_forces_turn_with_the_cell():
+    ring = perturbed(3)
+    angle = 1.1
+    np.testing.assert_allclose(
+        forces(rotate(ring, angle)),
+        rotate(forces(ring), angle),
+        atol=1e-12 * np.abs(forces(ring)).max(),
+    )
+    assert energy(rotate(ring, angle) + 5 * UM) == pytest.approx(energy(ring), rel=1e-10)
+
+
+def test_kernel_matches_the_reference():
+    model = CellModel([NET, cell_network(PARAMS, center_m=(20 * UM, 0))], Dynamics(1e-9))
+    x = model.positions()
+    x[: NET.n_membrane] = perturbed(4)
+    x[model.slices[1].membrane] = perturbed(5) + [20 * UM, 0]
+    model.set_positions(x)
+    model.clear_link_forces()
+    model.shape_forces()
+    got = model.link_force.to_numpy()
+    for c in (0, 1):
+        s = model.slices[c]
+        want = forces(x[s.membrane] - ([20 * UM, 0] if c else 0))
+        np.testing.assert_allclose(got[s.membrane], want, atol=1e-12 * np.abs(want).max())
+        assert np.all(got[s.particles][NET.n_membrane :] == 0)  # cytosol: no shape force
+    assert model.shape_energy() == pytest.approx(energy(perturbed(4)) + energy(perturbed(5)))
+
+
+def test_shape_terms_lower_the_stability_limit_and_the_limit_is_real():
+    plain = overdamped_limit(cell_network(CellParams()))
+    limit = stability_limit(NET, Integrator.OVERDAMPED)
+    assert limit < 0.5 * plain  # the stiff penalty, not the links, sets the step here
+
+    def growth(dt):
+        model = CellModel.from_cells(PARAMS, [Placement()], Dynamics(dt), check_stability=False)
+        x0 = model.positions()
+        rng = np.random.default_rng(6)
+        model.set_positions(x0 + 1e-4 * UM * rng.standard_normal(x0.shape))
+        first = np.abs(model.positions() - x0).max()
+        model.step(400)
+        return np.abs(model.positions() - x0).max() / first
+
+    assert growth(0.95 * limit) < 2.0
+    assert growth(1.05 * limit) > 10.0
+    with pytest.raises(ValueError, match="exceeds the stability limit"):
+        CellModel.from_cells(PARAMS, [Placement()], Dynamics(1.05 * limit))
+
+
+def test_area_term_alone_has_the_closed_form_limit():
+    """Ring links with no stiffness: the only stiff mode is the area gradient, resisted by the drag
+    of every membrane particle, so the overdamped limit is 2 gamma / (k_A |grad A|^2) exactly."""
+    params = CellParams(
+        area_modulus_pa=1e3, cytosol=False, ks_membrane_paper=1e-12, av_membrane_paper=0.0
+    )
+    net = cell_network(params)
+    g = ref.area_gradient(net.positions_m[: net.n_membrane]).ravel()
+    closed = 2 * params.drag_coefficient_n_s_m / (net.area_stiffness_n_m3 * (g @ g))
+    assert overdamped_limit(net) == pytest.approx(closed, rel=1e-6)

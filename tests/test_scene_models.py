@@ -1,0 +1,67 @@
+"""The scenes' cell models (``--model``): the seed's pure network stays reachable unchanged, the
+membrane model carries bending and the area penalty, and each flag overrides the model's default.
+No Taichi: the cells are built as numpy networks."""
+
+import numpy as np
+import pytest
+
+from tirbc.cell.network import cell_network
+from tirbc.cell.params import (
+    AREA_MODULUS_FORCE_SCALE,
+    MODELS,
+    RBC_BENDING_MODULUS_J,
+    CellParams,
+    scaled_for_similarity,
+)
+from tirbc.scenes.base import cell_model, cell_params, flow_scaling
+from tirbc.scenes.channel import Channel
+from tirbc.scenes.params import SceneInputError
+
+DEFAULTS = {p.name: p.default for p in Channel.PARAMS}
+UM = 1e-6
+
+
+def params_for(**values):
+    v = {**DEFAULTS, **values}
+    return cell_params(v, flow_scaling(v, v["velocity_um_s"] * UM))
+
+
+def test_the_seed_model_is_the_network_the_scenes_ran_before():
+    got = params_for(model="seed")
+    flow = flow_scaling(DEFAULTS, DEFAULTS["velocity_um_s"] * UM)
+    want = scaled_for_similarity(CellParams(paper_units=AREA_MODULUS_FORCE_SCALE), flow.similarity)
+    assert got == want
+    net = cell_network(got)
+    assert not net.has_shape_terms and net.n_particles == 23 and net.n_links == 46
+
+
+def test_the_membrane_model_has_bending_and_area_and_no_cytosol():
+    got = params_for(model="membrane")
+    defaults = MODELS["membrane"]
+    factor = flow_scaling(DEFAULTS, DEFAULTS["velocity_um_s"] * UM).similarity.factor
+    assert got.bending_modulus_j == pytest.approx(defaults.bending_modulus_j / factor)
+    assert got.area_modulus_pa == pytest.approx(defaults.area_modulus_pa / factor)
+    assert got.paper_units.newton_per_paper_force == pytest.approx(
+        defaults.force_scale.newton_per_paper_force / factor
+    )
+    net = cell_network(got)
+    assert net.has_shape_terms and net.n_particles == net.n_links == 20
+    assert np.all(net.bending_stiffness_j > 0) and net.area_stiffness_n_m3 > 0
+
+
+def test_flags_override_the_models_defaults():
+    v = {**DEFAULTS, "model": "seed", "bending_modulus": RBC_BENDING_MODULUS_J}
+    v.update(area_modulus=500.0, cytosol=False, force_scale=1e-17)
+    model = cell_model(v)
+    assert model == {
+        "model": "seed",
+        "force_scale_n_per_paper": 1e-17,
+        "bending_modulus_j": RBC_BENDING_MODULUS_J,
+        "area_modulus_pa": 500.0,
+        "cytosol": False,
+    }
+
+
+def test_a_ring_without_cytosol_or_area_penalty_is_refused_naming_the_model():
+    with pytest.raises(SceneInputError, match="--model=membrane: cytosol=False with area"):
+        params_for(model="membrane", area_modulus=0.0)
