@@ -362,10 +362,6 @@ class Layout:
     rest_area_m2: np.ndarray
 
     @property
-    def has_shape_terms(self) -> bool:
-        return bool(np.any(self.bending_stiffness_j > 0) or np.any(self.area_stiffness_n_m3 > 0))
-
-    @property
     def n_cells(self) -> int:
         return len(self.membrane_count)
 

@@ -285,11 +285,6 @@ class CellParams:
         depth the seed's drag (and :data:`SHEAR_MODULUS_FORCE_SCALE`) implies [m]."""
         return self.particle_diameter_m
 
-    @property
-    def has_shape_terms(self) -> bool:
-        """True when bending or the area penalty is on (not the seed's pure network)."""
-        return self.bending_modulus_j > 0 or self.area_modulus_pa > 0
-
 
 def scaled_for_similarity(params: CellParams, similarity: SimilarityScaling) -> CellParams:
     """The same cell in a model scaled by :class:`tirbc.units.SimilarityScaling`: viscosity, Ks,
