@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from tirbc.cell.geometry import polygon_area
+
 
 def link_geometry(positions, links, rest_length):
     """Unit vectors ê (m, 2), lengths L (m,) and strains ε (m,) of the links."""
@@ -140,13 +142,6 @@ def bending_forces(ring, stiffness_j, rest_angle_rad) -> np.ndarray:
     return (g @ angle_jacobian(ring)).reshape(-1, 2)
 
 
-def ring_area(ring) -> float:
-    """Signed polygon area of the ring (> 0 counter-clockwise) [m²]."""
-    x = np.asarray(ring, dtype=float)
-    nxt = np.roll(x, -1, axis=0)
-    return float(0.5 * np.sum(x[:, 0] * nxt[:, 1] - nxt[:, 0] * x[:, 1]))
-
-
 def area_gradient(ring) -> np.ndarray:
     """(n, 2) dA/dx_i = ½ (y_{i+1} − y_{i−1}, x_{i−1} − x_{i+1}) [m]."""
     x = np.asarray(ring, dtype=float)
@@ -156,12 +151,12 @@ def area_gradient(ring) -> np.ndarray:
 
 def area_energy(ring, stiffness_n_m3: float, rest_area_m2: float) -> float:
     """½ k_A (A − A0)² [J]."""
-    return 0.5 * stiffness_n_m3 * (ring_area(ring) - rest_area_m2) ** 2
+    return 0.5 * stiffness_n_m3 * (polygon_area(ring) - rest_area_m2) ** 2
 
 
 def area_forces(ring, stiffness_n_m3: float, rest_area_m2: float) -> np.ndarray:
     """(n, 2) forces −k_A (A − A0) dA/dx on the ring's particles [N]."""
-    return -stiffness_n_m3 * (ring_area(ring) - rest_area_m2) * area_gradient(ring)
+    return -stiffness_n_m3 * (polygon_area(ring) - rest_area_m2) * area_gradient(ring)
 
 
 def shape_stiffness(network) -> np.ndarray:

@@ -331,12 +331,11 @@ class Scene:
         SceneInputError naming the flags."""
         params = cell_params(values, plan.flow)
         net = cell_network(params, rest_positions_m=cls.rest_positions(values, params))
+        limit = stability_limit(net, Integrator(values["integrator"]))  # independent of dt
         if values["cell_substeps"] is None:  # the fewest stable substeps, when not given
-            one_step = stability_limit(net, Integrator(values["integrator"]))
-            need = max(1, math.ceil(plan.dt_s / one_step)) if one_step > 0 else 65
+            need = max(1, math.ceil(plan.dt_s / limit)) if limit > 0 else 65
             values["cell_substeps"] = need if need <= 64 else 1  # beyond 64: refused below
         dynamics = cell_dynamics(values, plan.dt_s)
-        limit = stability_limit(net, dynamics.integrator)
         if dynamics.dt_s > limit:
             need = math.ceil(values["cell_substeps"] * dynamics.dt_s / limit)
             fix = f"raise --cell-substeps to {need}" if need <= 64 else "lower them"
