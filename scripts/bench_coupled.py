@@ -1,24 +1,34 @@
-"""Time the coupled channel step (fluid + one red cell) against the fluid alone on the same grid.
+"""Time the coupled channel step (fluid + red cells) against the fluid alone on the same grid.
 
-    python scripts/bench_coupled.py [--steps 2000] [--repeat 3] [--threads 1 2] [--precision f32]
+    python scripts/bench_coupled.py [--steps 2000] [--repeat 5] [--threads 1 2] [--precision f32]
 
 The grid and the cell are the channel scene's defaults (``scenes/channel.py``: 20 nodes per cell
 diameter, a 9.3 µm channel, four diameters long, periodic, driven by a body force). Timed per
-step, each the best of ``--repeat`` rounds of ``--steps`` steps after a warm-up:
+step, each the median of ``--repeat`` rounds of ``--steps`` steps after a warm-up, every round
+from the same saved state:
 
 * fluid only: ``FluidSolver.step()`` of a solver built from the scene's fluid configuration;
-* coupled: ``Simulation.step()``, one kernel launch (fluid, cell forces, cell model, geometry);
+* coupled: ``Simulation.step()`` (fluid pass, then cell pass: cell forces, cell model, geometry);
 * fluid pass: the coupled fluid pass alone (bulk, moving-boundary, wall and prescribed nodes);
-* cell pass: the coupled cell pass alone (forces on the particles, the cell model, the
-  classification of the nodes around the cell, the link list and the refill);
+* cell pass: the coupled cell pass alone (``Simulation.cell_pass``: forces on the particles, the
+  cell model, the classification of the nodes around the cell, the link list and the refill);
 * each again with the per-node loops' other setting (serial where the default is parallel, and
   the other way round: ``tirbc.runtime.SERIAL_BELOW_NODES``), to check the thread count that is
   fastest at this size.
 
+Then, in a channel of 512 x 128 nodes (the same resolution, 50 µm wide, periodic, 25.6 diameters
+long), with ``--steps / 4`` steps a round:
+
+* ``ratio_large``: the coupled step with one cell over the fluid alone;
+* ``cell_us_per_cell``: for 1, 4 and 16 cells (on a 4 x 4 grid, 128 nodes apart along the
+  channel and 32 across), the cell pass's cost (coupled step minus fluid pass) divided by the
+  number of cells [µs]. The cell pass alone is not used there: without the fluid's forces, the
+  cells drift and deform over a round.
+
 Launches per step are counted by wrapping Taichi's kernel call during a separate run of steps.
 Each thread count runs in a process of its own (Taichi fixes it at start-up). The last line
-printed is one JSON object; its ``steps_per_s`` and ``launches_per_step`` are the coupled step's
-on the default thread count (all cores).
+printed is one JSON object; its ``steps_per_s``, ``ratio``, ``ratio_large`` and
+``cell_us_per_cell`` are the coupled step's on the default thread count (all cores).
 """
 
 import argparse
@@ -32,16 +42,54 @@ from pathlib import Path
 
 from tirbc.simulation import RESTORE_MASS_EVERY
 
+LARGE_GRID = (512, 128)
+"""The large channel's lattice [nodes]."""
+CELL_COUNTS = (1, 4, 16)
+"""Cells in the large channel for the cost per cell."""
 
-def build(serial: bool | None):
-    """The channel scene at its defaults, and a fluid-only solver of the same configuration."""
-    from tirbc.fluid.solver import FluidSolver
+
+def channel_values(large: bool) -> dict:
+    """The channel scene's defaults; ``large``: its lattice stretched to LARGE_GRID."""
+    from tirbc.scenes.base import CELL_DIAMETER_M
     from tirbc.scenes.channel import Channel
 
     values = {p.name: p.default for p in Channel.PARAMS}
+    if large:
+        dx_um = CELL_DIAMETER_M / values["resolution"] * 1e6
+        values["length"] = LARGE_GRID[0] / values["resolution"]
+        values["width_um"] = LARGE_GRID[1] * dx_um
     Channel.preflight(values, Channel.plan(values))  # chooses the cell substeps
+    return values
+
+
+def build(serial: bool | None, large: bool = False, n_cells: int = 1):
+    """The channel scene (at its defaults, or stretched to LARGE_GRID with ``n_cells`` cells),
+    and a fluid-only solver of the same configuration."""
+    import math
+
+    from tirbc.cell.model import CellModel
+    from tirbc.cell.network import Placement
+    from tirbc.fluid.solver import FluidSolver
+    from tirbc.scenes.base import build_simulation, cell_dynamics, cell_params, coupling_config
+    from tirbc.scenes.channel import Channel
+
+    values = channel_values(large)
     scene = Channel(values)
     sim = scene.sim
+    if n_cells > 1:  # the scene's lattice and flow, with cells on a 4 x 4 grid
+        fluid = sim.fluid
+        dx = sim.units.dx_m
+        nx, ny = fluid.nx, fluid.ny
+        spots = [(64 + 128 * (k % 4), 16 + 32 * ((k // 4 + k % 4) % 4)) for k in range(n_cells)]
+        placements = [
+            Placement(center_m=(x * dx, (y - 0.5) * dx), angle_rad=0.5 * math.pi) for x, y in spots
+        ]
+        assert max(x for x, _ in spots) < nx and max(y for _, y in spots) < ny
+        flow = Channel.plan(values).flow
+        cells = CellModel.from_cells(
+            cell_params(values, flow), placements, cell_dynamics(values, sim.units.dt_s)
+        )
+        sim = build_simulation(values, fluid, cells, sim.units, coupling_config(values))
     plain = FluidSolver(sim.fluid.config)
     if serial is not None:  # read when the kernels compile, at the first step
         sim.fluid.serial = plain.serial = serial
@@ -49,12 +97,14 @@ def build(serial: bool | None):
 
 
 def per_step_ms(fn, steps: int, repeat: int, reset) -> float:
-    """Best over ``repeat`` rounds of the mean wall time of fn() over ``steps`` calls [ms]; each
-    round starts from the same state (``reset()``): a stage run alone, the cell pass without the
-    fluid's, would otherwise carry the next round into states no run reaches."""
+    """Median over ``repeat`` rounds of the mean wall time of fn() over ``steps`` calls [ms];
+    each round starts from the same state (``reset()``): a stage run alone, the cell pass without
+    the fluid's, would otherwise carry the next round into states no run reaches."""
+    import statistics
+
     import taichi as ti
 
-    best = float("inf")
+    rounds = []
     for _ in range(repeat):
         reset()
         fn()
@@ -63,9 +113,9 @@ def per_step_ms(fn, steps: int, repeat: int, reset) -> float:
         for _ in range(steps):
             fn()
         ti.sync()
-        best = min(best, (time.perf_counter() - start) / steps * 1e3)
+        rounds.append((time.perf_counter() - start) / steps * 1e3)
     reset()
-    return best
+    return statistics.median(rounds)
 
 
 def launches_per_step(step, steps: int = 2 * RESTORE_MASS_EVERY) -> float:
@@ -97,50 +147,71 @@ def stages(sim, plain) -> dict:
         src, dst = fluid.buffers()
         boundary.fluid_step(src, dst)
 
-    def cell_pass():
-        boundary.update_count += 1
-        sim._advance_cells(fluid.f[fluid.cur], boundary.parity, boundary.update_count)
-        boundary.flip()
-
     return {
         "fluid_only": lambda: plain.step(),
         "coupled": lambda: sim.step(),
         "fluid_pass": fluid_pass,
-        "cell_pass": cell_pass,
+        "cell_pass": sim.cell_pass,
     }
+
+
+def timed_stages(sim, plain, names, steps, repeat, snapshot) -> dict:
+    """``{name}_ms`` of each stage in ``names``, from a state saved to ``snapshot``; the coupled
+    run timed is then checked to be healthy."""
+    from tirbc import checkpoint
+
+    sim.step(10)
+    plain.step(10)
+    checkpoint.save(snapshot, sim)
+
+    def reset():
+        checkpoint.load(snapshot, sim)
+
+    table = stages(sim, plain)
+    timed = {f"{name}_ms": per_step_ms(table[name], steps, repeat, reset) for name in names}
+    sim.step(steps)
+    sim.check_health()
+    return timed
 
 
 def worker(args) -> dict:
     import tempfile
 
-    from tirbc import checkpoint, runtime
+    from tirbc import runtime
 
     info = runtime.init(arch=args.arch, precision=args.precision, threads=args.threads)
     folder = Path(tempfile.mkdtemp(prefix="tirbc-bench-"))
     result = {"arch": info.arch, "threads": args.threads or os.cpu_count()}
     other_serial = None
+    everything = ("fluid_only", "coupled", "fluid_pass", "cell_pass")
     for mode in ("default", "other"):
         sim, plain = build(None if mode == "default" else not other_serial)
-        sim.step(10)
-        plain.step(10)
-        snapshot = checkpoint.save(folder / f"{mode}.npz", sim)
-
-        def reset(sim=sim, snapshot=snapshot):
-            checkpoint.load(snapshot, sim)
-
-        timed = {
-            f"{name}_ms": per_step_ms(fn, args.steps, args.repeat, reset)
-            for name, fn in stages(sim, plain).items()
-        }
-        sim.step(args.steps)
-        sim.check_health()  # the coupled run timed is a healthy one
+        timed = timed_stages(
+            sim, plain, everything, args.steps, args.repeat, folder / f"{mode}.npz"
+        )
         timed["launches_per_step"] = launches_per_step(sim.step)
         timed["fluid_launches_per_step"] = launches_per_step(plain.step)
         timed["serial"] = bool(sim.fluid.serial)
         other_serial = timed["serial"]
         result[mode] = timed
-    result["grid"] = [sim.fluid.nx, sim.fluid.ny]
-    result["moving_boundary_nodes"] = int(sim.boundary.link_rows())
+        if mode == "default":
+            result["grid"] = [sim.fluid.nx, sim.fluid.ny]
+            result["moving_boundary_nodes"] = int(sim.boundary.link_rows())
+    if args.large:
+        steps = max(1, args.steps // 4)
+        large = {}
+        for n in CELL_COUNTS:
+            sim, plain = build(None, large=True, n_cells=n)
+            names = ("fluid_only", "coupled", "fluid_pass") if n == 1 else ("coupled", "fluid_pass")
+            timed = timed_stages(sim, plain, names, steps, args.repeat, folder / f"large{n}.npz")
+            timed["cell_us_per_cell"] = (
+                (timed["coupled_ms"] - timed["fluid_pass_ms"]) * 1e3 / sim.cells.n_cells
+            )
+            timed["moving_boundary_nodes"] = int(sim.boundary.link_rows())
+            timed["serial"] = bool(sim.fluid.serial)
+            large[str(n)] = timed
+        large["grid"] = [sim.fluid.nx, sim.fluid.ny]
+        result["large"] = large
     return result
 
 
@@ -149,7 +220,13 @@ def main(argv=None) -> int:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--steps", type=int, default=2000, help="steps per timing round")
-    parser.add_argument("--repeat", type=int, default=3, help="timing rounds; the best is kept")
+    parser.add_argument("--repeat", type=int, default=5, help="timing rounds; the median is kept")
+    parser.add_argument(
+        "--no-large",
+        dest="large",
+        action="store_false",
+        help="leave out the 512 x 128 channel (ratio_large, cell_us_per_cell)",
+    )
     parser.add_argument(
         "--threads",
         type=int,
@@ -178,6 +255,7 @@ def main(argv=None) -> int:
         cmd = [sys.executable, __file__, "--worker", "--threads", str(n)]
         cmd += ["--steps", str(args.steps), "--repeat", str(args.repeat)]
         cmd += ["--precision", args.precision, "--arch", args.arch]
+        cmd += [] if args.large else ["--no-large"]
         print(f"timing with {n} thread(s) ...", file=sys.stderr, flush=True)
         out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
         runs[n] = json.loads(out.strip().splitlines()[-1])
@@ -200,6 +278,17 @@ def main(argv=None) -> int:
                 f"{t['coupled_ms'] / t['fluid_only_ms']:6.2f} {t['fluid_pass_ms'] * 1e3:10.1f} "
                 f"{t['cell_pass_ms'] * 1e3:9.1f} {t['launches_per_step']:8.0f}"
             )
+    if args.large:
+        print(f"{'threads':>7} {'cells':>5} {'fluid':>8} {'coupled':>8} {'fluid pass':>10} "
+              f"{'per cell':>8}  [µs per step], {LARGE_GRID[0]} x {LARGE_GRID[1]}")  # fmt: skip
+        for n, run in runs.items():
+            for cells in CELL_COUNTS:
+                t = run["large"][str(cells)]
+                fluid = run["large"]["1"]["fluid_only_ms"]
+                print(
+                    f"{n:>7} {cells:>5} {fluid * 1e3:8.1f} {t['coupled_ms'] * 1e3:8.1f} "
+                    f"{t['fluid_pass_ms'] * 1e3:10.1f} {t['cell_us_per_cell']:8.1f}"
+                )
     default = runs[max(runs)]["default"]
     fastest = min(
         ((n, mode) for n in runs for mode in ("default", "other")),
@@ -220,6 +309,20 @@ def main(argv=None) -> int:
         "fastest": {"threads": fastest[0], "serial": best["serial"]},
         "fastest_steps_per_s": 1e3 / best["coupled_ms"],
         "fastest_ratio": best["coupled_ms"] / best["fluid_only_ms"],
+        "cell_pass_ms": default["cell_pass_ms"],
+        "fluid_pass_ms": default["fluid_pass_ms"],
+        **(
+            {
+                "ratio_large": runs[max(runs)]["large"]["1"]["coupled_ms"]
+                / runs[max(runs)]["large"]["1"]["fluid_only_ms"],
+                "cell_us_per_cell": {
+                    str(n): runs[max(runs)]["large"][str(n)]["cell_us_per_cell"]
+                    for n in CELL_COUNTS
+                },
+            }
+            if args.large
+            else {}
+        ),
         "runs": {str(n): run for n, run in runs.items()},
         "machine": platform.processor() or platform.machine(),
     }

@@ -210,7 +210,7 @@ class Simulation:
         cells, boundary = self.cells, self.boundary
         if ti.static(self.has_wall_forces):
             self.wall_forces.apply_func()
-        ti.loop_config(serialize=self.fluid.serial)
+        ti.loop_config(serialize=boundary.serial)
         for c in range(cells.n_cells):
             p0, p1 = cells.particle_start[c], cells.particle_start[c + 1]
             for i in range(p0, p1):
@@ -235,20 +235,34 @@ class Simulation:
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` coupled steps."""
-        fluid = self.fluid
-        boundary = self.boundary
+        # every attribute of a Taichi data-oriented object is looked up through Python code of
+        # Taichi's, about a microsecond each: the kernels and counters are fetched once per call
+        fluid, boundary, cells = self.fluid, self.boundary, self.cells
+        fluid_pass, cell_pass = boundary.fluid_step, self._advance_cells
+        buffers, count_step = fluid.f, cells.count_step
+        substeps, conserve_mass = self.coupling.cell_substeps, self.conserve_mass
         for _ in range(n):
-            src, dst = fluid.buffers()
-            boundary.fluid_step(src, dst)
+            cur = fluid.cur
+            fluid_pass(buffers[cur], buffers[1 - cur])
             boundary.update_count += 1
-            self._advance_cells(dst, boundary.parity, boundary.update_count)
+            cell_pass(buffers[1 - cur], boundary.parity, boundary.update_count)
             fluid.swap()
             boundary.flip()
-            for _ in range(self.coupling.cell_substeps):
-                self.cells.count_step()
+            for _ in range(substeps):
+                count_step()
             self.steps += 1
-            if self.conserve_mass and self.steps % RESTORE_MASS_EVERY == 0:
+            if conserve_mass and self.steps % RESTORE_MASS_EVERY == 0:
                 self.restore_mass()
+
+    def cell_pass(self) -> None:
+        """The cell pass of :meth:`step` alone (steps 2-4, the fluid left as it is): for
+        benchmarks and checks of the coupling's kernels. The cell takes up the forces of the last
+        fluid step once and then feels none, so a long run of these leaves any state a coupled
+        run reaches."""
+        boundary = self.boundary
+        boundary.update_count += 1
+        self._advance_cells(self.fluid.f[self.fluid.cur], boundary.parity, boundary.update_count)
+        boundary.flip()
 
     def run(self, steps: int, check_every: int = 100, callback=None) -> None:
         """Advance ``steps`` steps, checking the fluid and the coupling every ``check_every``.

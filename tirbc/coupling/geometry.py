@@ -25,36 +25,45 @@ def inside_polygon(px, py, poly: ti.template(), start, count):
 
 
 @ti.func
+def segment_hit(px, py, dx, dy, a, b):
+    """Whether the segment p + s d, 0 <= s <= 1, crosses the edge a-b, and where: (hit, s, t),
+    t the fraction along the edge. Edges whose bounding box misses the segment's are rejected
+    first (most edges are far from a link one lattice step long)."""
+    hit = False
+    s, t = 2.0, 0.0
+    x_lo, x_hi = ti.min(px, px + dx), ti.max(px, px + dx)
+    y_lo, y_hi = ti.min(py, py + dy), ti.max(py, py + dy)
+    if not (
+        ti.max(a[0], b[0]) < x_lo
+        or ti.min(a[0], b[0]) > x_hi
+        or ti.max(a[1], b[1]) < y_lo
+        or ti.min(a[1], b[1]) > y_hi
+    ):
+        ex, ey = b[0] - a[0], b[1] - a[1]
+        det = dx * ey - dy * ex
+        if det != 0.0:
+            wx, wy = a[0] - px, a[1] - py
+            s = (wx * ey - wy * ex) / det
+            t = (wx * dy - wy * dx) / det
+            hit = s >= 0.0 and s <= 1.0 and t >= 0.0 and t <= 1.0
+    return hit, s, t
+
+
+@ti.func
 def first_crossing(px, py, dx, dy, poly: ti.template(), start, count):
     """Where the segment p + s d, 0 <= s <= 1, first crosses the polygon.
 
     Returns (s, k, t): the fraction s along the segment, the segment index k (0 .. count-1) and
     the fraction t along it; k = NO_SEGMENT and s = 1/2 when there is no crossing (round-off at a
-    vertex).
+    vertex). Of crossings at the same s, the lowest k.
     """
     best_s = 2.0
     best_k = NO_SEGMENT
     best_t = 0.0
-    x_lo, x_hi = ti.min(px, px + dx), ti.max(px, px + dx)
-    y_lo, y_hi = ti.min(py, py + dy), ti.max(py, py + dy)
     for k in range(count):
-        a = poly[start + k]
-        b = poly[start + (k + 1) % count]
-        # most edges are far from a link one lattice step long: reject by bounding boxes first
-        if not (
-            ti.max(a[0], b[0]) < x_lo
-            or ti.min(a[0], b[0]) > x_hi
-            or ti.max(a[1], b[1]) < y_lo
-            or ti.min(a[1], b[1]) > y_hi
-        ):
-            ex, ey = b[0] - a[0], b[1] - a[1]
-            det = dx * ey - dy * ex
-            if det != 0.0:
-                wx, wy = a[0] - px, a[1] - py
-                s = (wx * ey - wy * ex) / det
-                t = (wx * dy - wy * dx) / det
-                if s >= 0.0 and s <= 1.0 and t >= 0.0 and t <= 1.0 and s < best_s:
-                    best_s, best_k, best_t = s, k, t
+        hit, s, t = segment_hit(px, py, dx, dy, poly[start + k], poly[start + (k + 1) % count])
+        if hit and s < best_s:
+            best_s, best_k, best_t = s, k, t
     if best_k == NO_SEGMENT:
         best_s = 0.5
     return best_s, best_k, best_t

@@ -28,7 +28,7 @@ import taichi as ti
 
 from tirbc import runtime
 from tirbc.coupling.config import CouplingConfig, Refill
-from tirbc.coupling.geometry import NO_SEGMENT, first_crossing, nearest_point
+from tirbc.coupling.geometry import NO_SEGMENT, first_crossing, nearest_point, segment_hit
 from tirbc.fluid.boundaries import Interpolation
 from tirbc.fluid.kernels import EX, EY, OP, WT, bouzidi_linear, bouzidi_quadratic, density, feq
 from tirbc.fluid.kernels import momentum as node_momentum
@@ -48,7 +48,7 @@ NOT_A_CELL_LINK = -1
 """Link-list code of a direction whose upstream node is not inside a cell."""
 
 # error kinds counted by the geometry kernel
-WINDOW, OPEN_BOUNDARY, OBSTACLE, CELLS_OVERLAP, WALL, LIST_FULL, FAST = range(7)
+WINDOW, OPEN_BOUNDARY, OBSTACLE, CELLS_OVERLAP, WALL, LIST_FULL, FAST, LOST = range(8)
 ERROR_TEXT = (
     "the cell outgrew the region sized for it (raise CouplingConfig.window_growth)",
     "the cell reached an inlet or outlet column (keep cells two nodes away from open sides)",
@@ -57,7 +57,18 @@ ERROR_TEXT = (
     "the membrane crossed a wall line (add a repulsive force or a larger gap)",
     "the moving-boundary list is full",
     "a membrane point moved more than one node in one step (lower the velocity or the time step)",
+    "a membrane position is not finite or lies beyond 1e7 nodes (the cell model diverged)",
 )
+
+BIN_NODES = 4
+"""Side of the square bins [nodes] into which each cell's membrane segments are sorted, so that a
+link's crossing is sought among the few segments near it, not the whole membrane."""
+BIN_CAPACITY = 16
+"""Segments a bin holds; a cell whose bin overflows is searched whole, with the same result."""
+
+LOST_NODES = 1e7
+"""A membrane coordinate beyond this many nodes (or not finite) means the cell model diverged: the
+cell is left out of the classification (its integer region would overflow)."""
 
 
 @ti.data_oriented
@@ -140,6 +151,10 @@ class MembraneBoundary:
         self.ids = ti.field(ti.i64, shape=(2,) + shape)
         self.parity = 0
         self.scan = ti.field(ti.i32, shape=(cells_n, self.window[0] + 1))
+        self.bins = (self.window[0] // BIN_NODES + 1, self.window[1] // BIN_NODES + 1)
+        self.bin_count = ti.field(ti.i32, shape=(cells_n,) + self.bins)
+        self.bin_segment = ti.field(ti.i32, shape=(cells_n,) + self.bins + (BIN_CAPACITY,))
+        self.bin_full = ti.field(ti.i32, shape=cells_n)
         self.stamp = ti.field(ti.i32, shape=shape)
         self.update_count = 0
 
@@ -172,6 +187,15 @@ class MembraneBoundary:
         self.dirs.from_numpy(np.array([EX, EY], dtype=np.int32).T.copy())
         self.ref_rho.fill(RHO0)
         self.first = True
+
+    @property
+    def serial(self) -> bool:
+        """Whether the cell pass's loops and the link-list loop run on one thread: when the
+        lattice's loops do, or when the nodes the cells' windows hold are too few for threads to
+        pay (``runtime.serial_below``); read when the kernels compile."""
+        return self.fluid.serial or runtime.serial_below(
+            self.n_cells * self.window[0] * self.window[1]
+        )
 
     # ----------------------------------------------------------------- host side
     def errors(self) -> list[tuple[str, int, tuple[int, int, int]]]:
@@ -275,7 +299,8 @@ class MembraneBoundary:
         ok = False
         lx, ly, inside = self._lattice_node(x, y)
         if inside:
-            ok = self.static_flag[lx, ly] != SOLID and self._marked(buffer, update, lx, ly) < 0
+            if self.static_flag[lx, ly] != SOLID:
+                ok = self._marked(buffer, update, lx, ly) < 0
         return ok
 
     @ti.func
@@ -351,17 +376,28 @@ class MembraneBoundary:
         lo = ti.Vector([1e30, 1e30])
         hi = ti.Vector([-1e30, -1e30])
         fastest = 0.0
+        lost = False
         for i in range(cells.particle_start[c], cells.particle_start[c + 1]):
             q = cells.position[i] * self.inv_dx
             v = cells.velocity[i] * self.velocity_to_lattice
             self.poly[i] = q
             self.poly_vel[i] = v
             if cells.is_membrane[i]:
+                # NaN fails both comparisons (and ti.min would drop it)
+                if not (ti.abs(q[0]) < LOST_NODES and ti.abs(q[1]) < LOST_NODES):
+                    lost = True
                 lo = ti.min(lo, q)
                 hi = ti.max(hi, q)
                 fastest = ti.max(fastest, v.norm())
-        r_lo = ti.Vector([ti.cast(ti.floor(lo[0]), ti.i32), ti.cast(ti.floor(lo[1]), ti.i32)]) - 1
-        r_hi = ti.Vector([ti.cast(ti.ceil(hi[0]), ti.i32), ti.cast(ti.ceil(hi[1]), ti.i32)]) + 1
+        r_lo = ti.Vector([0, 0])
+        r_hi = ti.Vector([-1, -1])  # an empty region for a lost cell
+        if lost:
+            self._error(LOST, c, 0, 0)
+        else:
+            r_lo = ti.Vector([ti.cast(ti.floor(lo[0]), ti.i32), ti.cast(ti.floor(lo[1]), ti.i32)])
+            r_hi = ti.Vector([ti.cast(ti.ceil(hi[0]), ti.i32), ti.cast(ti.ceil(hi[1]), ti.i32)])
+            r_lo -= 1
+            r_hi += 1
         if ti.static(first):
             self.prev_lo[c], self.prev_hi[c] = r_lo, r_hi
         else:
@@ -386,6 +422,63 @@ class MembraneBoundary:
                     if ok:
                         self.fluid.flag[x, y] = self.static_flag[x, y]
         self._scan_inside(c, p, u, r_lo, r_hi)
+        if not lost:
+            self._sort_segments(c)
+
+    @ti.func
+    def _bin_of(self, c, v, axis: ti.template()):
+        """Bin index along ``axis`` of lattice coordinate v in cell c's region (clamped)."""
+        b = ti.cast(ti.floor((v - self.reg_lo[c][axis]) / BIN_NODES), ti.i32)
+        return ti.min(ti.max(b, 0), self.bins[axis] - 1)
+
+    @ti.func
+    def _sort_segments(self, c):
+        """Sort cell c's membrane segments into the bins their bounding boxes overlap."""
+        for bx, by in ti.ndrange(self.bins[0], self.bins[1]):
+            self.bin_count[c, bx, by] = 0
+        self.bin_full[c] = 0
+        p0, m = self.start[c], self.count[c]
+        for k in range(m):
+            a = self.poly[p0 + k]
+            b = self.poly[p0 + (k + 1) % m]
+            for bx in range(self._bin_of(c, ti.min(a[0], b[0]), 0),
+                            self._bin_of(c, ti.max(a[0], b[0]), 0) + 1):  # fmt: skip
+                for by in range(self._bin_of(c, ti.min(a[1], b[1]), 1),
+                                self._bin_of(c, ti.max(a[1], b[1]), 1) + 1):  # fmt: skip
+                    n = self.bin_count[c, bx, by]
+                    if n < BIN_CAPACITY:
+                        self.bin_segment[c, bx, by, n] = k
+                        self.bin_count[c, bx, by] = n + 1
+                    else:
+                        self.bin_full[c] = 1
+
+    @ti.func
+    def _crossing(self, c, px, py, dx, dy):
+        """:func:`~tirbc.coupling.geometry.first_crossing` of the link p + s d with cell c's
+        membrane, among the segments of the bins the link's bounding box overlaps: every segment
+        whose box meets the link's is in one of them, so the result is the same."""
+        p0, m = self.start[c], self.count[c]
+        best_s = 2.0
+        best_k = NO_SEGMENT
+        best_t = 0.0
+        if self.bin_full[c]:
+            best_s, best_k, best_t = first_crossing(px, py, dx, dy, self.poly, p0, m)
+        else:
+            for bx in range(self._bin_of(c, ti.min(px, px + dx), 0),
+                            self._bin_of(c, ti.max(px, px + dx), 0) + 1):  # fmt: skip
+                for by in range(self._bin_of(c, ti.min(py, py + dy), 1),
+                                self._bin_of(c, ti.max(py, py + dy), 1) + 1):  # fmt: skip
+                    for n in range(self.bin_count[c, bx, by]):
+                        k = self.bin_segment[c, bx, by, n]
+                        hit, s, t = segment_hit(
+                            px, py, dx, dy, self.poly[p0 + k], self.poly[p0 + (k + 1) % m]
+                        )
+                        # the lowest k of equal s, as the whole search finds it
+                        if hit and (s < best_s or (s == best_s and k < best_k)):
+                            best_s, best_k, best_t = s, k, t
+            if best_k == NO_SEGMENT:
+                best_s = 0.5
+        return best_s, best_k, best_t
 
     @ti.func
     def _scan_inside(self, c, p, u, r_lo, r_hi):
@@ -411,18 +504,33 @@ class MembraneBoundary:
                 if crossings % 2 == 1:
                     x, y, ok = self._lattice_node(r_lo[0] + i, gy)
                     mark = ti.cast(u, ti.i64) * self.n_cells + c
-                    if ok and ti.atomic_max(self.ids[1 - p, x, y], mark) // self.n_cells == (u):
-                        self._error(CELLS_OVERLAP, c, x, y)
+                    if ok:
+                        if ti.atomic_max(self.ids[1 - p, x, y], mark) // self.n_cells == u:
+                            self._error(CELLS_OVERLAP, c, x, y)
 
     @ti.func
     def _mark(self, src: ti.template(), p, u, first: ti.template()):
-        ti.loop_config(serialize=self.fluid.serial)
-        for c, i, j in ti.ndrange(self.n_cells, self.window[0], self.window[1]):
-            o, top = self.reg_lo[c], self.reg_hi[c]
-            if o[0] + i <= top[0] and o[1] + j <= top[1]:
-                x, y, ok = self._lattice_node(o[0] + i, o[1] + j)
-                if ok and ti.atomic_max(self.stamp[x, y], u) < u:
-                    self._mark_node(src, p, u, x, y, first)
+        """Classify every node of every cell's region once (a node in two regions is stamped by
+        the first to reach it), in the same order either way: by cell, then x, then y."""
+        if ti.static(self.serial):  # the regions themselves, not the windows that bound them
+            ti.loop_config(serialize=True)
+            for c in range(self.n_cells):
+                o, top = self.reg_lo[c], self.reg_hi[c]
+                for gx in range(o[0], top[0] + 1):
+                    for gy in range(o[1], top[1] + 1):
+                        x, y, ok = self._lattice_node(gx, gy)
+                        if ok:
+                            if self.stamp[x, y] < u:
+                                self.stamp[x, y] = u
+                                self._mark_node(src, p, u, x, y, first)
+        else:
+            for c, i, j in ti.ndrange(self.n_cells, self.window[0], self.window[1]):
+                o, top = self.reg_lo[c], self.reg_hi[c]
+                if o[0] + i <= top[0] and o[1] + j <= top[1]:
+                    x, y, ok = self._lattice_node(o[0] + i, o[1] + j)
+                    if ok:
+                        if ti.atomic_max(self.stamp[x, y], u) < u:
+                            self._mark_node(src, p, u, x, y, first)
 
     @ti.func
     def _mark_node(self, src: ti.template(), p, u, x, y, first: ti.template()):
@@ -444,8 +552,9 @@ class MembraneBoundary:
             for d in range(1, 9):
                 e = self.dirs[d]
                 lx, ly, inside = self._lattice_node(x - e[0], y - e[1])
-                if inside and self._new(p, u, lx, ly) >= 0:
-                    near = True
+                if inside:
+                    if self._new(p, u, lx, ly) >= 0:
+                        near = True
             if near and s == PRESCRIBED:
                 self._error(OPEN_BOUNDARY, 0, x, y)
             elif s == FLUID or s == BOUNDARY:
@@ -486,9 +595,7 @@ class MembraneBoundary:
                 c = self._new(p, u, lx, ly)
             if c >= 0:
                 gx, gy = self._image(c, x, y)
-                q, k, t = first_crossing(
-                    gx, gy, -e[0], -e[1], self.poly, self.start[c], self.count[c]
-                )
+                q, k, t = self._crossing(c, gx, gy, -e[0], -e[1])
                 if k == NO_SEGMENT:
                     k, t, _, _ = nearest_point(
                         gx - 0.5 * e[0], gy - 0.5 * e[1], self.poly, self.start[c], self.count[c]
@@ -596,7 +703,7 @@ class MembraneBoundary:
         fluid = self.fluid
         fluid._clear_owner_forces()
         fluid._bulk_rows(src, dst)
-        ti.loop_config(serialize=fluid.serial)
+        ti.loop_config(serialize=self.serial)
         for r in range(ti.min(self.n_rows[None], self.capacity)):
             x, y = self.row_xy[r][0], self.row_xy[r][1]
             if fluid.flag[x, y] == MOVING_BOUNDARY:

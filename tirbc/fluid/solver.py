@@ -625,19 +625,42 @@ class FluidSolver:
                 _, ux, uy = self.node_moments(src, x, y)
                 ti.atomic_max(self._health_speed2[None], ti.cast(ux * ux + uy * uy, ti.f64))
 
+    @ti.func
+    def _node_sums(self, src: ti.template(), x, y):
+        """(mass, x momentum, y momentum, speed², 1) of a non-solid node, zeros for a solid one."""
+        sums = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0], dt=ti.f64)
+        if self.flag[x, y] != SOLID:
+            rho, ux, uy = self.node_moments(src, x, y)
+            sums = ti.Vector(
+                [src[x, y].sum(), rho * ux, rho * uy, ux * ux + uy * uy, 1.0], dt=ti.f64
+            )
+        return sums
+
     @ti.kernel
     def _reduce(self, src: ti.template()):
         for j in range(5):
             self._sums[j] = 0.0
-        for x, y in self.flag:
-            if self.flag[x, y] != SOLID:
-                f = src[x, y]
-                rho, ux, uy = self.node_moments(src, x, y)
-                self._sums[0] += ti.cast(f.sum(), ti.f64)
-                self._sums[1] += ti.cast(rho * ux, ti.f64)
-                self._sums[2] += ti.cast(rho * uy, ti.f64)
-                ti.atomic_max(self._sums[3], ti.cast(ux * ux + uy * uy, ti.f64))
-                self._sums[4] += 1.0
+        if ti.static(self.row_loops):
+            # a row per iteration, summed locally: one atomic per row and sum, not per node (the
+            # node-wise atomics took 5 ms at 512 x 128 on 2 threads)
+            for y in range(self.ny):
+                row = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0], dt=ti.f64)
+                for x in range(self.nx):
+                    n = self._node_sums(src, x, y)
+                    row[0] += n[0]
+                    row[1] += n[1]
+                    row[2] += n[2]
+                    row[3] = ti.max(row[3], n[3])
+                    row[4] += n[4]
+                for j in ti.static((0, 1, 2, 4)):
+                    ti.atomic_add(self._sums[j], row[j])
+                ti.atomic_max(self._sums[3], row[3])
+        else:
+            for x, y in self.flag:
+                n = self._node_sums(src, x, y)
+                for j in ti.static((0, 1, 2, 4)):
+                    ti.atomic_add(self._sums[j], n[j])
+                ti.atomic_max(self._sums[3], n[3])
 
     @ti.kernel
     def _shift_density(self, src: ti.template(), delta: ti.f64):
