@@ -257,8 +257,12 @@ def main(argv=None) -> int:
         cmd += ["--precision", args.precision, "--arch", args.arch]
         cmd += [] if args.large else ["--no-large"]
         print(f"timing with {n} thread(s) ...", file=sys.stderr, flush=True)
-        out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
-        runs[n] = json.loads(out.strip().splitlines()[-1])
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            sys.stderr.write(proc.stderr[-4000:])
+            print(f"the timing run with {n} thread(s) failed (its errors above)", file=sys.stderr)
+            return 1
+        runs[n] = json.loads(proc.stdout.strip().splitlines()[-1])
 
     first = next(iter(runs.values()))
     nx, ny = first["grid"]

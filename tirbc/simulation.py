@@ -12,9 +12,9 @@ One step of the lattice time dt (cell time: ``cell_substeps`` steps of dt / cell
 4. cell -> fluid: the nodes are classified against the new membrane polygons, the link list is
    rebuilt and uncovered nodes are refilled, ready for the next step.
 
-Step 1 is one kernel launch and steps 2-4 another. One kernel holding both would save a launch
-(about 25 µs a step at the scenes' sizes) but takes Taichi 28-43 s to compile instead of 18-24 s
-for the two (docs/performance.md).
+Step 1 is one kernel launch and steps 2-4 another. One kernel holding both saves a launch (121 to
+89 µs a step in the channel scene) but takes Taichi 56 s to compile instead of 32 s for the two
+(f32, empty cache; docs/performance.md).
 
 The momentum-exchange force F (lattice force per unit depth, times the depth) enters the overdamped
 cell model as a drag towards a shifted velocity, u = U + F / gamma: the model's force balance

@@ -10,13 +10,23 @@ NO_SEGMENT = -1
 
 
 @ti.func
+def following(k, count):
+    """k + 1 mod count, for 0 <= k < count, without an integer division (a division by a
+    run-time count costs tens of cycles, and these loops run it for every edge)."""
+    n = k + 1
+    if n == count:
+        n = 0
+    return n
+
+
+@ti.func
 def inside_polygon(px, py, poly: ti.template(), start, count):
     """True if (px, py) is inside the polygon (crossing number; points on an edge may go either
     way, consistently for the same edge)."""
     inside = False
     for k in range(count):
         a = poly[start + k]
-        b = poly[start + (k + 1) % count]
+        b = poly[start + following(k, count)]
         if (a[1] > py) != (b[1] > py):
             x_cross = a[0] + (py - a[1]) * (b[0] - a[0]) / (b[1] - a[1])
             if px < x_cross:
@@ -61,7 +71,7 @@ def first_crossing(px, py, dx, dy, poly: ti.template(), start, count):
     best_k = NO_SEGMENT
     best_t = 0.0
     for k in range(count):
-        hit, s, t = segment_hit(px, py, dx, dy, poly[start + k], poly[start + (k + 1) % count])
+        hit, s, t = segment_hit(px, py, dx, dy, poly[start + k], poly[start + following(k, count)])
         if hit and s < best_s:
             best_s, best_k, best_t = s, k, t
     if best_k == NO_SEGMENT:
@@ -81,7 +91,7 @@ def nearest_point(px, py, poly: ti.template(), start, count):
     best_t = 0.0
     for k in range(count):
         a = poly[start + k]
-        b = poly[start + (k + 1) % count]
+        b = poly[start + following(k, count)]
         ex, ey = b[0] - a[0], b[1] - a[1]
         length2 = ex * ex + ey * ey
         t = 0.0
@@ -92,7 +102,7 @@ def nearest_point(px, py, poly: ti.template(), start, count):
         if d < best_d:
             best_d, best_k, best_t = d, k, t
     a = poly[start + best_k]
-    b = poly[start + (best_k + 1) % count]
+    b = poly[start + following(best_k, count)]
     ex, ey = b[0] - a[0], b[1] - a[1]
     norm = ti.sqrt(ex * ex + ey * ey)
     nx, ny = 0.0, 0.0

@@ -28,7 +28,13 @@ import taichi as ti
 
 from tirbc import runtime
 from tirbc.coupling.config import CouplingConfig, Refill
-from tirbc.coupling.geometry import NO_SEGMENT, first_crossing, nearest_point, segment_hit
+from tirbc.coupling.geometry import (
+    NO_SEGMENT,
+    first_crossing,
+    following,
+    nearest_point,
+    segment_hit,
+)
 from tirbc.fluid.boundaries import Interpolation
 from tirbc.fluid.kernels import EX, EY, OP, WT, bouzidi_linear, bouzidi_quadratic, density, feq
 from tirbc.fluid.kernels import momentum as node_momentum
@@ -317,7 +323,7 @@ class MembraneBoundary:
     def _segment_point(self, c, k, t):
         """Global particle indices of segment k of cell c and the membrane velocity at t."""
         a = self.start[c] + k
-        b = self.start[c] + (k + 1) % self.count[c]
+        b = self.start[c] + following(k, self.count[c])
         uw = (1.0 - t) * self.poly_vel[a] + t * self.poly_vel[b]
         return a, b, uw
 
@@ -369,7 +375,8 @@ class MembraneBoundary:
     @ti.func
     def prepare_cell(self, c, p, u, first: ti.template()):
         """For cell c, serially: its polygon in lattice units and its region; the fixed flags
-        back on the previous region; the new marks of the nodes inside it (scanlines)."""
+        back on the previous region; the new marks of the nodes inside it (scanlines); its
+        segments sorted into bins."""
         cells = self.cells
         if c == 0:
             self.n_rows[None] = 0
@@ -440,7 +447,7 @@ class MembraneBoundary:
         p0, m = self.start[c], self.count[c]
         for k in range(m):
             a = self.poly[p0 + k]
-            b = self.poly[p0 + (k + 1) % m]
+            b = self.poly[p0 + following(k, m)]
             for bx in range(self._bin_of(c, ti.min(a[0], b[0]), 0),
                             self._bin_of(c, ti.max(a[0], b[0]), 0) + 1):  # fmt: skip
                 for by in range(self._bin_of(c, ti.min(a[1], b[1]), 1),
@@ -471,7 +478,7 @@ class MembraneBoundary:
                     for n in range(self.bin_count[c, bx, by]):
                         k = self.bin_segment[c, bx, by, n]
                         hit, s, t = segment_hit(
-                            px, py, dx, dy, self.poly[p0 + k], self.poly[p0 + (k + 1) % m]
+                            px, py, dx, dy, self.poly[p0 + k], self.poly[p0 + following(k, m)]
                         )
                         # the lowest k of equal s, as the whole search finds it
                         if hit and (s < best_s or (s == best_s and k < best_k)):
@@ -492,7 +499,7 @@ class MembraneBoundary:
                 self.scan[c, k] = 0
             for e in range(m):
                 a = self.poly[p0 + e]
-                b = self.poly[p0 + (e + 1) % m]
+                b = self.poly[p0 + following(e, m)]
                 if (a[1] > row_y) != (b[1] > row_y):
                     x_cross = a[0] + (row_y - a[1]) * (b[0] - a[0]) / (b[1] - a[1])
                     n = ti.cast(ti.ceil(x_cross - r_lo[0]), ti.i32)
@@ -548,13 +555,14 @@ class MembraneBoundary:
                     if old < 0:
                         self._cover(src, new, x, y)
         else:
-            near = False
+            inward = 0  # bit d: the upstream node x - e_d is inside a cell
             for d in range(1, 9):
                 e = self.dirs[d]
                 lx, ly, inside = self._lattice_node(x - e[0], y - e[1])
                 if inside:
                     if self._new(p, u, lx, ly) >= 0:
-                        near = True
+                        inward |= 1 << d
+            near = inward != 0
             if near and s == PRESCRIBED:
                 self._error(OPEN_BOUNDARY, 0, x, y)
             elif s == FLUID or s == BOUNDARY:
@@ -563,7 +571,7 @@ class MembraneBoundary:
                 if near:
                     row = ti.atomic_add(self.n_rows[None], 1)
                     if row < self.capacity:
-                        self._fill_row(p, u, row, x, y)
+                        self._fill_row(p, u, row, x, y, inward)
                         self.fluid.flag[x, y] = MOVING_BOUNDARY
                     else:
                         self._error(LIST_FULL, 0, x, y)
@@ -580,7 +588,9 @@ class MembraneBoundary:
         self.tally[2] += ti.cast(density(f), ti.f64)
 
     @ti.func
-    def _fill_row(self, p, u, row, x, y):
+    def _fill_row(self, p, u, row, x, y, inward):
+        """The link-list row of node (x, y); ``inward``: bit d set where x - e_d is inside a
+        cell."""
         self.row_of[x, y] = row
         self.row_xy[row] = ti.Vector([x, y])
         self.row_code[row, 0] = NOT_A_CELL_LINK
@@ -589,11 +599,9 @@ class MembraneBoundary:
         for d in range(1, 9):
             e = self.dirs[d]
             self.row_code[row, d] = NOT_A_CELL_LINK
-            lx, ly, inside = self._lattice_node(x - e[0], y - e[1])
-            c = -1
-            if inside:
+            if (inward >> d) & 1:
+                lx, ly, _ = self._lattice_node(x - e[0], y - e[1])
                 c = self._new(p, u, lx, ly)
-            if c >= 0:
                 gx, gy = self._image(c, x, y)
                 q, k, t = self._crossing(c, gx, gy, -e[0], -e[1])
                 if k == NO_SEGMENT:

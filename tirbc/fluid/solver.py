@@ -664,10 +664,12 @@ class FluidSolver:
 
     @ti.kernel
     def _shift_density(self, src: ti.template(), delta: ti.f64):
+        # plain stores, not `+=`: each node is its own, and Taichi makes `+=` on another field
+        # than the one looped over an atomic add
+        shift = ti.Vector([WT[i] * delta for i in range(9)], dt=src.dtype)  # rounded as before
         for x, y in self.flag:
             if self.flag[x, y] != SOLID:
-                for i in ti.static(range(9)):
-                    src[x, y][i] += WT[i] * delta
+                src[x, y] = src[x, y] + shift
 
     def add_mass(self, mass: float, nodes: int | None = None) -> None:
         """Spread ``mass`` (lattice units) evenly over the non-solid nodes, as a density change
