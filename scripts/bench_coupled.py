@@ -144,8 +144,7 @@ def stages(sim, plain) -> dict:
     fluid, boundary = sim.fluid, sim.boundary
 
     def fluid_pass():
-        src, dst = fluid.buffers()
-        boundary.fluid_step(src, dst)
+        boundary.fluid_step(fluid.cur)
 
     return {
         "fluid_only": lambda: plain.step(),

@@ -136,8 +136,11 @@ class Worker:
             for i in ti.static(range(9)):
                 dst[x, y][i] = pulled(src, i, x, y, xm, xp, ym, yp)
 
+        pair = solver.buffers.pair
+
         @ti.kernel
-        def stream_rows(src: ti.template(), dst: ti.template()):
+        def stream_rows(s: ti.i32):
+            src, dst = ti.static(pair(s))
             for y in range(n):
                 ym, yp = (y + n - 1) % n, (y + 1) % n
                 node(src, dst, 0, y, n - 1, 1, ym, yp)
@@ -146,7 +149,8 @@ class Worker:
                 node(src, dst, n - 1, y, n - 2, 0, ym, yp)
 
         @ti.kernel
-        def stream_nodes(src: ti.template(), dst: ti.template()):
+        def stream_nodes(s: ti.i32):
+            src, dst = ti.static(pair(s))
             for x, y in ti.ndrange(n, n):
                 node(src, dst, x, y, (x + n - 1) % n, (x + 1) % n, (y + n - 1) % n, (y + 1) % n)
 
@@ -162,11 +166,11 @@ class Worker:
         return n * n * steps / _seconds(run) / 1e6
 
     def time_stream_only(self, n: int) -> float:
-        solver, kernel, steps = self.solvers[n], self.stream_only[n], _steps(n)
+        kernel, steps = self.stream_only[n], _steps(n)
 
         def run():
             for k in range(steps):
-                kernel(solver.f[k % 2], solver.f[1 - k % 2])
+                kernel(k % 2)
             self.ti.sync()
 
         return n * n * steps / _seconds(run) / 1e6

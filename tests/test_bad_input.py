@@ -237,16 +237,18 @@ def test_a_checkpoint_carrying_a_pickle_is_refused_and_never_unpickled(
 
     import numpy as np
 
+    from tirbc.checkpoint import FORMAT
+
     proof = tmp_path / "payload_ran"
     blob = pickle.dumps({"numbers": {}, "extra": _Payload(proof)})
     crafted = {
         # the metadata as pickled bytes (what format 1 held), under this format's number
-        "meta_pickle.npz": {"format": np.array(2), "meta": np.frombuffer(blob, np.uint8)},
+        "meta_pickle.npz": {"format": np.array(FORMAT), "meta": np.frombuffer(blob, np.uint8)},
         # an object array, which only pickle can read
         "object_array.npz": {
-            "format": np.array(2),
+            "format": np.array(FORMAT),
             "meta": np.frombuffer(b'{"numbers": {}, "extra": {}}', np.uint8),
-            "fluid/f.0": np.array([_Payload(proof)], dtype=object),
+            "fluid/f": np.array([_Payload(proof)], dtype=object),
         },
         # the old format, whose metadata was pickled
         "format1.npz": {"format": np.array(1), "meta": np.frombuffer(blob, np.uint8)},

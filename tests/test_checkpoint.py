@@ -17,7 +17,7 @@ def test_a_loaded_checkpoint_restores_every_field_and_counter(tmp_path):
     path = checkpoint.save(tmp_path / "state.npz", sim, extra={"phase": ("free", 3)})
     saved = checkpoint.state(sim)
     sim.run(20)  # move on, then go back
-    assert not np.array_equal(sim.fluid.populations(), saved["fluid/f.0"])
+    assert not np.array_equal(sim.fluid.f.to_numpy(), saved["fluid/f"])
     extra = checkpoint.load(path, sim)
     assert extra == {"phase": ("free", 3)}
     now = checkpoint.state(sim)

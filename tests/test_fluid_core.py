@@ -39,8 +39,8 @@ def test_streaming_matches_np_roll():
     solver = FluidSolver(FluidConfig(nx=7, ny=5, tau=1.0))
     f = random_populations(7, 5)
     solver.set_populations(f)
-    solver._stream(solver.f[0], solver.f[1])
-    got = solver.f[1].to_numpy()
+    solver._stream(solver.cur)
+    got = solver.f.to_numpy()[1 - solver.cur]
     expected = npref.stream(np.moveaxis(f, -1, 0))
     np.testing.assert_array_equal(np.moveaxis(got, -1, 0), expected)
 

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from tirbc import checkpoint
+from tirbc.scenes.controls import CONTROL_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -112,11 +113,12 @@ def test_csv_has_the_scene_columns_and_a_row_per_sample(tiny_run):
         rows = list(csv.reader(fh))
     assert tuple(rows[0][: len(scene.COLUMNS)]) == scene.COLUMNS
     extra = rows[0][len(scene.COLUMNS) :]
+    controls = list(CONTROL_COLUMNS)  # the live controls' values, last
     if name == "detachment":  # then a force column per bond, upstream first
         summary = json.loads((out / "summary.json").read_text())
-        assert extra == [f"bond{k}_force_pn" for k in range(summary["bonds"])]
+        assert extra == [f"bond{k}_force_pn" for k in range(summary["bonds"])] + controls
     else:
-        assert extra == []
+        assert extra == controls
     assert [int(r[0]) for r in rows[1:]] == [0, 10, 20, 30, 40]
 
 
@@ -260,8 +262,8 @@ def test_a_run_that_breaks_exits_1_and_keeps_what_it_wrote(tmp_path):
     assert report["last_good_state"] == "last_good.npz"
     good = checkpoint.read(out / "last_good.npz")
     assert 0 < report["last_good_step"] < report["step"]
-    for buffer in ("fluid/f.0", "fluid/f.1"):
-        assert np.all(np.isfinite(good[buffer])) and np.all(good[buffer].sum(axis=2) > 0)
+    buffers = good["fluid/f"]  # both population buffers, (2, nx, ny, 9)
+    assert np.all(np.isfinite(buffers)) and np.all(buffers.sum(axis=-1) > 0)
     assert np.all(np.isfinite(good["cells/position"]))
 
 

@@ -19,17 +19,19 @@ from __future__ import annotations
 
 import io
 import json
+import weakref
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import taichi as ti
 
+from tirbc.fieldcopy import FieldCopier
 from tirbc.io_utils import atomic_write_bytes
 
-FORMAT = 2
+FORMAT = 3
 """Version of the file layout; a file of another version is refused (format 1 pickled its
-metadata)."""
+metadata; format 2 held the fluid's two population buffers as two arrays, ``f.0`` and ``f.1``)."""
 _EXTRA = "extra/"
 """Prefix of the arrays that ``extra`` holds."""
 
@@ -53,20 +55,58 @@ def _is_field(value) -> bool:
     return isinstance(value, ti.Field)
 
 
+def _fields(obj) -> dict:
+    """Each Taichi field of ``obj`` by name (the fields of a list as ``name.k``)."""
+    named = {}
+    for name, value in vars(obj).items():
+        if _is_field(value):
+            named[name] = value
+        elif isinstance(value, list | tuple) and value and all(_is_field(v) for v in value):
+            for k, v in enumerate(value):
+                named[f"{name}.{k}"] = v
+    return named
+
+
+_COPIERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+"""The :class:`~tirbc.fieldcopy.FieldCopier` of each object whose state was copied, kept while
+the object lives, with the fields it was built for."""
+
+
+def _copier(obj, fields: dict) -> FieldCopier:
+    """One copier for all of ``obj``'s fields: a handful of copy kernels instead of one per field
+    (:mod:`tirbc.fieldcopy`); built again if the object's fields changed."""
+    key = tuple((name, id(field)) for name, field in fields.items())
+    held = _COPIERS.get(obj)
+    if held is None or held[0] != key:
+        held = (key, FieldCopier(fields))
+        _COPIERS[obj] = held
+    return held[1]
+
+
+def _numbers(obj) -> dict:
+    """Each attribute of ``obj`` that is a plain number, string, bool or None."""
+    return {
+        name: value.item() if isinstance(value, np.generic) else value
+        for name, value in vars(obj).items()
+        if isinstance(value, _PLAIN)
+    }
+
+
 def capture(obj) -> tuple[dict[str, np.ndarray], dict]:
     """(arrays, numbers) of one object: each Taichi field (lists of fields as ``name.k``) as a
     numpy array, and each attribute that is a plain number, string, bool or None."""
-    arrays: dict[str, np.ndarray] = {}
-    numbers: dict = {}
-    for name, value in vars(obj).items():
-        if _is_field(value):
-            arrays[name] = value.to_numpy()
-        elif isinstance(value, list | tuple) and value and all(_is_field(v) for v in value):
-            for k, v in enumerate(value):
-                arrays[f"{name}.{k}"] = v.to_numpy()
-        elif isinstance(value, _PLAIN):
-            numbers[name] = value.item() if isinstance(value, np.generic) else value
-    return arrays, numbers
+    fields = _fields(obj)
+    arrays = _copier(obj, fields).to_numpy() if fields else {}
+    return arrays, _numbers(obj)
+
+
+def _all_fields(sim) -> dict:
+    """Every field of every part, keyed ``part/name`` as in the file."""
+    return {
+        f"{label}/{name}": field
+        for label, obj in parts(sim).items()
+        for name, field in _fields(obj).items()
+    }
 
 
 def _field_of(obj, key: str):
@@ -79,6 +119,19 @@ def _field_of(obj, key: str):
 
 def restore(obj, arrays: dict[str, np.ndarray], numbers: dict, label: str) -> None:
     """Load what :func:`capture` returned into ``obj`` (built with the same parameters)."""
+    loaded = _checked_fields(obj, arrays, label)
+    fields = _fields(obj)
+    if loaded.keys() == fields.keys():
+        _copier(obj, fields).from_numpy(arrays)
+    else:  # a part of the fields: each on its own
+        for key, field in loaded.items():
+            field.from_numpy(arrays[key])
+    _restore_numbers(obj, numbers, label)
+
+
+def _checked_fields(obj, arrays: dict[str, np.ndarray], label: str) -> dict:
+    """The field of ``obj`` for each array, each checked for its shape (ValueError)."""
+    loaded = {}
     for key, data in arrays.items():
         field = _field_of(obj, key)
         if field is None:
@@ -88,7 +141,11 @@ def restore(obj, arrays: dict[str, np.ndarray], numbers: dict, label: str) -> No
                 f"checkpoint: {label}.{key} has shape {data.shape}, this simulation's "
                 f"{_numpy_shape(field)}; the checkpoint was written with other parameters"
             )
-        field.from_numpy(data)
+        loaded[key] = field
+    return loaded
+
+
+def _restore_numbers(obj, numbers: dict, label: str) -> None:
     for name, value in numbers.items():
         now = getattr(obj, name, _MISSING)
         if now is _MISSING or not (
@@ -122,10 +179,9 @@ def state(sim, extra=None) -> dict[str, np.ndarray]:
     None, numpy arrays, and lists, tuples or string-keyed dicts of them) included."""
     out: dict[str, np.ndarray] = {"format": np.array(FORMAT)}
     sim.fluid.refresh_moments()  # rho and vel, computed on demand, made to match the populations
-    numbers = {}
-    for label, obj in parts(sim).items():
-        arrays, numbers[label] = capture(obj)
-        out.update({f"{label}/{k}": v for k, v in arrays.items()})
+    # all the parts' fields with one copier: a handful of copy kernels for the whole simulation
+    out.update(_copier(sim, _all_fields(sim)).to_numpy())
+    numbers = {label: _numbers(obj) for label, obj in parts(sim).items()}
     text = json.dumps({"numbers": numbers, "extra": _encode(extra, out)})
     out["meta"] = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
     return out
@@ -237,13 +293,23 @@ def load(path, sim):
             f"checkpoint {str(path)!r}: its parts {sorted(meta['numbers'])} differ from this "
             f"simulation's {sorted(named)}"
         )
+    own = {}
     for label, obj in named.items():
         prefix = f"{label}/"
         if not isinstance(meta["numbers"].get(label), dict):
             raise ValueError(f"checkpoint {str(path)!r}: no numbers of {label}")
-        own = {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
-        try:
-            restore(obj, own, meta["numbers"][label], label)
-        except (TypeError, RuntimeError) as err:  # e.g. an array of a kind no field takes
-            raise ValueError(f"checkpoint {str(path)!r}: {label}: {err}") from None
+        own[label] = {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
+        _checked_fields(obj, own[label], label)  # every array fits, before anything is loaded
+    fields = _all_fields(sim)
+    given = {k: v for k, v in arrays.items() if k in fields}
+    try:
+        if given.keys() == fields.keys():
+            _copier(sim, fields).from_numpy(given)
+            for label, obj in named.items():
+                _restore_numbers(obj, meta["numbers"][label], label)
+        else:  # a checkpoint of a part of the fields: each part on its own
+            for label, obj in named.items():
+                restore(obj, own[label], meta["numbers"][label], label)
+    except (TypeError, RuntimeError) as err:  # e.g. an array of a kind no field takes
+        raise ValueError(f"checkpoint {str(path)!r}: {err}") from None
     return meta["extra"]

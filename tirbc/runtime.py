@@ -60,6 +60,12 @@ class RuntimeInfo:
 
 _info: RuntimeInfo | None = None
 
+OFFLINE_CACHE_BYTES = 1 << 30
+"""Size the kernel cache may reach before Taichi removes its least recently used kernels. The
+cache is Taichi's offline cache, by default in ``~/.cache/taichi/ticache`` (the environment
+variable ``TI_OFFLINE_CACHE_FILE_PATH`` moves it); it survives between runs and is removed with
+``rm -rf ~/.cache/taichi/ticache``."""
+
 _TI_ARCH = {
     Arch.CPU: lambda: ti.cpu,
     Arch.CUDA: lambda: ti.cuda,
@@ -110,10 +116,19 @@ def init(
         debug=debug,
         offline_cache=offline_cache,
         log_level=ti.WARN,
+        # Taichi's control-flow-graph optimisation (store forwarding and dead-store removal
+        # across the kernel's control flow) took half of the coupled kernels' compile time and
+        # gained nothing at run time: the fluid step's speed at 1024^2 and 2048^2 was the same
+        # with it off, as was the coupled step's (docs/performance.md)
+        cfg_optimization=False,
+        # Taichi's default of 100 MB, cleaned least-recently-used first, is less than the test
+        # suite's kernels take: the suite then compiled kernels again that it had cached
+        offline_cache_max_size_of_files=OFFLINE_CACHE_BYTES,
     )
     if threads is not None:
         kwargs["cpu_max_num_threads"] = threads
     os.environ.setdefault("TI_ENABLE_TORCH", "0")
+    remember_source_positions()
     ti.init(**kwargs)
     running = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
     _info = RuntimeInfo(
@@ -123,6 +138,58 @@ def init(
         log.warning("asked for the %s backend, but Taichi runs on %s", arch.value, running)
     log.info("Taichi backend %s, precision %s", running, precision.value)
     return _info
+
+
+def remember_source_positions() -> bool:
+    """Make Taichi format each source position of a kernel once per process, not once per visit.
+
+    Taichi 1.7 turns the Python source of every kernel and ``ti.func`` into its IR each time a
+    kernel is prepared, cached on disk or not, and at every AST node it formats the node's
+    position (file, line and a caret line, wrapped with ``textwrap``) for error messages. A
+    ``ti.func`` called from several places is visited once per call, so the same text is made
+    many times: in the impact scene this was half of the time spent turning source into IR
+    (docs/performance.md). The messages are the same text as Taichi's own: the result is
+    remembered, keyed by everything the text is made from.
+
+    Returns whether the formatter was replaced (False on a Taichi without it: nothing changes).
+    """
+    try:
+        from taichi.lang.ast import ast_transformer_utils as utils
+
+        context = utils.ASTTransformerContext
+        original = context.get_pos_info
+    except (ImportError, AttributeError):
+        return False
+    if getattr(original, "remembers", False):
+        return True
+    memo: dict = {}
+
+    def get_pos_info(self, node):
+        try:
+            body = getattr(node, "body", None)
+            key = (
+                self.file,
+                self.lineno_offset,
+                self.indent,
+                len(self.src),
+                self.func.func.__name__,
+                type(node).__name__,
+                node.lineno,
+                node.col_offset,
+                node.end_lineno,
+                node.end_col_offset,
+                body[0].lineno if isinstance(body, list) and body else None,
+            )
+        except (AttributeError, TypeError):
+            return original(self, node)
+        text = memo.get(key)
+        if text is None:
+            text = memo[key] = original(self, node)
+        return text
+
+    get_pos_info.remembers = True
+    context.get_pos_info = get_pos_info
+    return True
 
 
 def info() -> RuntimeInfo:

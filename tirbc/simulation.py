@@ -31,7 +31,7 @@ import taichi as ti
 
 from tirbc import runtime
 from tirbc.coupling.config import CellForce, CouplingConfig
-from tirbc.coupling.membrane import MembraneBoundary
+from tirbc.coupling.membrane import FORCE_TO_SI, INV_DX, TO_SI, MembraneBoundary
 from tirbc.fluid.boundaries import Outlet, PressureOutlet, VelocityInlet
 from tirbc.fluid.diagnostics import run_checked
 from tirbc.fluid.solver import FluidSolver
@@ -167,6 +167,7 @@ class Simulation:
             cells.set_drag(relax)
             self.relaxation_drag_n_s_m = float(relax[membrane].max())
         self.boundary = MembraneBoundary(fluid, cells, units.dx_m, units.dt_s, coupling)
+        self.boundary.scales[FORCE_TO_SI] = self.force_scale
         self.boundary.update()
         errors = self.boundary.errors()
         if errors:
@@ -186,6 +187,11 @@ class Simulation:
         self.conserve_mass = closed if coupling.conserve_mass is None else coupling.conserve_mass
         self.mass_target = fluid.total_mass()
         self.mass_restored = 0.0
+        if self.conserve_mass:
+            # a restoration now adds exactly nothing (x + 0.0 is x) and compiles its kernels
+            # here rather than in the middle of the run
+            self.restore_mass()
+            self.mass_restored = 0.0
         self.steps = 0
 
     def attach_wall_forces(self, wall_forces) -> None:
@@ -205,9 +211,10 @@ class Simulation:
 
     # ------------------------------------------------------------------ stepping
     @ti.kernel
-    def _advance_cells(self, src: ti.template(), p: ti.i32, update: ti.i32):
-        """Steps 2-4, reading the fluid's new state in ``src``."""
+    def _advance_cells(self, s: ti.i32, p: ti.i32, update: ti.i32):
+        """Steps 2-4, reading the fluid's new state in its buffer ``s``."""
         cells, boundary = self.cells, self.boundary
+        src, _next = ti.static(self.fluid.buffers.pair(s))
         if ti.static(self.has_wall_forces):
             self.wall_forces.apply_func()
         ti.loop_config(serialize=boundary.serial)
@@ -219,12 +226,12 @@ class Simulation:
                 if g > 0.0:
                     if ti.static(self.momentum_exchange):
                         force = boundary.used_force(i)
-                        u += force * self.force_scale / g
+                        u += force * boundary.scales[FORCE_TO_SI] / g
                     else:
-                        point = cells.drag_point[i] * boundary.inv_dx
+                        point = cells.drag_point[i] * boundary.scales[INV_DX]
                         sampled, found = boundary.sample_velocity(src, point)
                         if found:
-                            u = sampled * boundary.velocity_to_si
+                            u = sampled * boundary.scales[TO_SI]
                 cells.fluid_velocity[i] = u
             boundary.take_forces(p0, p1)
             boundary.take_reference_density(c)
@@ -239,13 +246,13 @@ class Simulation:
         # Taichi's, about a microsecond each: the kernels and counters are fetched once per call
         fluid, boundary, cells = self.fluid, self.boundary, self.cells
         fluid_pass, cell_pass = boundary.fluid_step, self._advance_cells
-        buffers, count_step = fluid.f, cells.count_step
+        count_step = cells.count_step
         substeps, conserve_mass = self.coupling.cell_substeps, self.conserve_mass
         for _ in range(n):
             cur = fluid.cur
-            fluid_pass(buffers[cur], buffers[1 - cur])
+            fluid_pass(cur)
             boundary.update_count += 1
-            cell_pass(buffers[1 - cur], boundary.parity, boundary.update_count)
+            cell_pass(1 - cur, boundary.parity, boundary.update_count)
             fluid.swap()
             boundary.flip()
             for _ in range(substeps):
@@ -261,7 +268,7 @@ class Simulation:
         run reaches."""
         boundary = self.boundary
         boundary.update_count += 1
-        self._advance_cells(self.fluid.f[self.fluid.cur], boundary.parity, boundary.update_count)
+        self._advance_cells(self.fluid.cur, boundary.parity, boundary.update_count)
         boundary.flip()
 
     def run(self, steps: int, check_every: int = 100, callback=None) -> None:
@@ -295,8 +302,7 @@ class Simulation:
         if totals["nodes"]:
             # the cells' reference densities move with the fluid's, or the shift would push on
             # every membrane for one step
-            ref = self.boundary.ref_rho
-            ref.from_numpy(ref.to_numpy() + added / totals["nodes"])
+            self.boundary.shift_reference_density(added / totals["nodes"])
         self.mass_restored += added
         return added
 

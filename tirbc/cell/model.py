@@ -45,6 +45,7 @@ from tirbc.cell import observables, reference
 from tirbc.cell.network import Network, Placement, cell_network, flatten
 from tirbc.cell.params import CellParams, Dynamics, Integrator, StrainRate
 from tirbc.cell.stability import check_time_step
+from tirbc.fieldcopy import write_fields
 
 CG_RELATIVE_TOLERANCE = {"f64": 1e-12, "f32": 1e-6}
 """Stop the velocity solve when the preconditioned residual norm is this fraction of the right-hand
@@ -119,6 +120,9 @@ class CellModel:
         self.has_shape_terms = any(net.has_shape_terms for net in networks)
         self.time_s = 0.0
         self.steps = 0
+        self.stiffness_scale = (
+            1.0  # of every link's Ks, against the networks' (set_stiffness_scale)
+        )
 
         lay = flatten(networks)
         self.layout = lay
@@ -198,27 +202,23 @@ class CellModel:
         self.rest_angle = ti.field(real, shape=shape_size[0])
         self.area_k = ti.field(real, shape=shape_size[1])
         self.rest_area = ti.field(real, shape=shape_size[1])
+        # what only the set-up writes goes in with one kernel per element type
+        # (tirbc.fieldcopy); the fields written again later (positions, velocities, Ks, the
+        # drag and its preconditioner) with Taichi's own per-field copy, compiled here
+        real_np = self._np_real
+        once = [
+            (self.mass, lay.mass_kg.astype(real_np)),
+            (self.sample_offset, lay.sample_offset_m.astype(real_np)),
+            (self.rest_length, lay.rest_length_m.astype(real_np)),
+            (self.av, lay.av_n_s.astype(real_np)),
+        ]
         if self.has_shape_terms:
-            for field, values in (
-                (self.bend_k, lay.bending_stiffness_j),
-                (self.rest_angle, lay.rest_angle_rad),
-                (self.area_k, lay.area_stiffness_n_m3),
-                (self.rest_area, lay.rest_area_m2),
-            ):
-                field.from_numpy(values.astype(self._np_real))
-
-        for field, values in (
-            (self.position, lay.positions_m),
-            (self.velocity, lay.velocities_m_s),
-            (self.drag, lay.drag_n_s_m),
-            (self.mass, lay.mass_kg),
-            (self.sample_offset, lay.sample_offset_m),
-            (self.precond, diag),
-            (self.rest_length, lay.rest_length_m),
-            (self.ks, lay.ks_n),
-            (self.av, lay.av_n_s),
-        ):
-            field.from_numpy(values.astype(self._np_real))
+            once += [
+                (self.bend_k, lay.bending_stiffness_j.astype(real_np)),
+                (self.rest_angle, lay.rest_angle_rad.astype(real_np)),
+                (self.area_k, lay.area_stiffness_n_m3.astype(real_np)),
+                (self.rest_area, lay.rest_area_m2.astype(real_np)),
+            ]
         for field, values in (
             (self.is_membrane, lay.is_membrane),
             (self.cell_of, lay.cell_of),
@@ -229,7 +229,17 @@ class CellModel:
             (self.link_start, lay.link_start),
             (self.membrane_count, lay.membrane_count),
         ):
-            field.from_numpy(values.astype(np.int32))
+            once.append((field, values.astype(np.int32)))
+        write_fields(once)
+        for field, values in (
+            (self.position, lay.positions_m),
+            (self.velocity, lay.velocities_m_s),
+            (self.drag, lay.drag_n_s_m),
+            (self.precond, diag),
+            (self.ks, lay.ks_n),
+        ):
+            field.from_numpy(values.astype(real_np))
+        self.drag_n_s_m = lay.drag_n_s_m.astype(float)  # (n,) the drag now in ``drag`` [N s/m]
         self.record_strains()
         self.locate_drag_points()
 
@@ -506,6 +516,24 @@ class CellModel:
         self.dynamics = dynamics
         self.time_step[None] = dynamics.dt_s
 
+    def set_stiffness_scale(self, scale: float, check_stability: bool = True) -> None:
+        """Multiply every link's Ks by ``scale`` (> 0) against the Ks the model was built with,
+        from the next step on; Av, drag and the shape terms are left alone. Refused (ValueError,
+        nothing changed) when the cell time step would then be beyond the integrator's stability
+        limit at the drag the particles now have."""
+        scale = float(scale)
+        if not (np.isfinite(scale) and scale > 0):
+            raise ValueError(f"stiffness scale={scale!r}: must be a finite number > 0")
+        if check_stability:
+            drag = self.drag_n_s_m
+            scaled = [
+                replace(net, ks_n=net.ks_n * scale, drag_n_s_m=drag[s.particles])
+                for net, s in zip(self.networks, self.slices, strict=True)
+            ]
+            check_time_step(scaled, self.dynamics)
+        self.ks.from_numpy((self.layout.ks_n * scale).astype(self._np_real))
+        self.stiffness_scale = scale
+
     # --- state in and out (numpy, SI) ----------------------------------------------------------
     def positions(self) -> np.ndarray:
         """(n, 2) particle positions [m]."""
@@ -547,6 +575,7 @@ class CellModel:
             raise ValueError("drag_n_s_m: a particle would have neither drag nor a damped link")
         self.drag.from_numpy(drag.astype(self._np_real))
         self.precond.from_numpy(diag.astype(self._np_real))
+        self.drag_n_s_m = drag.copy()
 
     def set_fluid_velocity(self, velocities_m_s: np.ndarray) -> None:
         """Fluid velocity at each particle's drag point (n, 2) [m/s]; stays until changed."""

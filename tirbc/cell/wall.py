@@ -117,6 +117,7 @@ class WallForces:
         self.contact_force = ti.field(real, shape=())
         self.contact_k = ti.field(real, shape=())
         self.contact_range = ti.field(real, shape=())
+        self.wall_y = ti.field(real, shape=())  # wall_y_m, read by the kernels at run time
         drive = np.zeros((n, 2)) if drive_n is None else np.asarray(drive_n, dtype=float)
         if drive.shape != (n, 2) or not np.all(np.isfinite(drive)):
             raise ValueError(f"drive_n: must be a finite ({n}, 2) array, got shape {drive.shape}")
@@ -139,6 +140,7 @@ class WallForces:
         self.bond_broken_at.fill(-1)
         self.contact_range[None] = self.contact.range_m if self.contact is not None else 0.0
         self.contact_k[None] = self.contact.stiffness_n_m if self.contact is not None else 0.0
+        self.wall_y[None] = self.wall_y_m
 
     @ti.func
     def apply_func(self):
@@ -149,7 +151,7 @@ class WallForces:
             force = self.drive[i]
             if ti.static(self.has_contact):
                 if cells.is_membrane[i]:
-                    gap = cells.position[i][1] - self.wall_y_m
+                    gap = cells.position[i][1] - self.wall_y[None]
                     if gap < self.contact_range[None]:
                         push = self.contact_k[None] * (self.contact_range[None] - gap)
                         force[1] += push

@@ -35,6 +35,7 @@ from tirbc.coupling.geometry import (
     nearest_point,
     segment_hit,
 )
+from tirbc.fieldcopy import write_fields
 from tirbc.fluid.boundaries import Interpolation
 from tirbc.fluid.kernels import EX, EY, OP, WT, bouzidi_linear, bouzidi_quadratic, density, feq
 from tirbc.fluid.kernels import momentum as node_momentum
@@ -66,6 +67,8 @@ ERROR_TEXT = (
     "a membrane position is not finite or lies beyond 1e7 nodes (the cell model diverged)",
 )
 
+INV_DX, TO_LATTICE, TO_SI, FORCE_TO_SI = 0, 1, 2, 3
+"""Entries of ``MembraneBoundary.scales``."""
 BIN_NODES = 4
 """Side of the square bins [nodes] into which each cell's membrane segments are sorted, so that a
 link's crossing is sought among the few segments near it, not the whole membrane."""
@@ -177,21 +180,42 @@ class MembraneBoundary:
         self.error_count = ti.field(ti.i32, shape=len(ERROR_TEXT))
         self.error_where = ti.Vector.field(3, ti.i32, shape=len(ERROR_TEXT))  # cell, x, y
         self.tally = ti.field(ti.f64, shape=4)  # nodes covered, refilled; mass covered, refilled
-        self.dirs = ti.Vector.field(
-            2, ti.i32, shape=9
-        )  # the lattice velocities, for run-time loops
+        # the lattice's velocities, opposite directions and weights, for run-time loops over
+        # the directions
+        self.dirs = ti.Vector.field(2, ti.i32, shape=9)
+        self.opposite = ti.field(ti.i32, shape=9)
+        self.weight = ti.field(real, shape=9)
         # reference density of each cell's interior: the mean density at its membrane links,
         # summed during a fluid step and taken up by the next cell step
         self.ref_rho = ti.field(real, shape=cells_n)
         self.ref_sum = ti.field(ti.f64, shape=cells_n)
         self.ref_links = ti.field(ti.f64, shape=cells_n)
-        # written only now that every field is declared (one SNode tree, see FluidSolver)
-        self.start.from_numpy(lay.particle_start[:-1].astype(np.int32))
-        self.count.from_numpy(lay.membrane_count.astype(np.int32))
-        self.static_flag.from_numpy(fluid.raster.flag.astype(np.int32))
-        self.ids.fill(-1)
-        self.dirs.from_numpy(np.array([EX, EY], dtype=np.int32).T.copy())
-        self.ref_rho.fill(RHO0)
+        # the unit conversions the kernels use, read at run time (a new time step compiles
+        # nothing): 1/dx [1/m], dt/dx [s/m] (velocity to lattice), dx/dt [m/s] (back to SI),
+        # and the newtons of a lattice force on a membrane particle (set by the Simulation)
+        self.scales = ti.field(real, shape=4)
+        # written only now that every field is declared (one SNode tree, see FluidSolver), with
+        # one copy kernel per element type (tirbc.fieldcopy)
+        reals = runtime.numpy_real()
+        write_fields(
+            [
+                (self.start, lay.particle_start[:-1].astype(np.int32)),
+                (self.count, lay.membrane_count.astype(np.int32)),
+                (self.static_flag, fluid.raster.flag.astype(np.int32)),
+                (self.ids, np.full((2,) + shape, -1, dtype=np.int64)),
+                (self.dirs, np.array([EX, EY], dtype=np.int32).T.copy()),
+                (self.opposite, np.array(OP, dtype=np.int32)),
+                (self.weight, np.array(WT, dtype=reals)),
+                (self.ref_rho, np.full(cells_n, RHO0, dtype=reals)),
+                (
+                    self.scales,
+                    np.array(
+                        [self.inv_dx, self.velocity_to_lattice, self.velocity_to_si, 0.0],
+                        dtype=reals,
+                    ),
+                ),
+            ]
+        )
         self.first = True
 
     @property
@@ -239,13 +263,20 @@ class MembraneBoundary:
     def update(self) -> None:
         """Classify the nodes for the cells' current positions (and refill uncovered nodes)."""
         self.update_count += 1
-        self._update(self.fluid.f[self.fluid.cur], self.parity, self.update_count, self.first)
+        self._update(self.fluid.cur, self.parity, self.update_count, self.first)
         self.flip()
         self.first = False
 
     def flip(self) -> None:
         """After an update: this update's marks become the old ones."""
         self.parity = 1 - self.parity
+
+    @ti.kernel
+    def shift_reference_density(self, delta: ti.f64):
+        """Add ``delta`` to every cell's interior reference density (with the fluid's, when
+        mass is restored)."""
+        for c in range(self.n_cells):
+            self.ref_rho[c] = self.ref_rho[c] + ti.cast(delta, self.ref_rho.dtype)
 
     # ----------------------------------------------------------------- helpers
     @ti.func
@@ -385,8 +416,8 @@ class MembraneBoundary:
         fastest = 0.0
         lost = False
         for i in range(cells.particle_start[c], cells.particle_start[c + 1]):
-            q = cells.position[i] * self.inv_dx
-            v = cells.velocity[i] * self.velocity_to_lattice
+            q = cells.position[i] * self.scales[INV_DX]
+            v = cells.velocity[i] * self.scales[TO_LATTICE]
             self.poly[i] = q
             self.poly_vel[i] = v
             if cells.is_membrane[i]:
@@ -580,8 +611,8 @@ class MembraneBoundary:
     def _cover(self, src: ti.template(), c, x, y):
         """Node (x, y) has just been covered by cell c: its momentum passes to the membrane."""
         gx, gy = self._image(c, x, y)
-        k, t, _, _ = nearest_point(gx, gy, self.poly, self.start[c], self.count[c])
-        a, b, _ = self._segment_point(c, k, t)
+        k, t, _nx, _ny = nearest_point(gx, gy, self.poly, self.start[c], self.count[c])
+        a, b, _uw = self._segment_point(c, k, t)
         f = src[x, y]
         self._give(self.transfer_force, a, b, t, node_momentum(f))
         self.tally[0] += 1.0
@@ -605,7 +636,7 @@ class MembraneBoundary:
                 gx, gy = self._image(c, x, y)
                 q, k, t = self._crossing(c, gx, gy, -e[0], -e[1])
                 if k == NO_SEGMENT:
-                    k, t, _, _ = nearest_point(
+                    k, t, _nx, _ny = nearest_point(
                         gx - 0.5 * e[0], gy - 0.5 * e[1], self.poly, self.start[c], self.count[c]
                     )
                 a, b, uw = self._segment_point(c, k, t)
@@ -677,7 +708,8 @@ class MembraneBoundary:
         self._mark(src, p, u, first)
 
     @ti.kernel
-    def _update(self, src: ti.template(), p: ti.i32, u: ti.i32, first: ti.template()):
+    def _update(self, s: ti.i32, p: ti.i32, u: ti.i32, first: ti.template()):
+        src, _next = ti.static(self.fluid.buffers.pair(s))
         for c in range(self.n_cells):
             self.prepare_cell(c, p, u, first)
         self.classify(src, p, u, first)
@@ -686,29 +718,37 @@ class MembraneBoundary:
     @ti.func
     def _moving_node(self, src: ti.template(), dst: ti.template(), x, y):
         """Stream and collide a node next to a membrane: membrane links by interpolated
-        bounce-back, the node's fixed links (if any) by their own rule, the rest by pulling."""
+        bounce-back, the node's fixed links (if any) by their own rule, the rest by pulling.
+        The membrane links are a run-time loop over the directions: unrolled, with the
+        interpolation inlined eight times, they were two thirds of the fluid pass's compile
+        time (4 of 6.4 s), for the few nodes along the membranes."""
         fluid = self.fluid
         r = self.row_of[x, y]
         fixed = fluid.b_index[x, y]
-        f = ti.Vector([0.0] * 9)
-        f[0] = src[x, y][0]
-        for d in ti.static(range(1, 9)):
+        f = src[x, y]
+        for d in range(1, 9):
+            e = self.dirs[d]
             code = self.row_code[r, d]
-            sx, sy = fluid._wrap(x - EX[d], y - EY[d])
-            f[d] = src[sx, sy][d]
             if code != NOT_A_CELL_LINK:
-                f[d] = self._membrane_link(src, r, x, y, d, code)
-            elif ti.static(fluid.n_boundary > 0):
-                if fixed >= 0:
-                    f[d] = fluid._incoming(src, fixed, x, y, d)
+                f[d] = self._membrane_link(src, r, x, y, d, e, code)
+            else:
+                sx, sy = fluid._wrap(x - e[0], y - e[1])
+                f[d] = src[sx, sy][d]
+        if ti.static(fluid.n_boundary > 0):
+            if fixed >= 0:
+                for d in ti.static(range(1, 9)):
+                    if self.row_code[r, d] == NOT_A_CELL_LINK:
+                        f[d] = fluid._incoming(src, fixed, x, y, d)
         fluid._collide_store(dst, x, y, f)
 
     @ti.kernel
-    def fluid_step(self, src: ti.template(), dst: ti.template()):
-        """One lattice step with the membranes as moving boundaries: the bulk rows, the
-        moving-boundary nodes (by their link-list rows), the fixed boundary nodes the cells left
-        alone and the prescribed nodes."""
+    def fluid_step(self, s: ti.i32):
+        """One lattice step, from buffer ``s`` of the fluid's populations to the other, with the
+        membranes as moving boundaries: the bulk rows, the moving-boundary nodes (by their
+        link-list rows), the fixed boundary nodes the cells left alone and the prescribed
+        nodes."""
         fluid = self.fluid
+        src, dst = ti.static(fluid.buffers.pair(s))
         fluid._clear_owner_forces()
         fluid._bulk_rows(src, dst)
         ti.loop_config(serialize=self.serial)
@@ -722,20 +762,24 @@ class MembraneBoundary:
             fluid._prescribed_nodes(src, dst)
 
     @ti.func
-    def _membrane_link(self, src: ti.template(), r, x, y, d: ti.template(), code):
-        o = ti.static(OP[d])
+    def _membrane_link(self, src: ti.template(), r, x, y, d, e, code):
+        """Population d (a run-time index; ``e`` its lattice velocity) arriving at node (x, y)
+        across the membrane, by link-list row r, and the momentum it gives the membrane."""
+        o = self.opposite[d]
+        w = self.weight[d]
+        ex, ey = ti.cast(e[0], src.dtype), ti.cast(e[1], src.dtype)
         here = src[x, y]
         uw = self.row_uw[r, d]
         q = self.row_q[r, d]
-        wall = 6.0 * WT[d] * RHO0 * (EX[d] * uw[0] + EY[d] * uw[1])
+        wall = 6.0 * w * RHO0 * (ex * uw[0] + ey * uw[1])
         value = here[o] + wall
         if ti.static(not self.halfway):
             if code != BOUNCE:
-                x1, y1 = self.fluid._wrap(x + EX[d], y + EY[d])
+                x1, y1 = self.fluid._wrap(x + e[0], y + e[1])
                 behind = src[x1, y1]
                 if ti.static(self.quadratic):
                     if code == QUADRATIC:
-                        x2, y2 = self.fluid._wrap(x + 2 * EX[d], y + 2 * EY[d])
+                        x2, y2 = self.fluid._wrap(x + 2 * e[0], y + 2 * e[1])
                         value = bouzidi_quadratic(
                             q, here[o], behind[o], src[x2, y2][o], here[d], behind[d], wall
                         )
@@ -753,9 +797,9 @@ class MembraneBoundary:
         rho_here = here.sum()
         ti.atomic_add(self.ref_sum[c], ti.cast(rho_here, ti.f64))
         ti.atomic_add(self.ref_links[c], 1.0)
-        rest = WT[d] * self.ref_rho[c]
-        fx = (-EX[d] - uw[0]) * (here[o] - rest) - (EX[d] - uw[0]) * (value - rest)
-        fy = (-EY[d] - uw[1]) * (here[o] - rest) - (EY[d] - uw[1]) * (value - rest)
+        rest = w * self.ref_rho[c]
+        fx = (-ex - uw[0]) * (here[o] - rest) - (ex - uw[0]) * (value - rest)
+        fy = (-ey - uw[1]) * (here[o] - rest) - (ey - uw[1]) * (value - rest)
         self._give(self.link_force, ends[0], ends[1], self.row_t[r, d], ti.Vector([fx, fy]))
         return value
 

@@ -1,7 +1,8 @@
 """D2Q9 BGK fluid solver: fields, the fused stream-collide step and a plain reference step.
 
 State: two population buffers of shape (nx, ny) x 9 (ping-pong), each holding *post-collision*
-populations. A step pulls f_i(x) = f*_i(x - e_i) from the current buffer (or, for links that cross a
+populations; both are one field of shape (2, nx, ny) (:mod:`tirbc.fluid.buffers`), so that a
+kernel takes the buffer it reads as a run-time index and compiles once, not once per order. A step pulls f_i(x) = f*_i(x - e_i) from the current buffer (or, for links that cross a
 wall, applies the link's rule to values of the current buffer), collides with Guo forcing, and
 writes the next buffer; then the prescribed inlet/outlet nodes are set from their inward neighbour.
 Because every rule reads only the current buffer and writes only the next, the order in which nodes
@@ -22,11 +23,15 @@ Forces and torques on each obstacle (and on each domain side) come from momentum
 links, in the Galilean-invariant form of Wen et al. (2014).
 """
 
+import dataclasses
+
 import numpy as np
 import taichi as ti
 
 from tirbc import runtime
+from tirbc.fieldcopy import write_fields
 from tirbc.fluid.boundaries import Side
+from tirbc.fluid.buffers import Populations
 from tirbc.fluid.config import FluidConfig
 from tirbc.fluid.diagnostics import DivergenceError, run_checked
 from tirbc.fluid.kernels import (
@@ -78,8 +83,11 @@ class FluidSolver:
         config: the :class:`~tirbc.fluid.config.FluidConfig`; checked when it was built.
 
     Attributes:
-        f: the two population buffers, ``ti.Vector.field(9)`` of shape (nx, ny), stored as a
-            structure of arrays with x fastest.
+        f: both population buffers, ``ti.Vector.field(9)`` of shape (2, nx, ny) (``f[cur]`` is
+            the current one), stored as a structure of arrays with x fastest.
+        cur: the index (0 or 1) of the current buffer.
+        relaxation: omega = 1/tau, a 0-d field read by the kernels at run time
+            (:meth:`set_tau`).
         rho: density, shape (nx, ny), as of step ``moments_time`` (:meth:`density` and
             :meth:`refresh_moments` bring it up to date).
         vel: velocity, ``ti.Vector.field(2)`` of shape (nx, ny), likewise.
@@ -99,7 +107,6 @@ class FluidSolver:
             )
         self.config = config
         self.nx, self.ny = config.nx, config.ny
-        self.omega = 1.0 / config.tau
         self.serial = runtime.serial_below(self.nx * self.ny)
         self.row_loops = not runtime.info().is_gpu  # GPUs want a thread per node, not per row
         self.raster = rasterize(config)
@@ -115,7 +122,9 @@ class FluidSolver:
         # structure of arrays, x fastest: the bulk loop's inner x loop then reads and writes
         # nine contiguous rows, which LLVM turns into SIMD code (docs/performance.md)
         soa = {"order": "ji", "layout": ti.Layout.SOA}
-        self.f = [ti.Vector.field(9, real, shape=shape, **soa) for _ in range(2)]
+        self.buffers = Populations(self.nx, self.ny, real)
+        self.f = self.buffers.field
+        self.relaxation = ti.field(real, shape=())
         self.rho = ti.field(real, shape=shape, order="ji")
         self.vel = ti.Vector.field(2, real, shape=shape, **soa)
         self.flag = ti.field(ti.i32, shape=shape, order="ji")
@@ -151,29 +160,36 @@ class FluidSolver:
         self._sums = ti.field(ti.f64, shape=5)  # mass, momentum x, y, max |u|^2, nodes
 
         reals = runtime.numpy_real()
-        self.flag.from_numpy(r.flag.astype(np.int32))
+        self.relaxation[None] = 1.0 / config.tau
         self.body_force[None] = config.body_force
+        self.inlet_scale[None] = 1.0
+        # the raster, written once: one copy kernel per element type (tirbc.fieldcopy)
         index = np.full(shape, -1, dtype=np.int32)
+        once = [(self.flag, r.flag.astype(np.int32))]
         if r.n_boundary:
             index[r.b_xy[:, 0], r.b_xy[:, 1]] = np.arange(r.n_boundary, dtype=np.int32)
-            self.b_xy.from_numpy(r.b_xy.astype(np.int32))
-            self.b_code.from_numpy(r.b_code.astype(np.int32))
-            self.b_q.from_numpy(r.b_q.astype(reals))
-            self.b_uw.from_numpy(r.b_uw.astype(reals))
-            self.b_owner.from_numpy(r.b_owner.astype(np.int32))
-        self.b_index.from_numpy(index)
+            once += [
+                (self.b_xy, r.b_xy.astype(np.int32)),
+                (self.b_code, r.b_code.astype(np.int32)),
+                (self.b_q, r.b_q.astype(reals)),
+                (self.b_uw, r.b_uw.astype(reals)),
+                (self.b_owner, r.b_owner.astype(np.int32)),
+            ]
+        once.append((self.b_index, index))
         if r.n_prescribed:
-            self.p_xy.from_numpy(r.p_xy.astype(np.int32))
-            self.p_nb.from_numpy(r.p_nb.astype(np.int32))
-            self.p_normal.from_numpy(r.p_normal.astype(np.int32))
-            self.p_kind.from_numpy(r.p_kind.astype(np.int32))
-            self.p_u.from_numpy(r.p_u.astype(reals))
-            self.p_rho.from_numpy(r.p_rho.astype(reals))
-        self.inlet_scale[None] = 1.0
+            once += [
+                (self.p_xy, r.p_xy.astype(np.int32)),
+                (self.p_nb, r.p_nb.astype(np.int32)),
+                (self.p_normal, r.p_normal.astype(np.int32)),
+                (self.p_kind, r.p_kind.astype(np.int32)),
+                (self.p_u, r.p_u.astype(reals)),
+                (self.p_rho, r.p_rho.astype(reals)),
+            ]
         refs = np.zeros((self.n_owners, 2))
         for k, obstacle in enumerate(config.obstacles()):
             refs[k] = obstacle.shape.reference_point()
-        self.owner_ref.from_numpy(refs.astype(reals))
+        once.append((self.owner_ref, refs.astype(reals)))
+        write_fields(once)
         self.cur = 0
         self.time = 0
         self.moments_time = 0  # the step at which rho and vel were last brought up to date
@@ -213,12 +229,14 @@ class FluidSolver:
         f = np.asarray(f)
         if f.shape != (self.nx, self.ny, 9):
             raise ValueError(f"f of shape {f.shape}: expected {(self.nx, self.ny, 9)}")
-        self.f[self.cur].from_numpy(f.astype(runtime.numpy_real()))
+        both = self.f.to_numpy()
+        both[self.cur] = f
+        self.f.from_numpy(both)
         self.refresh_moments(force=True)
 
     def populations(self) -> np.ndarray:
         """Current (post-collision) populations, shape (nx, ny, 9)."""
-        return self.f[self.cur].to_numpy()
+        return self.f.to_numpy()[self.cur]
 
     def density(self) -> np.ndarray:
         """Density, shape (nx, ny)."""
@@ -235,7 +253,7 @@ class FluidSolver:
         """Bring ``rho`` and ``vel`` up to date with the current populations (if a step ran since
         they were last computed, or ``force``)."""
         if force or self.moments_time != self.time:
-            self._moments(self.f[self.cur])
+            self._moments(self.cur)
             self.moments_time = self.time
 
     def solid_mask(self) -> np.ndarray:
@@ -244,6 +262,13 @@ class FluidSolver:
     def set_inlet_scale(self, scale: float) -> None:
         """Multiply every inlet velocity by ``scale`` from the next step on (flow ramps)."""
         self.inlet_scale[None] = float(scale)
+
+    def set_tau(self, tau: float) -> None:
+        """Change the relaxation time tau (lattice units, > 1/2) from the next step on; the
+        kernels read omega = 1/tau at run time, so nothing compiles again. The config is checked
+        again at the new tau (its Mach and stability limits)."""
+        self.config = dataclasses.replace(self.config, tau=float(tau))
+        self.relaxation[None] = 1.0 / self.config.tau
 
     def set_body_force(self, fx: float, fy: float) -> None:
         if not self.with_force:
@@ -257,13 +282,9 @@ class FluidSolver:
     def step(self, n: int = 1) -> None:
         """Advance ``n`` steps with the fused stream-collide path."""
         for _ in range(n):
-            self._fused_step(self.f[self.cur], self.f[1 - self.cur])
+            self._fused_step(self.cur)
             self.cur = 1 - self.cur
             self.time += 1
-
-    def buffers(self):
-        """(current, next) population buffers of the coming step."""
-        return self.f[self.cur], self.f[1 - self.cur]
 
     def swap(self) -> None:
         """Make the next buffer current and count the step (after a step run stage by stage)."""
@@ -273,13 +294,12 @@ class FluidSolver:
     def step_reference(self, n: int = 1) -> None:
         """Advance ``n`` steps with separate stream, boundary, collide and prescribed stages."""
         for _ in range(n):
-            src, dst = self.f[self.cur], self.f[1 - self.cur]
-            self._stream(src, dst)
+            self._stream(self.cur)
             if self.n_boundary:
-                self._boundary_rules(src, dst)
-            self._collide(dst)
+                self._boundary_rules(self.cur)
+            self._collide(self.cur)
             if self.n_prescribed:
-                self._apply_prescribed(src, dst)
+                self._apply_prescribed(self.cur)
             self.cur = 1 - self.cur
             self.time += 1
 
@@ -299,11 +319,11 @@ class FluidSolver:
         """Raise :class:`DivergenceError` naming the step, node and reason if the state is broken:
         a NaN or infinite population, a density <= 0, or (with ``config.check_stability``) a
         speed beyond the BGK linear stability bound at tau (:mod:`tirbc.fluid.stability`)."""
-        self._check(self.f[self.cur])
+        self._check(self.cur)
         count, first = self._health.to_numpy()
         if count:
             x, y = divmod(int(first), self.ny)
-            f = self.f[self.cur][x, y].to_numpy()
+            f = self.f[self.cur, x, y].to_numpy()
             finite = np.all(np.isfinite(f))
             what = "density is <= 0" if finite else "a population is NaN or infinite"
             raise DivergenceError(
@@ -333,7 +353,7 @@ class FluidSolver:
 
     def totals(self) -> dict:
         """Mass sum(f), momentum sum(rho u) and max Mach over non-solid nodes (float64 sums)."""
-        self._reduce(self.f[self.cur])
+        self._reduce(self.cur)
         mass, mx, my, umax2, nodes = self._sums.to_numpy()
         return {
             "mass": mass,
@@ -398,7 +418,7 @@ class FluidSolver:
     @ti.func
     def _collide_store(self, dst: ti.template(), x, y, f):
         fx, fy = self._node_force(x, y)
-        out, _, _, _ = bgk_guo(f, fx, fy, self.omega, self.with_force)
+        out, _, _, _ = bgk_guo(f, fx, fy, self.relaxation[None], self.with_force)
         dst[x, y] = out
 
     @ti.func
@@ -470,16 +490,33 @@ class FluidSolver:
         return value
 
     @ti.func
-    def _bulk_node(self, src: ti.template(), dst: ti.template(), x, y, xm, xp, ym, yp, g):
+    def _bulk_node(self, src: ti.template(), dst: ti.template(), x, y, xm, xp, ym, yp, g, omega):
         """Pull, collide and store fluid node (x, y), whose neighbours' columns are xm, xp and
-        rows ym, yp (wrapped by the caller); g is the body force, read once by the caller: a
-        field read inside the row loop, which the stores might alias, keeps it scalar."""
+        rows ym, yp (wrapped by the caller); g is the body force and omega the relaxation rate,
+        read once by the caller: a field read inside the row loop, which the stores might alias,
+        keeps it scalar."""
         f = ti.Vector([0.0] * 9)
         for i in ti.static(range(9)):
             f[i] = pulled(src, i, x, y, xm, xp, ym, yp)
         fx, fy = self._node_force_with(g, x, y)
-        out, _, _, _ = bgk_guo(f, fx, fy, self.omega, self.with_force)
+        out, _, _, _ = bgk_guo(f, fx, fy, omega, self.with_force)
         dst[x, y] = out
+
+    @ti.func
+    def _bulk_blend(self, src: ti.template(), dst: ti.template(), x, y, xm, xp, ym, yp, g, omega):
+        """:meth:`_bulk_node` for a lattice with other nodes than FLUID ones, without a branch:
+        every node of the row is computed and a node that is not FLUID keeps what ``dst`` holds.
+        Both buffers are one field, so LLVM cannot tell that the stores to ``dst`` miss the loads
+        from ``src``, and a store under a branch kept the row loop scalar. A step of the channel's
+        80 x 24 lattice (f32, one thread): 57 µs with two fields and the branch, 108 µs with one
+        field and the branch, 65 µs with one field and this (docs/performance.md)."""
+        f = ti.Vector([0.0] * 9)
+        for i in ti.static(range(9)):
+            f[i] = pulled(src, i, x, y, xm, xp, ym, yp)
+        fx, fy = self._node_force_with(g, x, y)
+        out, _, _, _ = bgk_guo(f, fx, fy, omega, self.with_force)
+        keep = dst[x, y]
+        dst[x, y] = ti.select(self.flag[x, y] == FLUID, out, keep)
 
     @ti.func
     def _is_fluid(self, x, y):
@@ -500,23 +537,29 @@ class FluidSolver:
                 ym = (y + ny - 1) % ny
                 yp = (y + 1) % ny
                 g = self._body_force()
+                omega = self.relaxation[None]
                 if self._is_fluid(0, y):
-                    self._bulk_node(src, dst, 0, y, nx - 1, 1 % nx, ym, yp, g)
+                    self._bulk_node(src, dst, 0, y, nx - 1, 1 % nx, ym, yp, g, omega)
                 for x in range(1, nx - 1):
-                    if self._is_fluid(x, y):
-                        self._bulk_node(src, dst, x, y, x - 1, x + 1, ym, yp, g)
+                    if ti.static(self.all_fluid):
+                        self._bulk_node(src, dst, x, y, x - 1, x + 1, ym, yp, g, omega)
+                    else:
+                        self._bulk_blend(src, dst, x, y, x - 1, x + 1, ym, yp, g, omega)
                 if ti.static(nx > 1):
                     if self._is_fluid(nx - 1, y):
-                        self._bulk_node(src, dst, nx - 1, y, nx - 2, 0, ym, yp, g)
+                        self._bulk_node(src, dst, nx - 1, y, nx - 2, 0, ym, yp, g, omega)
         else:
             for x, y in ti.ndrange(nx, ny):
                 if self._is_fluid(x, y):
                     xm, xp = (x + nx - 1) % nx, (x + 1) % nx
                     ym, yp = (y + ny - 1) % ny, (y + 1) % ny
-                    self._bulk_node(src, dst, x, y, xm, xp, ym, yp, self._body_force())
+                    self._bulk_node(
+                        src, dst, x, y, xm, xp, ym, yp, self._body_force(), self.relaxation[None]
+                    )
 
     @ti.kernel
-    def _fused_step(self, src: ti.template(), dst: ti.template()):
+    def _fused_step(self, s: ti.i32):
+        src, dst = ti.static(self.buffers.pair(s))
         self._clear_owner_forces()
         self._bulk_rows(src, dst)
         if ti.static(self.n_boundary > 0):
@@ -540,8 +583,9 @@ class FluidSolver:
             self._collide_store(dst, x, y, f)
 
     @ti.kernel
-    def _stream(self, src: ti.template(), dst: ti.template()):
+    def _stream(self, s: ti.i32):
         """Plain periodic pull, f_i(x) = f*_i(x - e_i), at every fluid and boundary node."""
+        src, dst = ti.static(self.buffers.pair(s))
         self._clear_owner_forces()
         for x, y in self.flag:
             if self.flag[x, y] == FLUID or self.flag[x, y] == BOUNDARY:
@@ -550,7 +594,8 @@ class FluidSolver:
                     dst[x, y][i] = src[sx, sy][i]
 
     @ti.kernel
-    def _boundary_rules(self, src: ti.template(), dst: ti.template()):
+    def _boundary_rules(self, s: ti.i32):
+        src, dst = ti.static(self.buffers.pair(s))
         for k in range(self.n_boundary):
             x, y = self.b_xy[k][0], self.b_xy[k][1]
             for i in ti.static(range(9)):
@@ -558,13 +603,15 @@ class FluidSolver:
                     dst[x, y][i] = self._incoming(src, k, x, y, i)
 
     @ti.kernel
-    def _collide(self, dst: ti.template()):
+    def _collide(self, s: ti.i32):
+        _src, dst = ti.static(self.buffers.pair(s))
         for x, y in self.flag:
             if self.flag[x, y] == FLUID or self.flag[x, y] == BOUNDARY:
                 self._collide_store(dst, x, y, dst[x, y])
 
     @ti.kernel
-    def _apply_prescribed(self, src: ti.template(), dst: ti.template()):
+    def _apply_prescribed(self, s: ti.i32):
+        src, dst = ti.static(self.buffers.pair(s))
         self._prescribed_nodes(src, dst)
 
     @ti.func
@@ -596,11 +643,12 @@ class FluidSolver:
     def _init_equilibrium(self):
         for x, y in self.rho:
             e = feq(self.rho[x, y], self.vel[x, y][0], self.vel[x, y][1])
-            self.f[0][x, y] = e
-            self.f[1][x, y] = e
+            self.f[0, x, y] = e
+            self.f[1, x, y] = e
 
     @ti.kernel
-    def _moments(self, src: ti.template()):
+    def _moments(self, s: ti.i32):
+        src, _next = ti.static(self.buffers.pair(s))
         for x, y in self.flag:
             if self.flag[x, y] != SOLID:
                 rho, ux, uy = self.node_moments(src, x, y)
@@ -611,7 +659,8 @@ class FluidSolver:
                 self.vel[x, y] = ti.Vector([0.0, 0.0])
 
     @ti.kernel
-    def _check(self, src: ti.template()):
+    def _check(self, s: ti.i32):
+        src, _next = ti.static(self.buffers.pair(s))
         self._health[0] = 0
         self._health[1] = self.nx * self.ny
         self._health_speed2[None] = 0.0
@@ -637,7 +686,8 @@ class FluidSolver:
         return sums
 
     @ti.kernel
-    def _reduce(self, src: ti.template()):
+    def _reduce(self, s: ti.i32):
+        src, _next = ti.static(self.buffers.pair(s))
         for j in range(5):
             self._sums[j] = 0.0
         if ti.static(self.row_loops):
@@ -663,7 +713,8 @@ class FluidSolver:
                 ti.atomic_max(self._sums[3], n[3])
 
     @ti.kernel
-    def _shift_density(self, src: ti.template(), delta: ti.f64):
+    def _shift_density(self, s: ti.i32, delta: ti.f64):
+        src, _next = ti.static(self.buffers.pair(s))
         # plain stores, not `+=`: each node is its own, and Taichi makes `+=` on another field
         # than the one looped over an atomic add
         shift = ti.Vector([WT[i] * delta for i in range(9)], dt=src.dtype)  # rounded as before
@@ -678,7 +729,7 @@ class FluidSolver:
         if nodes is None:
             nodes = self.totals()["nodes"]
         if nodes:
-            self._shift_density(self.f[self.cur], float(mass) / nodes)
+            self._shift_density(self.cur, float(mass) / nodes)
 
 
 __all__ = ["FluidSolver", "DivergenceError"]

@@ -296,6 +296,20 @@ def _plain(value) -> bool:
     return False
 
 
+MAX_DRIVE_SCALE = 10.0
+"""The largest drive scale accepted. A run is checked for its Mach number and stability at the
+drive its parameters give; a larger drive is caught, if it breaks them, by the checks during the
+run (a stop with a message, as any divergence)."""
+
+
+def checked_drive_scale(scale: float) -> float:
+    """``scale`` as a float in [0, MAX_DRIVE_SCALE], else ValueError naming it."""
+    scale = float(scale)
+    if not (np.isfinite(scale) and 0.0 <= scale <= MAX_DRIVE_SCALE):
+        raise ValueError(f"drive scale={scale!r}: must lie in [0, {MAX_DRIVE_SCALE:g}]")
+    return scale
+
+
 class Scene:
     """One runnable scene. Subclasses set the class attributes and fill, in ``__init__``:
     ``sim``, ``view`` (a :class:`~tirbc.scenes.render.Scene2D`), ``derived`` (dict for
@@ -386,6 +400,15 @@ class Scene:
 
     def summary(self, log) -> dict:
         return {}
+
+    drive_scale = 1.0
+    """The scene's drive (flow or force) over the one its parameters give; see set_drive_scale."""
+
+    def set_drive_scale(self, scale: float) -> None:
+        """Multiply the scene's drive by ``scale`` (>= 0) against the one its parameters give,
+        from the next step on (the live window's control; runs at run time, compiles nothing).
+        Each scene says what its drive is."""
+        raise NotImplementedError(f"{type(self).__name__} has no drive to scale")
 
     def checkpoint_state(self) -> dict:
         """The scene's own state for a checkpoint: every attribute holding plain data (numbers,

@@ -51,6 +51,7 @@ from tirbc.scenes.base import (
     cell_dynamics,
     cell_params,
     cell_summary,
+    checked_drive_scale,
     coupling_config,
     flow_scaling,
     lattice_summary,
@@ -141,6 +142,8 @@ class Channel(Scene):
         nu = nu_from_tau(v["tau"])
         mean_lu = units.velocity_to_lattice(speed)
         g = poiseuille_body_force(nu, mean_lu, ny)
+        self.drive_scale = 1.0
+        self.body_force_lu = g
         fluid = walled_channel(v, nx, ny, body_force=(g, 0.0))
         u = np.zeros((nx, ny, 2))
         y = np.arange(ny) + 0.5
@@ -173,6 +176,13 @@ class Channel(Scene):
             "force_scale_n_per_paper": params.paper_units.newton_per_paper_force
             * flow.similarity.factor,
         }
+
+    def set_drive_scale(self, scale: float) -> None:
+        """The channel's drive is its body force (the pressure gradient), which sets the mean
+        velocity of the flow without the cell: scaled, the flow's speed follows it."""
+        scale = checked_drive_scale(scale)
+        self.drive_scale = scale
+        self.sim.fluid.set_body_force(self.body_force_lu * scale, 0.0)
 
     def sample(self) -> dict:
         sim = self.sim

@@ -60,6 +60,7 @@ from tirbc.scenes.base import (
     cell_dynamics,
     cell_params,
     cell_summary,
+    checked_drive_scale,
     coupling_config,
     flow_scaling,
     lattice_summary,
@@ -182,6 +183,7 @@ class Detachment(Scene):
         dx, dt = units.dx_m, units.dt_s
         params = cell_params(v, flow)
         nx, ny = plan.nx, plan.ny
+        self.drive_scale = 1.0
         self.nu_lu = nu_from_tau(v["tau"])
         self.ny = ny
         fluid = walled_channel(v, nx, ny, body_force=(1e-30, 0.0))  # ramped before each chunk
@@ -268,8 +270,17 @@ class Detachment(Scene):
                 # free now: keep the membrane half a node off the wall, as in the impact scene
                 self.detached_at_s = self.sim.time_s
                 self.wall.set_contact_range(0.5 * self.units.dx_m)
-        mean_lu = self.units.velocity_to_lattice(self.mean_velocity())
+        self._drive()
+
+    def _drive(self) -> None:
+        mean_lu = self.units.velocity_to_lattice(self.mean_velocity()) * self.drive_scale
         self.sim.fluid.set_body_force(poiseuille_body_force(self.nu_lu, mean_lu, self.ny), 0.0)
+
+    def set_drive_scale(self, scale: float) -> None:
+        """The detachment's drive is the body force of its ramped mean velocity; the scale
+        multiplies the ramp's velocity at every step from now on."""
+        self.drive_scale = checked_drive_scale(scale)
+        self._drive()
 
     def bond_tensions_pn(self) -> np.ndarray:
         """(n_bonds,) tension of each bond at the last step, upstream first [pN, physical]."""

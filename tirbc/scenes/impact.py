@@ -60,6 +60,7 @@ from tirbc.scenes.base import (
     cell_dynamics,
     cell_params,
     cell_summary,
+    checked_drive_scale,
     coupling_config,
     flow_scaling,
     lattice_summary,
@@ -172,6 +173,8 @@ class Impact(Scene):
 
     def __init__(self, v):
         self.values = v
+        self.drive_scale = 1.0
+        self.release_drive_n = None  # (n, 2) drive per particle from the release on [N]
         speed = v["speed_um_s"] * UM
         plan = self.plan(v)
         flow = plan.flow
@@ -226,6 +229,16 @@ class Impact(Scene):
     def next_event_step(self):
         return self.launch_steps - self.average_steps if self.released_at is None else None
 
+    def set_drive_scale(self, scale: float) -> None:
+        """The impact's drive is the force on each particle that keeps the free cell at the
+        launch speed (minus the launch's mean hydrodynamic force); scaled from the release on (a
+        scale set during the launch takes effect at the release). The contact stiffness stays
+        the one set at the release."""
+        scale = checked_drive_scale(scale)
+        self.drive_scale = scale
+        if self.release_drive_n is not None:
+            self.wall.set_drive(np.asarray(self.release_drive_n) * scale)
+
     def before_chunk(self):
         sim = self.sim
         if self.released_at is None and sim.steps >= self.launch_steps - self.average_steps:
@@ -250,7 +263,8 @@ class Impact(Scene):
         membrane = cells.layout.is_membrane.astype(bool)
         gamma = float(cells.drag.to_numpy()[membrane].min())  # the coupling's drag, as set
         k = min(k, gamma / (CONTACT_RELAXATION_STEPS * sim.units.dt_s))
-        self.wall.set_drive(per)
+        self.release_drive_n = per.tolist()  # plain data, for the checkpoint's scene state
+        self.wall.set_drive(per * self.drive_scale)
         self.wall.set_contact_stiffness(k)
         cells.release(0)
         self.released_at = sim.steps

@@ -101,6 +101,7 @@ class Renderer:
         from matplotlib.patches import Polygon
 
         self.scene = scene
+        self.width_px = width_px
         w = _round16(width_px)
         left, right, top, bottom = 12, 110, 34, 12
         aw = w - left - right

@@ -24,6 +24,8 @@ import numpy as np
 from tirbc import __version__, checkpoint, runtime
 from tirbc.fluid.diagnostics import DivergenceError
 from tirbc.io_utils import ensure_writable_dir
+from tirbc.scenes.controls import CONTROL_COLUMNS, LiveControl
+from tirbc.scenes.frame_worker import FrameWorker, WorkerFailed
 from tirbc.scenes.output import SeriesLog, assemble_animations, frame_path, write_json, write_png
 from tirbc.scenes.params import COMMON_NAMES, SceneInputError, build_parser, resolve
 from tirbc.scenes.progress import Progress
@@ -119,16 +121,74 @@ class OutputLock:
 
 
 class _Window:
-    """The live window: Taichi's GUI showing the rendered frames."""
+    """The live window: Taichi's GUI showing the rendered frames, with Taichi's own widgets as
+    controls (:mod:`tirbc.scenes.controls`): sliders for the drive and the cells' stiffness,
+    buttons to pause and run, to step to the next frame, and to switch the field shown."""
+
+    PANEL_WIDTH = 200
+    PANEL_HEIGHT = 220
+    """The widgets' panel [pixels]: room for two sliders and three buttons."""
+    DRIVE_RANGE = (0.0, 3.0)
+    STIFFNESS_RANGE = (0.25, 4.0)
+    SLIDER_STEP = 0.05
 
     def __init__(self, title: str, size_hw):
         import taichi as ti
 
         h, w = size_hw
-        self.gui = ti.GUI(title, res=(w, h))
+        # the frame on the left, Taichi's widgets (which it stacks at the top right) in a panel
+        # of their own beside it
+        self.frame_hw = (h, w)
+        self.size_hw = (max(h, self.PANEL_HEIGHT), w + self.PANEL_WIDTH)
+        self.gui = ti.GUI(title, res=(self.size_hw[1], self.size_hw[0]))
+        self.control = None
+        self.sliders = {
+            "drive_scale": self.gui.slider("drive x", *self.DRIVE_RANGE, step=self.SLIDER_STEP),
+            "stiffness_scale": self.gui.slider(
+                "stiffness x", *self.STIFFNESS_RANGE, step=self.SLIDER_STEP
+            ),
+        }
+        for slider in self.sliders.values():
+            slider.value = 1.0
+        self.shown = {name: 1.0 for name in self.sliders}
+        self.pause_button = self.gui.button("pause / run")
+        self.step_button = self.gui.button("step")
+        self.field_button = self.gui.button("speed / vorticity")
+
+    def poll(self, step: int) -> list:
+        """The changes asked for since the last poll: buttons pressed, sliders moved."""
+        import taichi as ti
+
+        from tirbc.scenes.controls import FIELDS, Change
+
+        changes = []
+        for event in self.gui.get_events(ti.GUI.PRESS):
+            if event.key == self.pause_button:
+                changes.append(Change("pause", not self.control.paused))
+            elif event.key == self.step_button:
+                changes.append(Change("step", True))
+            elif event.key == self.field_button:
+                other = FIELDS[(FIELDS.index(self.control.field) + 1) % len(FIELDS)]
+                changes.append(Change("field", other))
+        for name, slider in self.sliders.items():
+            value = round(float(slider.value), 4)
+            if value != self.shown[name]:
+                self.shown[name] = value
+                changes.append(Change(name, value))
+        return changes
+
+    def refused(self, change) -> None:
+        """Put a slider back to the value in force after its change was refused."""
+        if change.name in self.sliders:
+            value = self.control.values()[change.name]
+            self.sliders[change.name].value = value
+            self.shown[change.name] = round(float(value), 4)
 
     def show(self, image: np.ndarray) -> bool:
-        self._image = np.ascontiguousarray(np.flipud(image).transpose(1, 0, 2)) / 255.0
+        canvas = np.full(self.size_hw + (3,), 242, dtype=np.uint8)
+        h, w = self.frame_hw
+        canvas[:h, :w] = image
+        self._image = np.ascontiguousarray(np.flipud(canvas).transpose(1, 0, 2)) / 255.0
         self.gui.set_image(self._image)
         self.gui.show()
         return self.gui.running
@@ -146,6 +206,80 @@ class _Window:
             self.gui.set_image(self._image)
             self.gui.show()
             time.sleep(0.05)
+
+
+class _FrameOutput:
+    """Draws the run's frames and animations: in a worker process
+    (:class:`~tirbc.scenes.frame_worker.FrameWorker`) while the run steps, or here when a window
+    shows them or no worker can run."""
+
+    def __init__(self, view, width_px: int, animations: tuple[Path, Path, int], worker=None):
+        self.view, self.width_px = view, width_px
+        self.worker, self.renderer = worker, None
+        if worker is not None:
+            try:
+                worker.init(view, width_px, *animations)
+            except WorkerFailed as err:
+                log.warning("%s; the frames are drawn in this process", err)
+                worker.close()
+                self.worker = None
+        if self.worker is None:
+            self._draw_here()
+
+    def _draw_here(self) -> None:
+        from tirbc.scenes.render import Renderer
+
+        self.worker = None
+        if self.renderer is None:
+            self.renderer = Renderer(self.view, self.width_px)
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(H, W) of a frame [pixels] (drawing here)."""
+        return self.renderer.size
+
+    def draw(self, state, path: Path):
+        """Draw ``state`` into ``path``; returns the image when drawn here, else None."""
+        if self.worker is not None:
+            try:
+                self.worker.draw(state, path)
+                return None
+            except WorkerFailed as err:
+                log.warning("%s; drawing the frames in this process from now on", err)
+                self._draw_here()
+        image = self.renderer.render(state)
+        write_png(path, image)
+        return image
+
+    def set_field(self, field: str) -> None:
+        """Show ``field`` ("speed" or "vorticity") from the next frame on."""
+        from dataclasses import replace
+
+        self.view = replace(self.view, field=field)
+        if self.worker is not None:
+            try:
+                self.worker.set_field(field)
+                return
+            except WorkerFailed as err:
+                log.warning("%s; drawing the frames in this process from now on", err)
+                self.worker = None
+        from tirbc.scenes.render import Renderer
+
+        self.renderer = Renderer(self.view, self.width_px)
+
+    def animate(self, frames: list[Path], gif_path: Path, mp4_path: Path, fps: int):
+        """(written, failures) of the GIF and MP4 of ``frames``, once every frame is written."""
+        if self.worker is not None:
+            try:
+                return self.worker.animate(frames)
+            except WorkerFailed as err:
+                log.warning("%s; assembling the animations in this process", err)
+                self.worker = None
+        return assemble_animations([p for p in frames if p.exists()], gif_path, mp4_path, fps)
+
+    def close(self) -> None:
+        if self.worker is not None:
+            self.worker.close()
 
 
 def _wrapped_positions(sim, periodic_x: bool) -> np.ndarray:
@@ -198,7 +332,10 @@ def _failure_report(err, good: dict, out: Path) -> dict:
     return report
 
 
-def main(scene_cls, argv=None) -> int:
+def main(scene_cls, argv=None, controls=None) -> int:
+    """Run a scene from its command line ``argv``; returns the exit code. ``controls``: an object
+    with ``poll(step) -> list[Change]`` (:class:`~tirbc.scenes.controls.ScriptedControls`),
+    asked at every frame for changes, as the live window is."""
     prog = f"scenes/{scene_cls.NAME}.py"
     parser = build_parser(prog, scene_cls.__doc__ or "", scene_cls.PARAMS)
     args = parser.parse_args(argv)
@@ -237,19 +374,26 @@ def main(scene_cls, argv=None) -> int:
     except (SceneInputError, ValueError) as err:
         return _error(prog, str(err))
     with lock:
-        runtime.init(arch=values["arch"], precision=values["precision"], threads=values["threads"])
-        started = time.perf_counter()
+        worker = _start_frame_worker(values)  # starts while Taichi and the scene do
         try:
-            scene = scene_cls(values)
-        except (SceneInputError, ValueError) as err:
-            return _error(prog, str(err))
-        if resumed is not None:
+            runtime.init(
+                arch=values["arch"], precision=values["precision"], threads=values["threads"]
+            )
+            started = time.perf_counter()
             try:
-                checkpoint.load(values["resume"], scene.sim)
-                scene.restore_state(resumed["scene"])
-            except (ValueError, TypeError, AttributeError) as err:
-                return _error(prog, f"--resume={values['resume']!r}: {err}")
-        return _run(scene, values, out, args, started, resumed)
+                scene = scene_cls(values)
+            except (SceneInputError, ValueError) as err:
+                return _error(prog, str(err))
+            if resumed is not None:
+                try:
+                    checkpoint.load(values["resume"], scene.sim)
+                    scene.restore_state(resumed["scene"])
+                except (ValueError, TypeError, AttributeError) as err:
+                    return _error(prog, f"--resume={values['resume']!r}: {err}")
+            return _run(scene, values, out, args, started, resumed, worker, controls)
+        finally:
+            if worker is not None:
+                worker.close()
 
 
 def _read_resume(values: dict) -> dict:
@@ -280,9 +424,21 @@ def _read_resume(values: dict) -> dict:
     return extra
 
 
-def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> int:
-    from tirbc.scenes.render import Renderer
+def _start_frame_worker(values: dict):
+    """A :class:`FrameWorker` when the run draws frames and no window shows them, else None
+    (also when it cannot start: the frames are then drawn in this process)."""
+    if values["gui"] or (values["frames"] == 0 and values["every"] is None):
+        return None
+    try:
+        return FrameWorker()
+    except WorkerFailed as err:
+        log.warning("%s; the frames are drawn in this process", err)
+        return None
 
+
+def _run(
+    scene, values: dict, out: Path, args, started: float, resumed=None, worker=None, controls=None
+) -> int:
     sim = scene.sim
     info = runtime.info()
     config = {
@@ -302,14 +458,31 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
         if values["max_steps"] is not None:
             expected = min(expected, values["max_steps"])
         every = max(1, expected // values["frames"])
-    renderer = Renderer(scene.view, values["image_width"]) if every else None
+    drawing = None
+    if every:
+        animations = (out / f"{scene.NAME}.gif", out / f"{scene.NAME}.mp4", values["fps"])
+        drawing = _FrameOutput(scene.view, values["image_width"], animations, worker)
+    elif worker is not None:
+        worker.close()
     try:
-        window = _Window(scene.TITLE, renderer.size) if values["gui"] and renderer else None
+        window = _Window(scene.TITLE, drawing.size) if values["gui"] and drawing else None
     except Exception as err:  # before anything in --out is removed
         print(
             f"scenes/{scene.NAME}.py: error: --gui: the window did not open: {err}", file=sys.stderr
         )
+        drawing.close()
         return 2
+    # Ctrl-C asks the loop to stop after the stretch it is in, at a state a checkpoint can hold;
+    # a second Ctrl-C stops at once. In place before config.json is written, so that a Ctrl-C
+    # once it exists is always a stop of the run
+    stop = {"asked": False}
+
+    def on_interrupt(signum, frame):
+        if stop["asked"]:
+            raise KeyboardInterrupt
+        stop["asked"] = True
+
+    previous_handler = signal.signal(signal.SIGINT, on_interrupt)
     write_json(out / "config.json", config)
     frames_dir = out / "frames"
     frames_dir.mkdir(exist_ok=True)
@@ -326,7 +499,16 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
         from tirbc.scenes.vtk import VtkWriter
 
         vtk = VtkWriter(out / "vtk", sim.fluid.nx, sim.fluid.ny, sim.units.dx_m)
-    series = SeriesLog(out / "series.csv", scene.COLUMNS)
+    control = LiveControl(scene, on_field=drawing.set_field if drawing else None)
+    if window is not None:
+        window.control = control
+    sources = [s for s in (window, controls) if s is not None]
+    series = SeriesLog(out / "series.csv", tuple(scene.COLUMNS) + CONTROL_COLUMNS)
+
+    def sample() -> dict:
+        """A row of the scene's observables and the control values in force."""
+        return {**scene.sample(), **control.values()}
+
     if resumed:
         series.rows = list(resumed["rows"])
         if vtk is not None and same_folder:
@@ -381,12 +563,11 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
 
     def frame(row):
         nonlocal last_frame_step
-        if renderer is None or last_frame_step == sim.steps:
+        if drawing is None or last_frame_step == sim.steps:
             return True
-        image = renderer.render(scene.frame_state(scene.label(row)))
         path = frame_path(frames_dir, next_frame[0])
         next_frame[0] += 1
-        write_png(path, image)
+        image = drawing.draw(scene.frame_state(scene.label(row)), path)
         frames.append(path)
         last_frame_step = sim.steps
         if vtk is not None:
@@ -394,27 +575,43 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
             positions = _wrapped_positions(sim, scene.view.periodic_x)
             links = sim.cells.layout.links
             vtk.write(u, sim.covered_mask(), positions, sim.cells.velocities(), links)
-        if window is not None:
-            return window.show(image)
+        if window is not None and image is not None and not window.show(image):
+            return False
+        return take_changes(image)
+
+    def take_changes(image) -> bool:
+        """Apply the changes the window and ``controls`` ask for; while paused, keep showing
+        the window until it runs again. Returns False when the window was closed."""
+        while True:
+            changed = False
+            for source in sources:
+                for change in source.poll(sim.steps):
+                    try:
+                        changed |= control.apply(change)
+                    except ValueError as err:
+                        print(f"scenes/{scene.NAME}.py: control refused: {err}", file=sys.stderr)
+                        if source is window:
+                            window.refused(change)
+            if changed and (not series.rows or series.rows[-1]["step"] != sim.steps):
+                series.append(sample())
+            elif changed:  # this step's row, with the new values
+                series.rows[-1] = {c: sample()[c] for c in series.columns}
+            if not control.paused or window is None:
+                break
+            if image is not None and not window.show(image):
+                return False
+            time.sleep(0.03)
+        if control.step_once:
+            control.step_once, control.paused = False, True
         return True
 
     status, message, err_seen = "max_steps", "", None
-    # Ctrl-C asks the loop to stop after the stretch it is in, at a state a checkpoint can hold;
-    # a second Ctrl-C stops at once
-    stop = {"asked": False}
-
-    def on_interrupt(signum, frame):
-        if stop["asked"]:
-            raise KeyboardInterrupt
-        stop["asked"] = True
-
-    previous_handler = signal.signal(signal.SIGINT, on_interrupt)
     stepping_s = 0.0  # wall time spent stepping (and in the scene's phase changes)
     first_stretch = None  # (steps, seconds) of the first stretch, which compiles the kernels
     start_step = sim.steps
     try:
         if not resumed:
-            row = scene.sample()
+            row = sample()
             series.append(row)
             frame(row)
         after_checked_stretch()
@@ -439,7 +636,7 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
                 first_stretch = (n, stepping_s)
             row = None
             if sim.steps % sample_every == 0 or sim.steps >= max_steps:
-                row = scene.sample()
+                row = sample()
                 series.append(row)
                 progress.update(sim.steps, scene.label(row))
                 if values["settle"] and scene.settled(series):
@@ -447,7 +644,7 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
                     frame(row)
                     break
             if every and sim.steps % every == 0:
-                if not frame(row if row is not None else scene.sample()):
+                if not frame(row if row is not None else sample()):
                     status, message = "window_closed", "the live window was closed"
                     break
             after_checked_stretch()
@@ -491,11 +688,16 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
     try:
         if series.rows:
             series.flush()
-        if status in ("max_steps", "settled") and renderer is not None and series.rows:
+        if status in ("max_steps", "settled") and drawing is not None and series.rows:
             frame(series.rows[-1])
-        written, failures = assemble_animations(
-            frames, out / f"{scene.NAME}.gif", out / f"{scene.NAME}.mp4", values["fps"]
-        )
+        if drawing is not None:
+            written, failures = drawing.animate(
+                frames, out / f"{scene.NAME}.gif", out / f"{scene.NAME}.mp4", values["fps"]
+            )
+        else:
+            written, failures = assemble_animations(
+                frames, out / f"{scene.NAME}.gif", out / f"{scene.NAME}.mp4", values["fps"]
+            )
         outputs.update({k: f"{scene.NAME}.{k}" for k, ok in written.items() if ok})
         notes += [f"{k} not written: {e}" for k, e in failures.items()]
     except KeyboardInterrupt:
@@ -503,6 +705,9 @@ def _run(scene, values: dict, out: Path, args, started: float, resumed=None) -> 
         notes.append("stopped by the user (Ctrl-C) while finishing the outputs")
     except Exception as err:  # the summary must still say how the run ended
         notes.append(f"finishing the outputs failed: {type(err).__name__}: {err}")
+    finally:
+        if drawing is not None:
+            drawing.close()
     outputs["frames"] = len(frames)
     message = "; ".join(notes)
     if vtk is not None:

@@ -1,0 +1,165 @@
+"""Many Taichi fields to numpy and back, with one kernel per element type instead of one per field.
+
+``field.to_numpy()`` and ``field.from_numpy()`` run a kernel of Taichi's that takes the field as a
+template argument, so each field has a copy kernel of its own, prepared and compiled (or loaded
+from the kernel cache) the first time. A checkpoint of the coupled simulation holds about a hundred
+fields: their copy kernels took 1.7 s of a warm start of the impact scene and 5.8 s of a cold
+one (docs/performance.md). A :class:`FieldCopier` copies a fixed set of fields through one flat
+numpy array per element type (f32, f64, i32, i64, ...), each filled or read by one kernel that
+loops over every field of that type in turn. Values are copied exactly: no field changes type.
+"""
+
+import numpy as np
+import taichi as ti
+from taichi.lang.util import to_numpy_type
+from taichi.types import primitive_types
+
+UNROLL_FIELDS = 32
+"""Fields per copy kernel at most."""
+
+
+class FieldCopier:
+    """Copies a fixed, named set of scalar and vector fields to numpy arrays and back.
+
+    Args:
+        fields: name -> Taichi field (scalar or vector fields, any shape, 0-d included).
+
+    ``to_numpy()`` returns name -> array shaped as ``field.to_numpy()`` returns it (the field's
+    shape, then the vector's length); ``from_numpy(arrays)`` takes the same, all names present.
+    The kernels are built here and compiled at their first use.
+    """
+
+    def __init__(self, fields: dict[str, ti.Field]):
+        self.names = tuple(fields)
+        self.layout: dict[str, tuple] = {}  # name -> (group dtype, offset, numpy shape)
+        groups: dict[np.dtype, list] = {}
+        for name, field in fields.items():
+            if isinstance(field, ti.MatrixField) and field.ndim != 1:
+                raise TypeError(f"FieldCopier: {name} is a matrix field; only scalars and vectors")
+            dtype = np.dtype(to_numpy_type(field.dtype))
+            members = groups.setdefault(dtype, [])
+            width = field.n if isinstance(field, ti.MatrixField) else 0
+            shape = tuple(field.shape) + ((width,) if width else ())
+            offset = sum(int(np.prod(m[2], dtype=np.int64)) for m in members)
+            members.append((name, field, shape, offset, width))
+            self.layout[name] = (dtype, offset, shape)
+        self.sizes = {
+            dtype: sum(int(np.prod(m[2], dtype=np.int64)) for m in members)
+            for dtype, members in groups.items()
+        }
+        # kernels of at most UNROLL_FIELDS fields each: each field is a loop of its own, which
+        # Taichi unrolls (and warns about beyond 32)
+        self.kernels = {
+            dtype: [
+                _kernels(members[k : k + UNROLL_FIELDS])
+                for k in range(0, len(members), UNROLL_FIELDS)
+            ]
+            for dtype, members in groups.items()
+        }
+
+    def to_numpy(self) -> dict[str, np.ndarray]:
+        flat = {}
+        for dtype, kernels in self.kernels.items():
+            flat[dtype] = np.empty(self.sizes[dtype], dtype=dtype)
+            for pack, _ in kernels:
+                pack(flat[dtype])
+        out = {}
+        for name in self.names:
+            dtype, offset, shape = self.layout[name]
+            size = int(np.prod(shape, dtype=np.int64))
+            out[name] = flat[dtype][offset : offset + size].reshape(shape)
+        return out
+
+    def from_numpy(self, arrays: dict[str, np.ndarray]) -> None:
+        missing = [n for n in self.names if n not in arrays]
+        if missing:
+            raise ValueError(f"FieldCopier.from_numpy: no array for {', '.join(missing)}")
+        flat = {dtype: np.empty(size, dtype=dtype) for dtype, size in self.sizes.items()}
+        for name in self.names:
+            dtype, offset, shape = self.layout[name]
+            data = np.asarray(arrays[name])
+            if data.shape != shape:
+                raise ValueError(
+                    f"FieldCopier.from_numpy: {name} has shape {data.shape}, the field {shape}"
+                )
+            flat[dtype][offset : offset + data.size] = data.reshape(-1)
+        for dtype, kernels in self.kernels.items():
+            for _, unpack in kernels:
+                unpack(flat[dtype])
+
+
+def _kernels(members):
+    """(pack, unpack) kernels of one element type: every member field to and from one flat
+    array, row-major over the field's indices, then the vector's components."""
+    count = len(members)
+    fields = [m[1] for m in members]
+    offsets = [m[3] for m in members]
+    widths = [m[4] for m in members]
+    strides = []
+    for _, field, _, _, width in members:
+        dims = tuple(field.shape)
+        stride = [max(width, 1)] * len(dims)
+        for d in range(len(dims) - 2, -1, -1):
+            stride[d] = stride[d + 1] * dims[d + 1]
+        strides.append(tuple(stride))
+    ranks = [len(field.shape) for field in fields]
+    # Taichi tells a scalar element type by identity: a field's dtype is equal to ti.f64, say,
+    # but not the same object
+    element = next(t for t in primitive_types.all_types if t == fields[0].dtype)
+    flat = ti.types.ndarray(dtype=element, ndim=1)
+
+    @ti.func
+    def start(k: ti.template(), index):
+        at = offsets[k]
+        for d in ti.static(range(ranks[k])):
+            at += index[d] * strides[k][d]
+        return at
+
+    @ti.kernel
+    def pack(out: flat):
+        for k in ti.static(range(count)):
+            if ti.static(ranks[k] == 0):
+                if ti.static(widths[k]):
+                    for c in ti.static(range(widths[k])):
+                        out[offsets[k] + c] = fields[k][None][c]
+                else:
+                    out[offsets[k]] = fields[k][None]
+            else:
+                for index in ti.grouped(fields[k]):
+                    at = start(k, index)
+                    if ti.static(widths[k]):
+                        for c in ti.static(range(widths[k])):
+                            out[at + c] = fields[k][index][c]
+                    else:
+                        out[at] = fields[k][index]
+
+    @ti.kernel
+    def unpack(data: flat):
+        for k in ti.static(range(count)):
+            if ti.static(ranks[k] == 0):
+                if ti.static(widths[k]):
+                    for c in ti.static(range(widths[k])):
+                        fields[k][None][c] = data[offsets[k] + c]
+                else:
+                    fields[k][None] = data[offsets[k]]
+            else:
+                for index in ti.grouped(fields[k]):
+                    at = start(k, index)
+                    if ti.static(widths[k]):
+                        for c in ti.static(range(widths[k])):
+                            fields[k][index][c] = data[at + c]
+                    else:
+                        fields[k][index] = data[at]
+
+    return pack, unpack
+
+
+def write_fields(pairs) -> None:
+    """Write each (field, array) of ``pairs`` (arrays shaped as ``field.from_numpy`` takes them,
+    cast to the field's type), with one kernel per element type for all of them: what an
+    object's set-up writes, in a handful of kernels instead of one per field."""
+    pairs = list(pairs)
+    if not pairs:
+        return
+    fields = {str(k): field for k, (field, _) in enumerate(pairs)}
+    FieldCopier(fields).from_numpy({str(k): data for k, (_, data) in enumerate(pairs)})
