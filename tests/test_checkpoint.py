@@ -154,3 +154,37 @@ def test_resuming_after_the_frames_were_deleted_finishes_with_the_frames_left(tm
     frames = sorted((out / "frames").glob("frame_*.png"))
     assert len(frames) == summary["outputs"]["frames"] > 0
     assert summary["outputs"]["gif"] == "impact.gif" and (out / "impact.gif").stat().st_size > 0
+
+
+def test_ctrl_c_at_the_terminal_still_leaves_the_animations(tmp_path):
+    """Ctrl-C typed at a terminal reaches the whole process group, the frame worker included:
+    the worker must outlive it, so that the stopped run still writes its GIF and MP4."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from test_scenes import ROOT
+
+    out = tmp_path / "cut"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    args = ["--resolution", "8", "--every", "40", "--image-width", "160", "--quiet"]
+    proc = subprocess.Popen(
+        [sys.executable, str(ROOT / "scenes" / "impact.py"), *args, "--out", str(out)],
+        stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env,
+        start_new_session=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 300
+    while not (out / "frames" / "frame_00002.png").exists():
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 130, stderr[-2000:]
+    assert "Traceback" not in stderr, stderr[-2000:]  # the worker was not stopped by it
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and "not drawn" not in summary["message"]
+    assert summary["outputs"]["gif"] == "impact.gif" and summary["outputs"]["mp4"] == "impact.mp4"
+    assert summary["outputs"]["frames"] == len(list((out / "frames").glob("frame_*.png")))
+    assert not list(out.glob(".*.tmp.*"))

@@ -92,14 +92,6 @@ def _numbers(obj) -> dict:
     }
 
 
-def capture(obj) -> tuple[dict[str, np.ndarray], dict]:
-    """(arrays, numbers) of one object: each Taichi field (lists of fields as ``name.k``) as a
-    numpy array, and each attribute that is a plain number, string, bool or None."""
-    fields = _fields(obj)
-    arrays = _copier(obj, fields).to_numpy() if fields else {}
-    return arrays, _numbers(obj)
-
-
 def _all_fields(sim) -> dict:
     """Every field of every part, keyed ``part/name`` as in the file."""
     return {
@@ -118,7 +110,8 @@ def _field_of(obj, key: str):
 
 
 def restore(obj, arrays: dict[str, np.ndarray], numbers: dict, label: str) -> None:
-    """Load what :func:`capture` returned into ``obj`` (built with the same parameters)."""
+    """Load one part's arrays (keyed by field name) and plain numbers into ``obj`` (built with
+    the same parameters)."""
     loaded = _checked_fields(obj, arrays, label)
     fields = _fields(obj)
     if loaded.keys() == fields.keys():

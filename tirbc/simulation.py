@@ -188,8 +188,8 @@ class Simulation:
         self.mass_target = fluid.total_mass()
         self.mass_restored = 0.0
         if self.conserve_mass:
-            # a restoration now adds exactly nothing (x + 0.0 is x) and compiles its kernels
-            # here rather than in the middle of the run
+            # a restoration now adds nothing but the round-off of the mass sum (exactly nothing
+            # on one thread) and compiles its kernels here rather than in the middle of the run
             self.restore_mass()
             self.mass_restored = 0.0
         self.steps = 0

@@ -608,11 +608,13 @@ class CellModel:
         )
 
     def elastic_energy(self, cell: int | None = None) -> float:
-        """Σ ½ Ks L0 ε² over the links of ``cell`` (all cells when None) [J]."""
+        """Σ ½ Ks L0 ε² over the links of ``cell`` (all cells when None) [J], at the Ks in
+        force (``stiffness_scale`` times the model's)."""
         links = slice(None) if cell is None else self.slices[cell].links
         lay = self.layout
+        ks = lay.ks_n[links] * self.stiffness_scale
         return reference.elastic_energy(
-            self.positions(), lay.links[links], lay.rest_length_m[links], lay.ks_n[links]
+            self.positions(), lay.links[links], lay.rest_length_m[links], ks
         )
 
     def shape_energy(self, cell: int | None = None) -> float:
@@ -640,7 +642,7 @@ class CellModel:
             net.n_membrane,
             net.links,
             net.rest_length_m,
-            net.ks_n,
+            net.ks_n * self.stiffness_scale,
             net.rest_area_m2,
             flow_direction,
         )

@@ -83,8 +83,8 @@ class FluidSolver:
         config: the :class:`~tirbc.fluid.config.FluidConfig`; checked when it was built.
 
     Attributes:
-        f: both population buffers, ``ti.Vector.field(9)`` of shape (2, nx, ny) (``f[cur]`` is
-            the current one), stored as a structure of arrays with x fastest.
+        f: both population buffers, ``ti.Vector.field(9)`` of shape (2, nx, ny) (``f[cur, x, y]``
+            is node (x, y) of the current one), stored as a structure of arrays with x fastest.
         cur: the index (0 or 1) of the current buffer.
         relaxation: omega = 1/tau, a 0-d field read by the kernels at run time
             (:meth:`set_tau`).
@@ -266,7 +266,10 @@ class FluidSolver:
     def set_tau(self, tau: float) -> None:
         """Change the relaxation time tau (lattice units, > 1/2) from the next step on; the
         kernels read omega = 1/tau at run time, so nothing compiles again. The config is checked
-        again at the new tau (its Mach and stability limits)."""
+        again at the new tau (its Mach and stability limits, at its own body force). This changes
+        the viscosity in lattice units: under a coupled :class:`~tirbc.simulation.Simulation`,
+        whose units and cells were scaled for one tau, it is a change of the physics, not of the
+        numerics. A checkpoint keeps omega, not ``config.tau``."""
         self.config = dataclasses.replace(self.config, tau=float(tau))
         self.relaxation[None] = 1.0 / self.config.tau
 

@@ -1,5 +1,5 @@
 """Changes made to a run while it goes on: the live window's controls, and the same changes from a
-script (tests, or a run repeated from its ``series.csv``).
+script (:class:`ScriptedControls`, for tests and for runs that repeat a session's changes).
 
 A control is a :class:`Change`: its name, its value and the step it is made at. Every change goes
 through :class:`LiveControl`, which applies it to the scene at run time (the parameters reach the
@@ -48,7 +48,6 @@ class LiveControl:
         self.paused = False
         self.step_once = False
         self.field = scene.view.field
-        self.log: list[tuple[int, str, object]] = []  # (step, name, value) of each change made
 
     def values(self) -> dict:
         """The control values in force, for a row of ``series.csv``."""
@@ -83,7 +82,6 @@ class LiveControl:
         else:
             raise ValueError(f"control {name!r}: unknown (drive_scale, stiffness_scale, field, "
                              "pause, step)")  # fmt: skip
-        self.log.append((self.scene.sim.steps, name, value))
         return physics
 
 
@@ -94,9 +92,7 @@ class ScriptedControls:
 
     def __init__(self, script: dict[int, list[Change]]):
         self.script = {int(k): list(v) for k, v in script.items()}
-        self.polls: list[int] = []  # the steps at which the run asked
 
     def poll(self, step: int) -> list[Change]:
-        self.polls.append(step)
         due = sorted(k for k in self.script if k <= step)
         return [change for k in due for change in self.script.pop(k)]

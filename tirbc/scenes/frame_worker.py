@@ -21,10 +21,14 @@ from __future__ import annotations
 import os
 import pickle
 import queue
+import signal
 import subprocess
 import sys
 import threading
 from pathlib import Path
+
+CLOSE_TIMEOUT_S = 60
+"""How long closing waits for the worker to finish what it was sent [s]."""
 
 
 class WorkerFailed(RuntimeError):
@@ -79,19 +83,22 @@ class FrameWorker:
             raise WorkerFailed(f"the frame worker stopped (exit code {self.proc.poll()})") from err
 
     def close(self) -> None:
-        """Stop the worker (after what it has queued); never raises; a second call does
-        nothing."""
+        """Stop the worker (after what it has queued) and the thread that feeds it; never
+        raises; a second call does nothing."""
         if self.closed:
             return
         self.closed = True
         try:
             self._send(("close",))
-            self.outbox.join()
+            self.outbox.put(None)  # the feeder's own end
+            self.feeder.join(timeout=CLOSE_TIMEOUT_S)
             self.proc.stdin.close()
-            self.proc.wait(timeout=60)
-        except (WorkerFailed, OSError, subprocess.TimeoutExpired):
+            self.proc.wait(timeout=CLOSE_TIMEOUT_S)
+        except (WorkerFailed, OSError, ValueError, subprocess.TimeoutExpired):
             self.proc.kill()
             self.proc.wait()
+        finally:
+            self.proc.stdout.close()
 
     def _send(self, message) -> None:
         self._check()
@@ -102,15 +109,20 @@ class FrameWorker:
             raise WorkerFailed(self.error)
 
     def _feed(self) -> None:
-        """The thread that writes the queued messages to the worker, in order."""
+        """The thread that writes the queued messages to the worker, in order, until it gets
+        None. After a failure it keeps taking messages (and drops them), so nothing waits on it."""
         while True:
             message = self.outbox.get()
             try:
+                if message is None:
+                    return
                 if self.error is None:
                     pickle.dump(message, self.proc.stdin, protocol=pickle.HIGHEST_PROTOCOL)
                     self.proc.stdin.flush()
             except (OSError, ValueError):
                 self.error = f"the frame worker stopped (exit code {self.proc.poll()})"
+            except Exception as err:  # a frame that cannot be sent: say so, keep the thread
+                self.error = f"a frame could not be sent to the worker: {type(err).__name__}: {err}"
             finally:
                 self.outbox.task_done()
 
@@ -154,7 +166,7 @@ def serve(requests, replies) -> None:
                 frame_errors.append(f"{Path(path).name}: {type(err).__name__}: {err}")
                 continue
             if drawn is not None and len(drawn) < GIF_MAX_FRAMES:
-                writer.add(image)
+                writer.add(image)  # records its own failures, never raises
                 drawn.append(path)
             elif drawn is not None:  # too many for the GIF: assembled from the files instead
                 writer.discard()
@@ -179,6 +191,9 @@ def serve(requests, replies) -> None:
 
 
 if __name__ == "__main__":
+    # Ctrl-C at the terminal reaches the whole process group: the run stops after its stretch
+    # and asks for the animations, which this process (and the ffmpeg it starts) must still write
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     # the replies go to the real stdout; anything a library prints goes to stderr
     replies = sys.stdout.buffer
     sys.stdout = sys.stderr

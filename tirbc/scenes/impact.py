@@ -256,7 +256,7 @@ class Impact(Scene):
         cells = sim.cells
         per = -launch_force
         drive = float(-per[:, 1].sum())
-        self.drive_n = drive
+        self.drive_n = drive  # at drive scale 1; the force in force is drive_n * drive_scale
         dx = sim.units.dx_m
         contact_range = CONTACT_RANGE_NODES * dx
         k = drive / (CONTACT_PENETRATION * contact_range)
@@ -291,7 +291,7 @@ class Impact(Scene):
             "centroid_y_um": (obs.centroid_m[1] - self.wall_y) / UM,
             "gap_um": gap / UM,
             "velocity_y_um_s": obs.velocity_m_s[1] / UM,
-            "drive_n": self.drive_n,
+            "drive_n": self.drive_n * self.drive_scale,
             "contact_force_n": contact,
             "hydro_force_y_n": float(hydro[1]),
             "max_strain": obs.max_abs_strain,

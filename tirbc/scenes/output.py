@@ -154,7 +154,7 @@ class AnimationWriter:
                 self.mp4.append_data(image)
             except Exception as err:
                 self.failures["mp4"] = f"{type(err).__name__}: {err}"
-                self._close_mp4()
+                self._close_mp4(quietly=True)
 
     def finish(self) -> tuple[dict[str, bool], dict[str, str]]:
         """Write both files; returns ({"gif": written?, "mp4": written?}, {format: error})."""
@@ -185,13 +185,17 @@ class AnimationWriter:
     def discard(self) -> None:
         """Drop what was added; no file is written."""
         self.gif_frames = []
-        self._close_mp4()
+        self._close_mp4(quietly=True)
         self.mp4_tmp.unlink(missing_ok=True)
 
-    def _close_mp4(self) -> None:
+    def _close_mp4(self, quietly: bool = False) -> None:
         writer, self.mp4 = self.mp4, None
         if writer is not None:
-            writer.close()
+            try:
+                writer.close()
+            except Exception:  # an ffmpeg that broke: its failure is already recorded
+                if not quietly:
+                    raise
 
 
 def assemble_animations(frames: list[Path], gif_path, mp4_path, fps: int):

@@ -155,6 +155,14 @@ class _Window:
         self.step_button = self.gui.button("step")
         self.field_button = self.gui.button("speed / vorticity")
 
+    def attach(self, control) -> None:
+        """The run's :class:`~tirbc.scenes.controls.LiveControl`; the sliders start at the
+        values in force (those of a resumed run's checkpoint, say)."""
+        self.control = control
+        for name, value in control.values().items():
+            self.sliders[name].value = value
+            self.shown[name] = round(float(value), 4)
+
     def poll(self, step: int) -> list:
         """The changes asked for since the last poll: buttons pressed, sliders moved."""
         import taichi as ti
@@ -390,7 +398,11 @@ def main(scene_cls, argv=None, controls=None) -> int:
                     scene.restore_state(resumed["scene"])
                 except (ValueError, TypeError, AttributeError) as err:
                     return _error(prog, f"--resume={values['resume']!r}: {err}")
-            return _run(scene, values, out, args, started, resumed, worker, controls)
+            previous_handler = signal.getsignal(signal.SIGINT)
+            try:
+                return _run(scene, values, out, args, started, resumed, worker, controls)
+            finally:  # _run's own Ctrl-C handler, gone however it ended
+                signal.signal(signal.SIGINT, previous_handler)
         finally:
             if worker is not None:
                 worker.close()
@@ -501,7 +513,7 @@ def _run(
         vtk = VtkWriter(out / "vtk", sim.fluid.nx, sim.fluid.ny, sim.units.dx_m)
     control = LiveControl(scene, on_field=drawing.set_field if drawing else None)
     if window is not None:
-        window.control = control
+        window.attach(control)
     sources = [s for s in (window, controls) if s is not None]
     series = SeriesLog(out / "series.csv", tuple(scene.COLUMNS) + CONTROL_COLUMNS)
 
@@ -561,7 +573,9 @@ def _run(
             # the first snapshot compiles the fields' copy kernels: time the next one instead
             good["cost"] = 0.0 if first else good["at"] - now
 
-    def frame(row):
+    def frame(row, controls_too: bool = True):
+        """Draw a frame (and VTK files); then, unless ``controls_too`` is False (the run's last
+        frame, after the CSV is final), take the controls' changes."""
         nonlocal last_frame_step
         if drawing is None or last_frame_step == sim.steps:
             return True
@@ -577,7 +591,7 @@ def _run(
             vtk.write(u, sim.covered_mask(), positions, sim.cells.velocities(), links)
         if window is not None and image is not None and not window.show(image):
             return False
-        return take_changes(image)
+        return take_changes(image) if controls_too else True
 
     def take_changes(image) -> bool:
         """Apply the changes the window and ``controls`` ask for; while paused, keep showing
@@ -595,8 +609,9 @@ def _run(
             if changed and (not series.rows or series.rows[-1]["step"] != sim.steps):
                 series.append(sample())
             elif changed:  # this step's row, with the new values
-                series.rows[-1] = {c: sample()[c] for c in series.columns}
-            if not control.paused or window is None:
+                row = sample()
+                series.rows[-1] = {c: row[c] for c in series.columns}
+            if not control.paused or window is None or stop["asked"]:
                 break
             if image is not None and not window.show(image):
                 return False
@@ -689,7 +704,7 @@ def _run(
         if series.rows:
             series.flush()
         if status in ("max_steps", "settled") and drawing is not None and series.rows:
-            frame(series.rows[-1])
+            frame(series.rows[-1], controls_too=False)
         if drawing is not None:
             written, failures = drawing.animate(
                 frames, out / f"{scene.NAME}.gif", out / f"{scene.NAME}.mp4", values["fps"]
@@ -708,7 +723,10 @@ def _run(
     finally:
         if drawing is not None:
             drawing.close()
-    outputs["frames"] = len(frames)
+    drawn = [p for p in frames if p.exists()]
+    if len(drawn) < len(frames):  # a worker that failed before it drew them
+        notes.append(f"{len(frames) - len(drawn)} frames were not drawn")
+    outputs["frames"] = len(drawn)
     message = "; ".join(notes)
     if vtk is not None:
         outputs["vtk_files"] = vtk.count
