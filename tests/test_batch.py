@@ -13,6 +13,10 @@ import pytest
 
 from tirbc.batch import Case, case_dir, run_sweep
 
+pytestmark = pytest.mark.slow
+"""Compiles coupled simulations or runs scenes, studies or sweeps: the whole suite (CI) runs it,
+the everyday tier (``-m "not slow"``) leaves it out."""
+
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {"resolution": 10, "max_steps": 40, "settle": False}
 

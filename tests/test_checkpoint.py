@@ -5,10 +5,15 @@ import csv
 import json
 
 import numpy as np
+import pytest
 from coupled_cases import coupled
 from test_scenes import run_scene
 
 from tirbc import checkpoint
+
+pytestmark = pytest.mark.slow
+"""Compiles coupled simulations or runs scenes, studies or sweeps: the whole suite (CI) runs it,
+the everyday tier (``-m "not slow"``) leaves it out."""
 
 
 def test_a_loaded_checkpoint_restores_every_field_and_counter(tmp_path):

@@ -28,6 +28,10 @@ from coupled_cases import cell_velocity_lu, centroid_lu, coupled
 from tirbc.coupling import CellForce, CouplingConfig, Refill
 from tirbc.simulation import CouplingError
 
+pytestmark = pytest.mark.slow
+"""Compiles coupled simulations or runs scenes, studies or sweeps: the whole suite (CI) runs it,
+the everyday tier (``-m "not slow"``) leaves it out."""
+
 FORCES = (CellForce.DRAG, CellForce.MOMENTUM_EXCHANGE)
 ROUND_OFF = 1e-12
 

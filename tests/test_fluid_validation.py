@@ -27,6 +27,10 @@ from tirbc.fluid import (
 )
 from tirbc.fluid.solver import FluidSolver
 
+pytestmark = pytest.mark.slow
+"""Compiles coupled simulations or runs scenes, studies or sweeps: the whole suite (CI) runs it,
+the everyday tier (``-m "not slow"``) leaves it out."""
+
 SIZES = (8, 16, 32)
 MIN_ORDER = 1.8
 

@@ -11,6 +11,10 @@ from tirbc.scenes import runner
 from tirbc.scenes.channel import Channel
 from tirbc.scenes.controls import Change, ScriptedControls
 
+pytestmark = pytest.mark.slow
+"""Compiles coupled simulations or runs scenes, studies or sweeps: the whole suite (CI) runs it,
+the everyday tier (``-m "not slow"``) leaves it out."""
+
 TINY_CHANNEL = [
     "--resolution", "10", "--width-um", "12", "--max-steps", "120", "--every", "20",
     "--sample-every", "10", "--image-width", "160", "--no-settle", "--quiet",

@@ -21,6 +21,10 @@ import pytest
 from tirbc import checkpoint
 from tirbc.scenes.controls import CONTROL_COLUMNS
 
+pytestmark = pytest.mark.slow
+"""Compiles coupled simulations or runs scenes, studies or sweeps: the whole suite (CI) runs it,
+the everyday tier (``-m "not slow"``) leaves it out."""
+
 ROOT = Path(__file__).resolve().parents[1]
 
 TINY = [

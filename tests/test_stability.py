@@ -12,6 +12,10 @@ from tirbc.fluid.solver import FluidSolver
 from tirbc.fluid.stability import is_linearly_stable, max_stable_speed
 from tirbc.simulation import membrane_speed_limit
 
+pytestmark = pytest.mark.slow
+"""Compiles coupled simulations or runs scenes, studies or sweeps: the whole suite (CI) runs it,
+the everyday tier (``-m "not slow"``) leaves it out."""
+
 
 def test_bgk_bound_matches_the_known_limits():
     # tau >= 0.8 along an axis: the rest population's equilibrium 4/9 (1 - 1.5 u^2) stays positive,
