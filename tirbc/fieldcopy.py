@@ -33,6 +33,7 @@ class FieldCopier:
         self.names = tuple(fields)
         self.layout: dict[str, tuple] = {}  # name -> (group dtype, offset, numpy shape)
         groups: dict[np.dtype, list] = {}
+        self.sizes: dict[np.dtype, int] = {}  # elements of each group's flat array
         for name, field in fields.items():
             if isinstance(field, ti.MatrixField) and field.ndim != 1:
                 raise TypeError(f"FieldCopier: {name} is a matrix field; only scalars and vectors")
@@ -40,13 +41,10 @@ class FieldCopier:
             members = groups.setdefault(dtype, [])
             width = field.n if isinstance(field, ti.MatrixField) else 0
             shape = tuple(field.shape) + ((width,) if width else ())
-            offset = sum(int(np.prod(m[2], dtype=np.int64)) for m in members)
+            offset = self.sizes.get(dtype, 0)
             members.append((name, field, shape, offset, width))
             self.layout[name] = (dtype, offset, shape)
-        self.sizes = {
-            dtype: sum(int(np.prod(m[2], dtype=np.int64)) for m in members)
-            for dtype, members in groups.items()
-        }
+            self.sizes[dtype] = offset + int(np.prod(shape, dtype=np.int64))
         # kernels of at most UNROLL_FIELDS fields each: each field is a loop of its own, which
         # Taichi unrolls (and warns about beyond 32)
         self.kernels = {

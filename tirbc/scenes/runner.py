@@ -270,10 +270,8 @@ class _FrameOutput:
                 return
             except WorkerFailed as err:
                 log.warning("%s; drawing the frames in this process from now on", err)
-                self.worker = None
-        from tirbc.scenes.render import Renderer
-
-        self.renderer = Renderer(self.view, self.width_px)
+        self.renderer = None  # drawn here from now on, with the new field
+        self._draw_here()
 
     def animate(self, frames: list[Path], gif_path: Path, mp4_path: Path, fps: int):
         """(written, failures) of the GIF and MP4 of ``frames``, once every frame is written."""
