@@ -13,13 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from tirbc.scenes import runner
-from tirbc.scenes.channel import Channel
-from tirbc.scenes.detachment import Detachment
-from tirbc.scenes.impact import Impact
+from tirbc.scenes import registry, runner
 from tirbc.scenes.params import MAX_THREADS
 
-SCENES = {"impact": Impact, "channel": Channel, "detachment": Detachment}
+SCENES = {name: registry.scene_class(name) for name in registry.names()}
 
 EARLIER = {
     "summary.json": '{"status": "settled", "E_min": 0.95}\n',

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from tirbc import checkpoint
+from tirbc.scenes import registry
 from tirbc.scenes.controls import CONTROL_COLUMNS
 
 pytestmark = pytest.mark.slow
@@ -33,32 +34,10 @@ TINY = [
 ]  # fmt: skip
 """Ten nodes per cell diameter, 40 steps, a frame every 20 steps and a CSV row every 10."""
 
-TINY_STATUS = {"impact": ("max_steps", 0), "channel": ("max_steps", 0),
-               "detachment": ("no_observable", 3)}  # fmt: skip
-"""Status and exit code of each tiny run: 40 steps break no bond, so the detachment ends without
-its u_p,max."""
-
-SCENES = {
-    "impact": ([], ("E_max", "E_min", "t_E_min_s", "E_final", "max_area_change", "model")),
-    "channel": (
-        ["--width-um", "12"],
-        ("deformation_index", "cell_velocity_um_s", "length_um", "max_area_change", "model"),
-    ),
-    "detachment": (
-        ["--width-um", "12"],
-        (
-            "u_p_max_um_s",
-            "detached",
-            "first_rupture_step",
-            "u_last_break_um_s",
-            "patch_length_um",
-            "max_area_change",
-            "model",
-        ),
-    ),
-}
-"""Scene -> (extra options, summary keys it must report). The channel and detachment runs widen the
-channel so that ten nodes per diameter leave room between the cell and the walls."""
+SCENES = registry.SCENES
+"""Scene -> its registry entry: the options a tiny run needs (the channel and detachment widen
+the channel so that ten nodes per diameter leave room between the cell and the walls), the
+status it ends with and the summary keys it must report."""
 
 
 def run_scene(name, *args, timeout=600):
@@ -77,14 +56,15 @@ def run_scene(name, *args, timeout=600):
 def tiny_run(request, tmp_path_factory):
     name = request.param
     out = tmp_path_factory.mktemp(name)
-    extra, keys = SCENES[name]
-    result = run_scene(name, *TINY, *extra, "--out", str(out), "--vtk")
+    entry = SCENES[name]
+    keys = entry.summary_keys
+    result = run_scene(name, *TINY, *entry.smoke_options, "--out", str(out), "--vtk")
     return name, out, keys, result
 
 
 def test_a_tiny_run_exits_cleanly(tiny_run):
     name, out, _, result = tiny_run
-    assert result.returncode == TINY_STATUS[name][1], result.stderr[-3000:]
+    assert result.returncode == SCENES[name].smoke_status[1], result.stderr[-3000:]
     assert "Traceback" not in result.stderr
 
 
@@ -111,8 +91,7 @@ def test_frames_gif_and_mp4_hold_the_same_frames(tiny_run):
 
 def test_csv_has_the_scene_columns_and_a_row_per_sample(tiny_run):
     name, out, _, result = tiny_run
-    module = __import__(f"tirbc.scenes.{name}", fromlist=["x"])
-    scene = next(v for v in vars(module).values() if getattr(v, "NAME", None) == name)
+    scene = registry.scene_class(name)
     with open(out / "series.csv") as fh:
         rows = list(csv.reader(fh))
     assert tuple(rows[0][: len(scene.COLUMNS)]) == scene.COLUMNS
@@ -129,7 +108,7 @@ def test_csv_has_the_scene_columns_and_a_row_per_sample(tiny_run):
 def test_summary_and_config_say_what_ran(tiny_run):
     name, out, keys, result = tiny_run
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == TINY_STATUS[name][0] and summary["steps"] == 40
+    assert summary["status"] == SCENES[name].smoke_status[0] and summary["steps"] == 40
     for key in keys:
         assert key in summary, key
     config = json.loads((out / "config.json").read_text())

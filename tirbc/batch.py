@@ -25,9 +25,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from tirbc.io_utils import atomic_write_text, ensure_writable_dir
+from tirbc.scenes.registry import names, scene_class
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENES = ("impact", "channel", "detachment")
+SCENES = names()
 FINISHED = ("settled", "max_steps", "no_observable")
 """Statuses of a case that ran to its end (not run again); "no_observable" ended without its
 observable, which a rerun would not change."""
@@ -38,7 +39,7 @@ class Case:
     """One scene run.
 
     Attributes:
-        scene: "impact", "channel" or "detachment".
+        scene: a scene of :mod:`tirbc.scenes.registry`.
         params: parameter name (as in the scene's ``--help``, with ``_`` or ``-``) -> value.
     """
 
@@ -77,11 +78,7 @@ class Case:
 
 def scene_defaults(scene: str) -> dict:
     """The default value of every parameter of ``scene`` (its class's ``PARAMS``)."""
-    import importlib
-
-    module = importlib.import_module(f"tirbc.scenes.{scene}")
-    cls = next(v for v in vars(module).values() if getattr(v, "NAME", None) == scene)
-    return {p.name: p.default for p in cls.PARAMS}
+    return {p.name: p.default for p in scene_class(scene).PARAMS}
 
 
 def parse_value(text: str):

@@ -46,8 +46,8 @@ def parts(sim) -> dict[str, object]:
         "cells": sim.cells,
         "boundary": sim.boundary,
     }
-    if sim.wall_forces is not None:
-        named["wall_forces"] = sim.wall_forces
+    for term in sim.forces:
+        named[term.NAME] = term
     return named
 
 

@@ -30,6 +30,7 @@ import numpy as np
 import taichi as ti
 
 from tirbc import runtime
+from tirbc.cell.forces import ForceSet
 from tirbc.coupling.config import CellForce, CouplingConfig
 from tirbc.coupling.membrane import FORCE_TO_SI, INV_DX, TO_SI, MembraneBoundary
 from tirbc.fluid.boundaries import Outlet, PressureOutlet, VelocityInlet
@@ -106,8 +107,10 @@ class Simulation:
         cells: the cells; their time step must be ``units.dt_s / coupling.cell_substeps``.
         units: lattice <-> SI conversion of the fluid.
         coupling: :class:`~tirbc.coupling.config.CouplingConfig`.
-        wall_forces: a :class:`~tirbc.cell.wall.WallForces` (contact, bonds, drive) applied before
-            every cell step, or None.
+        forces: force terms (:mod:`tirbc.cell.forces`: wall contact, bonds and drive, repulsion
+            between cells, ...) summed into the cells' external force before every cell step;
+            more may be added with :meth:`add_force` before the first step.
+        wall_forces: a :class:`~tirbc.cell.wall.WallForces`, or None: one more force term.
         check_stability: refuse to run (ValueError) while a membrane moves faster than
             :func:`membrane_speed_limit`, and stop a run when one does; switch off only to
             demonstrate the limit.
@@ -126,15 +129,14 @@ class Simulation:
         coupling: CouplingConfig | None = None,
         wall_forces=None,
         check_stability: bool = True,
+        forces=(),
     ):
         if not runtime.is_started():
             raise RuntimeError("Taichi is not started: call tirbc.runtime.init(...) first")
         coupling = CouplingConfig() if coupling is None else coupling
         self.fluid, self.cells, self.units, self.coupling = fluid, cells, units, coupling
-        self.wall_forces, self.has_wall_forces, self.steps = None, False, 0
+        self.forces, self.steps = ForceSet(cells), 0
         self.check_stability = check_stability
-        if wall_forces is not None:
-            self.attach_wall_forces(wall_forces)
         cell_dt = cells.dynamics.dt_s
         want = units.dt_s / coupling.cell_substeps
         if abs(cell_dt - want) > DT_RELATIVE_TOLERANCE * want:
@@ -166,6 +168,8 @@ class Simulation:
             )
             cells.set_drag(relax)
             self.relaxation_drag_n_s_m = float(relax[membrane].max())
+        for term in (*forces, *(() if wall_forces is None else (wall_forces,))):
+            self.add_force(term)
         self.boundary = MembraneBoundary(fluid, cells, units.dx_m, units.dt_s, coupling)
         self.boundary.scales[FORCE_TO_SI] = self.force_scale
         self.boundary.update()
@@ -194,15 +198,21 @@ class Simulation:
             self.mass_restored = 0.0
         self.steps = 0
 
-    def attach_wall_forces(self, wall_forces) -> None:
-        """Add wall forces (:class:`~tirbc.cell.wall.WallForces`) after construction, when they
-        depend on the coupling's drag; only before the first step."""
-        if self.steps > 0 or self.has_wall_forces:
-            raise RuntimeError("attach_wall_forces: only once, before the first step")
-        if wall_forces.cells is not self.cells:
-            raise ValueError("wall_forces: built for another cell model")
-        self.wall_forces = wall_forces
-        self.has_wall_forces = True
+    def add_force(self, term) -> None:
+        """Add a force term (:mod:`tirbc.cell.forces`), e.g. after construction when its
+        stiffness depends on the coupling's drag; only before the first step. A term with a
+        ``check_time_step(dt_s)`` is checked against the lattice step (ValueError)."""
+        if self.steps > 0:
+            raise RuntimeError("add_force: only before the first step")
+        check = getattr(term, "check_time_step", None)
+        if check is not None and self.check_stability:
+            check(self.units.dt_s)
+        self.forces.add(term)
+
+    @property
+    def wall_forces(self):
+        """The :class:`~tirbc.cell.wall.WallForces` term, or None."""
+        return self.forces.named("wall_forces")
 
     def _ring_links(self) -> np.ndarray:
         lay = self.cells.layout
@@ -215,8 +225,8 @@ class Simulation:
         """Steps 2-4, reading the fluid's new state in its buffer ``s``."""
         cells, boundary = self.cells, self.boundary
         src, _next = ti.static(self.fluid.buffers.pair(s))
-        if ti.static(self.has_wall_forces):
-            self.wall_forces.apply_func()
+        if ti.static(len(self.forces) > 0):
+            self.forces.apply_func()
         ti.loop_config(serialize=boundary.serial)
         for c in range(cells.n_cells):
             p0, p1 = cells.particle_start[c], cells.particle_start[c + 1]
@@ -315,6 +325,9 @@ class Simulation:
         if errors:
             text, count, (cell, x, y) = errors[0]
             raise CouplingError(self.steps, cell, (x, y), text, count)
+        for term in self.forces:
+            for problem in getattr(term, "problems", list)():
+                raise CouplingError(self.steps, -1, (-1, -1), problem, 1)
         self._check_cells()
 
     def _check_cells(self) -> None:

@@ -174,3 +174,50 @@ def shape_stiffness(network) -> np.ndarray:
     ring_block += network.area_stiffness_n_m3 * np.outer(g, g)
     mat[: 2 * nm, : 2 * nm] = ring_block
     return mat
+
+
+def contact_pairs(positions, ring_next, cell_of, membrane, range_m, period_m=(None, None)):
+    """Every (particle, segment) pair of different cells closer than ``range_m``, by brute force:
+    a list of (i, j, t, r) with i the particle, j the segment's first particle (the segment runs
+    to ``ring_next[j]``), t the nearest point's fraction along it and r (2,) the vector from that
+    point to particle i [m]. ``period_m``: the period along x and y (None: not periodic)."""
+    x = np.asarray(positions, dtype=float)
+    members = np.flatnonzero(np.asarray(membrane, dtype=bool))
+    out = []
+    for i in members:
+        for j in members:
+            if cell_of[i] == cell_of[j]:
+                continue
+            a, e = x[j], x[ring_next[j]] - x[j]
+            d = x[i] - a
+            for axis, period in enumerate(period_m):
+                if period is not None:
+                    d[axis] -= period * np.round(d[axis] / period)
+            t = float(np.clip(d @ e / (e @ e), 0.0, 1.0))
+            r = d - t * e
+            if np.linalg.norm(r) < range_m:
+                out.append((int(i), int(j), t, r))
+    return out
+
+
+def contact_energy(
+    positions, ring_next, cell_of, membrane, range_m, stiffness_n_m, period_m=(None, None)
+):
+    """Σ ½ k (R − d)² over the pairs of :func:`contact_pairs` [J]."""
+    pairs = contact_pairs(positions, ring_next, cell_of, membrane, range_m, period_m)
+    return sum(0.5 * stiffness_n_m * (range_m - np.linalg.norm(r)) ** 2 for *_, r in pairs)
+
+
+def contact_forces(
+    positions, ring_next, cell_of, membrane, range_m, stiffness_n_m, period_m=(None, None)
+):
+    """(n, 2) forces of the repulsion between cells [N]: k (R − d) r̂ on the particle, minus that
+    on the segment's ends with weights 1 − t and t."""
+    f = np.zeros_like(np.asarray(positions, dtype=float))
+    for i, j, t, r in contact_pairs(positions, ring_next, cell_of, membrane, range_m, period_m):
+        d = np.linalg.norm(r)
+        push = stiffness_n_m * (range_m - d) * r / d
+        f[i] += push
+        f[j] -= (1.0 - t) * push
+        f[ring_next[j]] -= t * push
+    return f

@@ -16,8 +16,12 @@ break is dated to the step whatever the cadence at which it is read.
 
 Drive: a constant force on each particle (n, 2) [N], e.g. a uniform push on the whole cell.
 
-:meth:`WallForces.apply` writes the sum into the cell model's ``external_force``; the coupled step
-calls it before every cell step.
+:class:`WallForces` is a force term (:mod:`tirbc.cell.forces`): it adds the sum to the cell
+model's ``external_force``, which the coupled step applies before every cell step.
+
+Stiffness for an explicit step: a spring of stiffness k on a particle of drag γ relaxes in γ/k; the
+overdamped update of a lattice step dt is stable for dt k / γ < 2 (the scenes keep the contact at
+dt k / γ <= 1/8 and refuse bonds stiffer than that).
 """
 
 import math
@@ -80,15 +84,17 @@ class Bond:
 
 @ti.data_oriented
 class WallForces:
-    """Contact, bonds and drive for every particle of ``cells`` (a CellModel).
+    """Contact, bonds and drive for every particle of ``cells`` (a CellModel): a force term.
 
     Args:
-        cells: the cell model whose ``external_force`` this object owns from now on.
+        cells: the cell model to whose ``external_force`` this term adds.
         wall_y_m: height of the wall line [m].
         contact: a :class:`Contact`, or None for no contact force.
         bonds: :class:`Bond` s (may be empty).
         drive_n: (n_particles, 2) constant force [N], or None.
     """
+
+    NAME = "wall_forces"
 
     def __init__(self, cells, wall_y_m: float, contact=None, bonds=(), drive_n=None):
         self.cells = cells
@@ -143,7 +149,7 @@ class WallForces:
         self.wall_y[None] = self.wall_y_m
 
     @ti.func
-    def apply_func(self):
+    def add_func(self):
         cells = self.cells
         self.contact_force[None] = 0.0
         ti.loop_config(serialize=True)  # tens of particles: a parallel loop costs more
@@ -156,7 +162,7 @@ class WallForces:
                         push = self.contact_k[None] * (self.contact_range[None] - gap)
                         force[1] += push
                         self.contact_force[None] += push
-            cells.external_force[i] = force
+            cells.external_force[i] += force
         if ti.static(self.n_bonds > 0):
             for b in range(self.n_bonds):
                 if self.bond_intact[b]:
@@ -171,10 +177,6 @@ class WallForces:
                         tension = self.bond_k[b] * (length - self.bond_rest[b])
                         cells.external_force[p] -= tension * d / length
         self.applies[None] += 1
-
-    @ti.kernel
-    def apply(self):
-        self.apply_func()
 
     # --- state (numpy, SI) -------------------------------------------------------------------
     def set_drive(self, drive_n: np.ndarray) -> None:
@@ -233,3 +235,73 @@ class WallForces:
     def total_contact_force_n(self) -> float:
         """Sum of the wall-normal contact forces at the last apply [N]."""
         return float(self.contact_force[None])
+
+
+@ti.data_oriented
+class ChannelWalls:
+    """Frictionless contact with the two walls of a channel, the lines y = ``bottom_m`` (fluid
+    above) and y = ``top_m`` (fluid below): a force term. A membrane particle closer to either
+    than ``contact.range_m`` is pushed off along its normal with k_c (range − gap), the law of
+    :class:`WallForces`' contact. Cells in a suspension are pushed towards the walls by their
+    neighbours; without it one would cross a wall line.
+
+    Args:
+        cells: the cell model to whose ``external_force`` this term adds.
+        bottom_m, top_m: the wall lines [m], bottom < top.
+        contact: the :class:`Contact` (range and stiffness).
+    """
+
+    NAME = "channel_walls"
+
+    def __init__(self, cells, bottom_m: float, top_m: float, contact: Contact):
+        if not (math.isfinite(bottom_m) and math.isfinite(top_m) and bottom_m < top_m):
+            raise ValueError(f"ChannelWalls: bottom_m={bottom_m!r} must lie below top_m={top_m!r}")
+        self.cells = cells
+        self.bottom_m, self.top_m, self.contact = float(bottom_m), float(top_m), contact
+        real = runtime.real()
+        self.lines = ti.field(real, shape=2)
+        self.contact_k = ti.field(real, shape=())
+        self.contact_range = ti.field(real, shape=())
+        self.contact_force = ti.field(real, shape=2)  # summed push from the bottom, the top [N]
+        self.lines.from_numpy(np.array([bottom_m, top_m], dtype=runtime.numpy_real()))
+        self.contact_k[None] = contact.stiffness_n_m
+        self.contact_range[None] = contact.range_m
+
+    @ti.func
+    def add_func(self):
+        cells = self.cells
+        self.contact_force[0] = 0.0
+        self.contact_force[1] = 0.0
+        R, k = self.contact_range[None], self.contact_k[None]
+        ti.loop_config(serialize=True)
+        for i in range(cells.n_particles):
+            if cells.is_membrane[i]:
+                y = cells.position[i][1]
+                below = y - self.lines[0]
+                above = self.lines[1] - y
+                if below < R:
+                    push = k * (R - below)
+                    cells.external_force[i][1] += push
+                    self.contact_force[0] += push
+                if above < R:
+                    push = k * (R - above)
+                    cells.external_force[i][1] -= push
+                    self.contact_force[1] += push
+
+    def check_time_step(self, dt_s: float) -> None:
+        """ValueError when k_c dt / γ > 1/2 for the least drag of a membrane particle (the
+        overdamped step of a particle on its own is stable below 2; a particle may touch both
+        walls only in a channel thinner than the range)."""
+        membrane = self.cells.layout.is_membrane.astype(bool)
+        gamma = float(self.cells.drag.to_numpy()[membrane].min())
+        limit = 0.5 * gamma / dt_s
+        if self.contact_k[None] > limit:
+            raise ValueError(
+                f"ChannelWalls: contact stiffness {self.contact_k[None]:.3g} N/m beyond the "
+                f"explicit step's limit {limit:.3g} N/m (drag {gamma:.3g} N s/m, dt {dt_s:.3g} s)"
+            )
+
+    def forces_n(self) -> tuple[float, float]:
+        """The pushes of the bottom and the top wall at the last apply [N]."""
+        f = self.contact_force.to_numpy()
+        return float(f[0]), float(f[1])

@@ -732,14 +732,14 @@ class MembraneBoundary:
             if code != NOT_A_CELL_LINK:
                 f[d] = self._membrane_link(src, r, x, y, d, e, code)
             else:
-                sx, sy = fluid._wrap(x - e[0], y - e[1])
+                sx, sy = fluid.wrap_node(x - e[0], y - e[1])
                 f[d] = src[sx, sy][d]
         if ti.static(fluid.n_boundary > 0):
             if fixed >= 0:
                 for d in ti.static(range(1, 9)):
                     if self.row_code[r, d] == NOT_A_CELL_LINK:
-                        f[d] = fluid._incoming(src, fixed, x, y, d)
-        fluid._collide_store(dst, x, y, f)
+                        f[d] = fluid.incoming(src, fixed, x, y, d)
+        fluid.collide_store(dst, x, y, f)
 
     @ti.kernel
     def fluid_step(self, s: ti.i32):
@@ -749,17 +749,17 @@ class MembraneBoundary:
         nodes."""
         fluid = self.fluid
         src, dst = ti.static(fluid.buffers.pair(s))
-        fluid._clear_owner_forces()
-        fluid._bulk_rows(src, dst)
+        fluid.clear_owner_forces()
+        fluid.bulk_rows(src, dst)
         ti.loop_config(serialize=self.serial)
         for r in range(ti.min(self.n_rows[None], self.capacity)):
             x, y = self.row_xy[r][0], self.row_xy[r][1]
             if fluid.flag[x, y] == MOVING_BOUNDARY:
                 self._moving_node(src, dst, x, y)
         if ti.static(fluid.n_boundary > 0):
-            fluid._boundary_nodes(src, dst, True)
+            fluid.boundary_nodes(src, dst, True)
         if ti.static(fluid.n_prescribed > 0):
-            fluid._prescribed_nodes(src, dst)
+            fluid.prescribed_nodes(src, dst)
 
     @ti.func
     def _membrane_link(self, src: ti.template(), r, x, y, d, e, code):
@@ -775,11 +775,11 @@ class MembraneBoundary:
         value = here[o] + wall
         if ti.static(not self.halfway):
             if code != BOUNCE:
-                x1, y1 = self.fluid._wrap(x + e[0], y + e[1])
+                x1, y1 = self.fluid.wrap_node(x + e[0], y + e[1])
                 behind = src[x1, y1]
                 if ti.static(self.quadratic):
                     if code == QUADRATIC:
-                        x2, y2 = self.fluid._wrap(x + 2 * e[0], y + 2 * e[1])
+                        x2, y2 = self.fluid.wrap_node(x + 2 * e[0], y + 2 * e[1])
                         value = bouzidi_quadratic(
                             q, here[o], behind[o], src[x2, y2][o], here[d], behind[d], wall
                         )

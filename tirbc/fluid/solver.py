@@ -394,12 +394,16 @@ class FluidSolver:
         return index
 
     # ------------------------------------------------------------------ kernels
+    # The step's parts without a leading underscore (wrap_node, clear_owner_forces,
+    # collide_store, incoming, bulk_rows, boundary_nodes, prescribed_nodes) are public: the
+    # moving boundary (tirbc.coupling.membrane) builds its fused step from them, so each link rule
+    # and the bulk update are written once.
     @ti.func
-    def _wrap(self, x, y):
+    def wrap_node(self, x, y):
         return (x + self.nx) % self.nx, (y + self.ny) % self.ny
 
     @ti.func
-    def _clear_owner_forces(self):
+    def clear_owner_forces(self):
         ti.loop_config(serialize=True)  # a handful of entries: a parallel loop costs more
         for j in range(self.n_owners):
             self.owner_force[j] = ti.Vector([0.0, 0.0])
@@ -419,7 +423,7 @@ class FluidSolver:
         return fx, fy
 
     @ti.func
-    def _collide_store(self, dst: ti.template(), x, y, f):
+    def collide_store(self, dst: ti.template(), x, y, f):
         fx, fy = self._node_force(x, y)
         out, _, _, _ = bgk_guo(f, fx, fy, self.relaxation[None], self.with_force)
         dst[x, y] = out
@@ -447,19 +451,19 @@ class FluidSolver:
         return rho, m[0] / rho, m[1] / rho
 
     @ti.func
-    def _incoming(self, src: ti.template(), k, x, y, i: ti.template()):
+    def incoming(self, src: ti.template(), k, x, y, i: ti.template()):
         """Population i arriving at boundary node k = (x, y), by the link's rule."""
         code = self.b_code[k, i]
         value = 0.0
         if code == PULL:
-            sx, sy = self._wrap(x - EX[i], y - EY[i])
+            sx, sy = self.wrap_node(x - EX[i], y - EY[i])
             value = src[sx, sy][i]
         elif ti.static(EXTRAPOLATE in self.rules) and code == EXTRAPOLATE:
             # zero-gradient outlet: take what the next node inward receives in this direction
             sx, sy = x - EX[i], y - EY[i]
             ix = 1 if sx < 0 else (-1 if sx >= self.nx else 0)  # inward normal of the outlet
             iy = 1 if sy < 0 else (-1 if sy >= self.ny else 0)
-            sx, sy = self._wrap(sx + ix, sy + iy)
+            sx, sy = self.wrap_node(sx + ix, sy + iy)
             value = src[sx, sy][i]
         else:
             o = ti.static(OP[i])
@@ -470,14 +474,14 @@ class FluidSolver:
             value = here[o] + wall  # BOUNCE
             if ti.static(LINEAR in self.rules or QUADRATIC in self.rules):
                 if code != BOUNCE:
-                    x1, y1 = self._wrap(x + EX[i], y + EY[i])
+                    x1, y1 = self.wrap_node(x + EX[i], y + EY[i])
                     behind = src[x1, y1]
                     if ti.static(LINEAR in self.rules):
                         if code == LINEAR:
                             value = bouzidi_linear(q, here[o], behind[o], here[i], wall)
                     if ti.static(QUADRATIC in self.rules):
                         if code == QUADRATIC:
-                            x2, y2 = self._wrap(x + 2 * EX[i], y + 2 * EY[i])
+                            x2, y2 = self.wrap_node(x + 2 * EX[i], y + 2 * EY[i])
                             value = bouzidi_quadratic(
                                 q, here[o], behind[o], src[x2, y2][o], here[i], behind[i], wall
                             )
@@ -529,7 +533,7 @@ class FluidSolver:
         return result
 
     @ti.func
-    def _bulk_rows(self, src: ti.template(), dst: ti.template()):
+    def bulk_rows(self, src: ti.template(), dst: ti.template()):
         """Pull, collide and store every FLUID node. On the CPU a row per iteration of the
         parallel loop: the inner loop over the row's interior needs no wrapping (its two end nodes
         wrap) and compiles to SIMD code. On a GPU a thread per node."""
@@ -563,15 +567,15 @@ class FluidSolver:
     @ti.kernel
     def _fused_step(self, s: ti.i32):
         src, dst = ti.static(self.buffers.pair(s))
-        self._clear_owner_forces()
-        self._bulk_rows(src, dst)
+        self.clear_owner_forces()
+        self.bulk_rows(src, dst)
         if ti.static(self.n_boundary > 0):
-            self._boundary_nodes(src, dst, False)
+            self.boundary_nodes(src, dst, False)
         if ti.static(self.n_prescribed > 0):
-            self._prescribed_nodes(src, dst)
+            self.prescribed_nodes(src, dst)
 
     @ti.func
-    def _boundary_nodes(self, src: ti.template(), dst: ti.template(), skip_taken: ti.template()):
+    def boundary_nodes(self, src: ti.template(), dst: ti.template(), skip_taken: ti.template()):
         """Stream and collide the boundary-node list; with ``skip_taken``, leave out the nodes a
         moving body has taken over this step (their flag is no longer BOUNDARY)."""
         ti.loop_config(serialize=self.serial)
@@ -582,18 +586,18 @@ class FluidSolver:
                     continue
             f = ti.Vector([0.0] * 9)
             for i in ti.static(range(9)):
-                f[i] = self._incoming(src, k, x, y, i)
-            self._collide_store(dst, x, y, f)
+                f[i] = self.incoming(src, k, x, y, i)
+            self.collide_store(dst, x, y, f)
 
     @ti.kernel
     def _stream(self, s: ti.i32):
         """Plain periodic pull, f_i(x) = f*_i(x - e_i), at every fluid and boundary node."""
         src, dst = ti.static(self.buffers.pair(s))
-        self._clear_owner_forces()
+        self.clear_owner_forces()
         for x, y in self.flag:
             if self.flag[x, y] == FLUID or self.flag[x, y] == BOUNDARY:
                 for i in ti.static(range(9)):
-                    sx, sy = self._wrap(x - EX[i], y - EY[i])
+                    sx, sy = self.wrap_node(x - EX[i], y - EY[i])
                     dst[x, y][i] = src[sx, sy][i]
 
     @ti.kernel
@@ -603,22 +607,22 @@ class FluidSolver:
             x, y = self.b_xy[k][0], self.b_xy[k][1]
             for i in ti.static(range(9)):
                 if self.b_code[k, i] != PULL:
-                    dst[x, y][i] = self._incoming(src, k, x, y, i)
+                    dst[x, y][i] = self.incoming(src, k, x, y, i)
 
     @ti.kernel
     def _collide(self, s: ti.i32):
         _src, dst = ti.static(self.buffers.pair(s))
         for x, y in self.flag:
             if self.flag[x, y] == FLUID or self.flag[x, y] == BOUNDARY:
-                self._collide_store(dst, x, y, dst[x, y])
+                self.collide_store(dst, x, y, dst[x, y])
 
     @ti.kernel
     def _apply_prescribed(self, s: ti.i32):
         src, dst = ti.static(self.buffers.pair(s))
-        self._prescribed_nodes(src, dst)
+        self.prescribed_nodes(src, dst)
 
     @ti.func
-    def _prescribed_nodes(self, src: ti.template(), dst: ti.template()):
+    def prescribed_nodes(self, src: ti.template(), dst: ti.template()):
         ti.loop_config(serialize=self.serial)
         for k in range(self.n_prescribed):
             x, y = self.p_xy[k][0], self.p_xy[k][1]

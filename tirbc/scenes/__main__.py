@@ -1,16 +1,14 @@
 """``python -m tirbc.scenes``: the scenes there are, each with its script, what it reports and
 its default run."""
 
-import importlib
 import sys
 
-from tirbc.batch import SCENES
+from tirbc.scenes.registry import names, scene_class
 
 
 def main() -> int:
-    for name in SCENES:
-        module = importlib.import_module(f"tirbc.scenes.{name}")
-        scene = next(v for v in vars(module).values() if getattr(v, "NAME", None) == name)
+    for name in names():
+        scene = scene_class(name)
         summary = " ".join((scene.__doc__ or "").split())
         print(f"{name:<11} python scenes/{name}.py   reports {', '.join(scene.OBSERVABLES)}")
         print(f"{'':<11} {summary}")

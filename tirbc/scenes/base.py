@@ -161,15 +161,16 @@ def refuse_drag_next_to_wall(values: dict, measured: str) -> None:
         )
 
 
-def walled_channel(values: dict, nx: int, ny: int, body_force=None) -> FluidSolver:
+def walled_channel(values: dict, nx: int, ny: int, body_force=None, obstacles=()) -> FluidSolver:
     """The scenes' lattice: periodic along x, half-way walls at the bottom and the top, the
-    scene's tau; ``body_force`` (lattice units) turns Guo forcing on."""
+    scene's tau; ``body_force`` (lattice units) turns Guo forcing on; ``obstacles``:
+    :class:`~tirbc.fluid.boundaries.Obstacle` s inside the channel (a narrowing, a post)."""
     return FluidSolver(
         FluidConfig(
             nx=nx,
             ny=ny,
             tau=values["tau"],
-            boundaries=(Periodic(Axis.X), Wall(Side.BOTTOM), Wall(Side.TOP)),
+            boundaries=(Periodic(Axis.X), Wall(Side.BOTTOM), Wall(Side.TOP), *obstacles),
             **({} if body_force is None else {"body_force": body_force}),
         )
     )

@@ -228,7 +228,7 @@ class Detachment(Scene):
             raise SceneInputError(_too_stiff(v, k_b, limit, dt))
         contact = Contact(range_m=0.5 * gap, stiffness_n_m=limit)
         self.wall = WallForces(cells, wall_y, contact, bonds)
-        self.sim.attach_wall_forces(self.wall)
+        self.sim.add_force(self.wall)
         self.units, self.flow, self.params = units, flow, params
         self.rest_area = cells.observe(0).area_m2
         self.COLUMNS = type(self).COLUMNS + tuple(f"bond{k}_force_pn" for k in range(len(bonds)))

@@ -1,0 +1,185 @@
+"""The repulsion between cells (:mod:`tirbc.cell.contact`).
+
+Checked: the numpy reference's forces against a central finite difference of its energy (error
+of order eps U / h, about 1e-8 relative here); the Taichi term against the reference to round-off
+(1e-10 relative in f64); the bins' pairs against a brute-force search over every pair, in a
+periodic box small enough that pairs reach across its side; Newton's third law and zero torque,
+so the repulsion does no work on cells moving together as one rigid body; nothing beyond the
+range; and two cells driven into each other without fluid: they stop at a gap above the stated
+minimum, the contact forces on the two equal and opposite and balancing the drive.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from tirbc.cell import reference as ref
+from tirbc.cell.contact import MIN_GAP_NODES, CellContact, stiffness_limit
+from tirbc.cell.forces import ForceSet
+from tirbc.cell.model import CellModel
+from tirbc.cell.network import Placement
+from tirbc.cell.params import CellParams, Dynamics
+from tirbc.cell.stability import stability_limit
+from tirbc.cell.wall import WallForces
+
+UM = 1e-6
+DX = 0.4 * UM
+"""A notional lattice spacing: the range and the minimum gap are set in its nodes."""
+RANGE = 2.0 * DX
+THICKNESS = 2.566 * UM
+"""The rest cell's thickness at its rims."""
+
+
+def side_by_side(gap_m, n=2, angle=0.5 * math.pi, y=0.0, dynamics_dt=None):
+    """``n`` cells standing across the x axis, ``gap_m`` apart at their rims."""
+    params = CellParams()
+    step = THICKNESS + gap_m
+    placements = [Placement(center_m=(k * step, y), angle_rad=angle) for k in range(n)]
+    dt = 1e-7 if dynamics_dt is None else dynamics_dt
+    return CellModel.from_cells(params, placements, Dynamics(dt_s=dt), check_stability=False)
+
+
+def contact_for(
+    cells, box=((-20 * UM, -10 * UM), (40 * UM, 20 * UM)), periodic=(True, False), k=1e-3
+):
+    (x0, y0), size = box
+    return CellContact(cells, RANGE, k, (x0, y0), size, periodic)
+
+
+def arrays(cells):
+    lay = cells.layout
+    return lay.ring_next, lay.cell_of, lay.is_membrane.astype(bool)
+
+
+def test_reference_force_is_minus_the_energy_gradient():
+    cells = side_by_side(0.6 * RANGE)
+    x = cells.positions()
+    x += 0.05 * UM * np.random.default_rng(1).standard_normal(x.shape)
+    ring_next, cell_of, membrane = arrays(cells)
+    k = 1e-3
+    f = ref.contact_forces(x, ring_next, cell_of, membrane, RANGE, k)
+    assert np.abs(f).max() > 0
+    h = 1e-4 * DX
+    fd = np.zeros_like(x)
+    for i in np.flatnonzero(np.abs(f).sum(axis=1) > 0):
+        for a in range(2):
+            up, down = x.copy(), x.copy()
+            up[i, a] += h
+            down[i, a] -= h
+            fd[i, a] = -(
+                ref.contact_energy(up, ring_next, cell_of, membrane, RANGE, k)
+                - ref.contact_energy(down, ring_next, cell_of, membrane, RANGE, k)
+            ) / (2 * h)
+    np.testing.assert_allclose(f, fd, atol=1e-7 * np.abs(f).max())
+
+
+def test_kernel_matches_reference_and_conserves_momentum():
+    cells = side_by_side(0.5 * RANGE, n=3)
+    x = cells.positions() + 0.05 * UM * np.random.default_rng(2).standard_normal(
+        (cells.n_particles, 2)
+    )
+    cells.set_positions(x)
+    contact = contact_for(cells)
+    forces = ForceSet(cells, [contact])
+    forces.apply()
+    got = cells.external_force.to_numpy()
+    ring_next, cell_of, membrane = arrays(cells)
+    want = ref.contact_forces(
+        x, ring_next, cell_of, membrane, RANGE, 1e-3, period_m=(40 * UM, None)
+    )
+    assert np.abs(want).max() > 0
+    np.testing.assert_allclose(got, want, atol=1e-10 * np.abs(want).max())
+    per_cell = [got[s.particles].sum(axis=0) for s in cells.slices]
+    scale = np.abs(got).sum()
+    np.testing.assert_allclose(np.sum(per_cell, axis=0), 0.0, atol=1e-12 * scale)
+    assert np.linalg.norm(per_cell[0]) > 1e-3 * scale  # the first cell is pushed, the last too
+    torque = np.sum(x[:, 0] * got[:, 1] - x[:, 1] * got[:, 0])
+    assert abs(torque) < 1e-12 * scale * np.abs(x).max()
+
+
+def test_no_work_on_cells_moving_as_one_rigid_body():
+    cells = side_by_side(0.5 * RANGE)
+    x = cells.positions()
+    contact = contact_for(cells)
+    ForceSet(cells, [contact]).apply()
+    f = cells.external_force.to_numpy()
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        v0, omega = rng.standard_normal(2) * 1e-3, rng.standard_normal() * 1e2
+        v = v0 + omega * np.stack([-x[:, 1], x[:, 0]], axis=1)
+        power = float(np.sum(f * v))
+        assert abs(power) < 1e-12 * np.sum(np.abs(f) * np.abs(v))
+
+
+def test_nothing_acts_beyond_the_range():
+    cells = side_by_side(1.05 * RANGE)
+    contact = contact_for(cells)
+    ForceSet(cells, [contact]).apply()
+    assert np.all(cells.external_force.to_numpy() == 0.0)
+    assert contact.pair_count[None] == 0
+    assert contact.min_gap_m() == pytest.approx(1.05 * RANGE, rel=0.02)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_bins_find_the_pairs_a_brute_force_search_finds(seed):
+    """Six cells at random in a periodic box 20 µm wide: pairs across the periodic side too."""
+    rng = np.random.default_rng(seed)
+    period = 20.0 * UM
+    placements = [
+        Placement(
+            center_m=(rng.uniform(0, period), rng.uniform(-4 * UM, 4 * UM)),
+            angle_rad=rng.uniform(0, math.pi),
+        )
+        for _ in range(6)
+    ]
+    cells = CellModel.from_cells(
+        CellParams(), placements, Dynamics(dt_s=1e-7), check_stability=False
+    )
+    contact = CellContact(cells, 3 * RANGE, 1e-3, (0.0, -10 * UM), (period, 20 * UM), (True, False))
+    assert contact.bins[0] >= 3  # the search crosses bins, and the periodic side
+    found = contact.pairs()
+    ring_next, cell_of, membrane = arrays(cells)
+    brute = ref.contact_pairs(
+        cells.positions(), ring_next, cell_of, membrane, 3 * RANGE, (period, None)
+    )
+    assert {(i, j) for i, j, *_ in brute} == found
+    assert found  # the placements overlap somewhere: the comparison is not empty
+
+
+def test_a_cell_pressed_onto_another_stops_apart_with_equal_and_opposite_forces():
+    """A free cell driven onto a held one (two free cells pressed head-on slide past each other,
+    still apart: the symmetric stand-off is unstable)."""
+    probe = side_by_side(0.0)
+    dt = 0.5 * stability_limit(probe.networks[0], Dynamics(dt_s=1.0).integrator)
+    cells = side_by_side(1.5 * RANGE, dynamics_dt=dt)
+    drag = float(cells.drag.to_numpy()[cells.layout.is_membrane.astype(bool)].min())
+    k = 0.5 * stiffness_limit(drag, dt)
+    contact = contact_for(cells, k=k)
+    contact.check_time_step(dt)
+    # a total push that, borne by about three contacts, takes each half the range in
+    total = 0.5 * RANGE * k * 3
+    free, held = cells.slices
+    drive = np.zeros((cells.n_particles, 2))
+    drive[free.particles, 0] = total / (free.particles.stop - free.particles.start)
+    cells.hold(1)
+    forces = ForceSet(cells, [WallForces(cells, wall_y_m=-1.0, drive_n=drive), contact])
+    # a contact spring relaxes in drag / k = 8 steps, the pushed cell against the drag of all
+    # its particles in about 60: 3000 steps come near rest
+    for _ in range(3000):
+        forces.apply()
+        cells.step()
+    assert contact.min_gap_since_m() >= MIN_GAP_NODES * DX  # never closer than the minimum
+    forces.apply()
+    applied = cells.external_force.to_numpy()
+    cells.step()
+    # overdamped: on the free cell the applied forces and the drag balance (links are internal)
+    on_free = applied[free.particles].sum(axis=0)
+    drag_free = cells.drag_force.to_numpy()[free.particles].sum(axis=0)
+    np.testing.assert_allclose(on_free + drag_free, 0.0, atol=1e-9 * total)
+    pushed = on_free - drive[free.particles].sum(axis=0)  # the contact's part
+    on_held = applied[held.particles].sum(axis=0)  # the held cell has no drive
+    np.testing.assert_allclose(pushed, -on_held, atol=1e-10 * total)
+    # near rest: the contact carries the drive but for the drag of the cell's last creep
+    assert pushed[0] == pytest.approx(-total, rel=0.05)
+    assert np.linalg.norm(drag_free) < 0.05 * total

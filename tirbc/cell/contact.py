@@ -1,0 +1,282 @@
+"""Repulsion between the membranes of different cells, found through bins (a force term).
+
+Why. The moving boundary needs fluid between two membranes: a lattice link that crosses the gap
+between two cells must cross one membrane only, so that each link knows the one surface it bounces
+back from. Along an axis nodes lie one spacing apart and along a diagonal √2, so a gap of at least
+√2 nodes (:data:`MIN_GAP_NODES`) leaves a fluid node on every lattice line through it. Without a
+force, two cells driven together close that gap and the coupling stops the run.
+
+Energy and force. For a membrane particle P of one cell and a membrane segment S = [A, B] of
+another (A a ring particle, B the next one), with d the distance from P to its nearest point
+A + t (B − A) of S (0 <= t <= 1):
+
+    U = ½ k (R − d)²  for d < R,  0 beyond;   F_P = k (R − d) r̂,  r̂ from the segment point to P,
+
+and −F_P goes to the segment, (1 − t) F_P on A and t F_P on B. The pair's forces sum to zero and,
+being central (along r̂ through the point A + t(B − A), where the segment's share acts), so do their
+torques: the repulsion conserves momentum and angular momentum, and does no work on a pair of cells
+moving together as one rigid body. Every particle is tried against every segment of the other
+cells near it, both ways, so U is the sum over (particle, segment) pairs. Two segments that do not
+cross are nearest at an end of one of them: the smallest particle-to-segment distance is the
+membranes' gap.
+
+Bins. Membrane particles are sorted into square bins of side at least R + 2 L (L the longest
+ring segment at rest; a link longer than 2 L stops the run, :data:`tirbc.simulation.MAX_LINK_STRAIN`),
+so a segment within R of P has its first particle A in P's bin or one of the eight around it; only
+those are tried. The cost grows with the number of particles, not of pairs of cells.
+
+Stiffness. The term is explicit: over a lattice step dt a particle of drag γ relaxes a spring k by
+dt k / γ. Pressed between at most ``MAX_CONTACTS`` segments (each pair's relative stiffness at most
+2 k / γ) the update is stable for k < γ / (dt MAX_CONTACTS) (:func:`stiffness_limit`).
+
+Units: SI (m, N), like the cell model. The bin box: ``origin_m``, ``size_m``; along a periodic
+axis positions are wrapped into it and distances are taken to the nearest image.
+"""
+
+import math
+
+import numpy as np
+import taichi as ti
+
+from tirbc import runtime
+
+MIN_GAP_NODES = math.sqrt(2.0)
+"""The least gap between two membranes that the moving boundary accepts [lattice nodes]."""
+MAX_CONTACTS = 4
+"""Segments a particle is taken to be pressed by at once, for the stiffness bound."""
+BIN_CAPACITY = 64
+"""Particles a bin holds; more is an error the run reports (a bin this full means membranes far
+closer than the repulsion allows)."""
+PARALLEL_FROM = 2048
+"""Membrane particles from which the passes run in parallel (below, one thread is faster)."""
+LISTED_PER_PARTICLE = 16
+"""Room in :meth:`CellContact.pairs`'s list, per membrane particle."""
+COINCIDENT_M = 1e-15
+"""A particle closer than this to a segment has no direction to be pushed in; it is left alone."""
+
+
+def stiffness_limit(drag_n_s_m: float, dt_s: float) -> float:
+    """The stiffest stable repulsion [N/m] for particles of drag ``drag_n_s_m`` [N s/m] stepped by
+    ``dt_s`` [s]: γ / (dt MAX_CONTACTS)."""
+    return float(drag_n_s_m) / (float(dt_s) * MAX_CONTACTS)
+
+
+@ti.data_oriented
+class CellContact:
+    """Short-range repulsion between the membranes of different cells (module docstring).
+
+    Args:
+        cells: the :class:`~tirbc.cell.model.CellModel`.
+        range_m: R, the distance below which a particle and another cell's segment repel [m].
+        stiffness_n_m: k [N/m].
+        origin_m, size_m: the box the bins cover [m] (the lattice's domain).
+        periodic: (x, y): which axes of the box are periodic.
+
+    Fields (SI): ``pair_count`` () pairs within R at the last apply; ``min_gap`` () the smallest
+    particle-to-segment distance between different cells at the last apply, capped at the bins'
+    reach; ``min_gap_since`` () its smallest value since :meth:`reset_min_gap`.
+    """
+
+    NAME = "cell_contact"
+
+    def __init__(self, cells, range_m, stiffness_n_m, origin_m, size_m, periodic=(True, False)):
+        for name, value in (("range_m", range_m), ("stiffness_n_m", stiffness_n_m)):
+            if not (value > 0) or not math.isfinite(value):
+                raise ValueError(f"CellContact.{name}={value!r}: must be a finite number > 0")
+        size = [float(s) for s in size_m]
+        if len(size) != 2 or not all(s > 0 and math.isfinite(s) for s in size):
+            raise ValueError(f"CellContact.size_m={size_m!r}: must be two finite lengths > 0")
+        self.cells = cells
+        lay = cells.layout
+        membrane = np.flatnonzero(lay.is_membrane.astype(bool))
+        ends = lay.links
+        ring = (lay.ring_next[ends[:, 0]] == ends[:, 1]) | (lay.ring_prev[ends[:, 0]] == ends[:, 1])
+        longest = float(lay.rest_length_m[ring].max()) if ring.any() else 0.0
+        self.range_m = float(range_m)
+        self.reach_m = self.range_m + 2.0 * longest
+        self.periodic = tuple(bool(p) for p in periodic)
+        bins, spans = [], []
+        for length, wraps in zip(size, self.periodic, strict=True):
+            n = max(1, int(length // self.reach_m))
+            if wraps and n < 3:  # fewer than three bins around a period: one holds everything
+                n = 1
+            bins.append(n)
+            spans.append(0 if n == 1 else 1)
+        self.bins, self.spans = tuple(bins), tuple(spans)
+        self.n_members = len(membrane)
+        self.capacity = min(BIN_CAPACITY, max(self.n_members, 1))
+        self.serial = self.n_members < PARALLEL_FROM
+        real = runtime.real()
+        self.members = ti.field(ti.i32, shape=max(self.n_members, 1))
+        self.bin_count = ti.field(ti.i32, shape=self.bins)
+        self.bin_items = ti.field(ti.i32, shape=(*self.bins, self.capacity))
+        self.overflow = ti.field(ti.i32, shape=())
+        self.pair_count = ti.field(ti.i32, shape=())
+        self.min_gap = ti.field(real, shape=())
+        self.min_gap_since = ti.field(real, shape=())
+        self.range = ti.field(real, shape=())
+        self.stiffness = ti.field(real, shape=())
+        self.origin = ti.Vector.field(2, real, shape=())
+        self.size = ti.Vector.field(2, real, shape=())
+        self.pair_list = ti.Vector.field(
+            2, ti.i32, shape=max(1, LISTED_PER_PARTICLE * self.n_members)
+        )
+        self.listed = ti.field(ti.i32, shape=())
+        self.members.from_numpy(np.asarray(membrane if len(membrane) else [0], dtype=np.int32))
+        self.range[None] = self.range_m
+        self.stiffness[None] = float(stiffness_n_m)
+        self.origin[None] = [float(o) for o in origin_m]
+        self.size[None] = size
+        self.min_gap[None] = self.reach_m
+        self.min_gap_since[None] = self.reach_m
+
+    def _offsets(self) -> list[tuple[int, int]]:
+        """The bins tried around a particle's own, as offsets (each bin once)."""
+        sx, sy = self.spans
+        return [(ox, oy) for ox in range(-sx, sx + 1) for oy in range(-sy, sy + 1)]
+
+    # ------------------------------------------------------------------ kernels
+    @ti.func
+    def _bin_of(self, p):
+        index = ti.Vector([0, 0])
+        for a in ti.static(range(2)):
+            u = (p[a] - self.origin[None][a]) / self.size[None][a]
+            if ti.static(self.periodic[a]):
+                u -= ti.floor(u)
+            index[a] = ti.max(0, ti.min(ti.cast(u * self.bins[a], ti.i32), self.bins[a] - 1))
+        return index
+
+    @ti.func
+    def _sort(self):
+        cells = self.cells
+        ti.loop_config(serialize=self.serial)
+        for b in range(self.bins[0] * self.bins[1]):
+            self.bin_count[b // self.bins[1], b % self.bins[1]] = 0
+        ti.loop_config(serialize=self.serial)
+        for k in range(self.n_members):
+            i = self.members[k]
+            b = self._bin_of(cells.position[i])
+            slot = ti.atomic_add(self.bin_count[b], 1)
+            if slot < self.capacity:
+                self.bin_items[b, slot] = i
+            else:
+                ti.atomic_add(self.overflow[None], 1)
+
+    @ti.func
+    def _sweep(self, record: ti.template()):
+        """Every (particle, segment) pair of different cells within the bins' reach: the forces
+        (``record`` False) or the list of pairs within R (``record`` True)."""
+        cells = self.cells
+        self.pair_count[None] = 0
+        self.min_gap[None] = self.reach_m
+        R, k = self.range[None], self.stiffness[None]
+        ti.loop_config(serialize=self.serial)
+        for m in range(self.n_members):
+            i = self.members[m]
+            p = cells.position[i]
+            own = cells.cell_of[i]
+            home = self._bin_of(p)
+            push = ti.Vector([0.0, 0.0], dt=cells.position.dtype)
+            for ox, oy in ti.static(self._offsets()):
+                b = home + ti.Vector([ox, oy])
+                inside = True
+                for a in ti.static(range(2)):
+                    if ti.static(self.periodic[a]):
+                        b[a] = (b[a] + self.bins[a]) % self.bins[a]
+                    elif b[a] < 0 or b[a] >= self.bins[a]:
+                        inside = False
+                if inside:
+                    for s in range(ti.min(self.bin_count[b], self.capacity)):
+                        j = self.bin_items[b, s]
+                        if cells.cell_of[j] != own:
+                            nxt = cells.ring_next[j]
+                            a0 = cells.position[j]
+                            e = cells.position[nxt] - a0
+                            d = p - a0
+                            for a in ti.static(range(2)):
+                                if ti.static(self.periodic[a]):
+                                    d[a] -= self.size[None][a] * ti.round(d[a] / self.size[None][a])
+                            t = ti.min(
+                                ti.max(d.dot(e) / ti.max(e.dot(e), COINCIDENT_M**2), 0.0), 1.0
+                            )
+                            r = d - t * e
+                            dist = r.norm()
+                            ti.atomic_min(self.min_gap[None], dist)
+                            if dist < R:
+                                if dist > COINCIDENT_M:
+                                    ti.atomic_add(self.pair_count[None], 1)
+                                    if ti.static(record):
+                                        slot = ti.atomic_add(self.listed[None], 1)
+                                        if slot < self.pair_list.shape[0]:
+                                            self.pair_list[slot] = ti.Vector([i, j])
+                                    else:
+                                        f = k * (R - dist) / dist * r
+                                        push += f
+                                        ti.atomic_sub(cells.external_force[j], (1.0 - t) * f)
+                                        ti.atomic_sub(cells.external_force[nxt], t * f)
+            if ti.static(not record):
+                ti.atomic_add(cells.external_force[i], push)
+        ti.atomic_min(self.min_gap_since[None], self.min_gap[None])
+
+    @ti.func
+    def add_func(self):
+        if ti.static(self.n_members > 0):
+            self._sort()
+            self._sweep(False)
+
+    @ti.kernel
+    def _list(self):
+        self.listed[None] = 0
+        self._sort()
+        self._sweep(True)
+
+    # ------------------------------------------------------------------ numpy side
+    def pairs(self) -> set[tuple[int, int]]:
+        """The (particle, segment's first particle) pairs now within R, found through the bins
+        (the same search the force uses), as global particle indices."""
+        self._list()
+        n = int(self.listed[None])
+        if n > self.pair_list.shape[0]:
+            raise RuntimeError(f"CellContact.pairs: {n} pairs, more than the list holds")
+        return {(int(i), int(j)) for i, j in self.pair_list.to_numpy()[:n]}
+
+    def set_stiffness(self, stiffness_n_m: float) -> None:
+        """Change k [N/m] (> 0)."""
+        if not (stiffness_n_m > 0) or not math.isfinite(stiffness_n_m):
+            raise ValueError(f"stiffness_n_m={stiffness_n_m!r}: must be a finite number > 0")
+        self.stiffness[None] = float(stiffness_n_m)
+
+    def check_time_step(self, dt_s: float) -> None:
+        """ValueError when k is beyond :func:`stiffness_limit` for the membrane particles' least
+        drag at the step ``dt_s`` (the lattice's: the force is held over the cell substeps)."""
+        drag = self.cells.drag.to_numpy()[self.members.to_numpy()[: self.n_members]]
+        if not len(drag):
+            return
+        limit = stiffness_limit(float(drag.min()), dt_s)
+        k = float(self.stiffness[None])
+        if k > limit:
+            raise ValueError(
+                f"CellContact.stiffness_n_m={k:.3g}: beyond the explicit step's limit {limit:.3g} "
+                f"N/m (drag {drag.min():.3g} N s/m, dt {dt_s:.3g} s)"
+            )
+
+    def problems(self) -> list[str]:
+        """What went wrong since the start (for the simulation's health check)."""
+        over = int(self.overflow[None])
+        if over:
+            return [
+                f"cell contact: {over} membrane particle(s) found no room in a bin of "
+                f"{self.capacity} (membranes far closer than the repulsion range allows)"
+            ]
+        return []
+
+    def min_gap_m(self) -> float:
+        """The membranes' smallest gap at the last apply [m] (the bins' reach when farther)."""
+        return float(self.min_gap[None])
+
+    def min_gap_since_m(self) -> float:
+        """The smallest gap since the start or :meth:`reset_min_gap` [m]."""
+        return float(self.min_gap_since[None])
+
+    def reset_min_gap(self) -> None:
+        self.min_gap_since[None] = self.reach_m
