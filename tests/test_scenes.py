@@ -127,7 +127,8 @@ def test_vtk_files_are_readable(tiny_run):
     assert mesh.point_data["velocity"].shape == (len(mesh.points), 3)
     cell_mesh = meshio.read(cells[-1])
     summary = json.loads((out / "summary.json").read_text())
-    assert len(cell_mesh.points) == 20 + (3 if summary["cytosol"] else 0)  # membrane (+ cytosol)
+    per_cell = 20 + (3 if summary["cytosol"] else 0)  # membrane (+ cytosol)
+    assert len(cell_mesh.points) == summary.get("cells", 1) * per_cell
 
 
 @pytest.mark.parametrize(
