@@ -43,6 +43,11 @@ SCENES = {
             smoke_options=("--width-um", "12"),
             smoke_status=("no_observable", 3),  # 40 steps break no bond
         ),
+        Entry(
+            "suspension",
+            ("relative_apparent_viscosity", "tube_over_discharge_haematocrit")
+            + ("cell_free_layer_um", "min_membrane_gap_nodes", "max_area_change", "model"),
+        ),
     )
 }
 """Name -> :class:`Entry`, in the order the listing shows them."""

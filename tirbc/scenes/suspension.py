@@ -1,0 +1,492 @@
+"""Suspension: red cells at a given haematocrit carried by plasma through a 2D channel; reports the
+cell-free layer at each wall, the tube over the discharge haematocrit (the Fåhræus effect) and the
+apparent viscosity relative to plasma (the Fåhræus–Lindqvist effect).
+
+Physics. ``--cells`` cells between two walls ``--width-um`` apart, in a channel periodic along x
+whose length makes the cells' area fraction the tube haematocrit H_T = Σ A_c / (L W)
+(``--haematocrit``). A uniform pressure gradient G drives the flow: a body force on the lattice's
+fluid nodes and, on each cell, the push G A_c of the gradient on the fluid it encloses, spread over
+its membrane particles (:class:`~tirbc.cell.forces.Drive`). G is the gradient that would move plasma
+alone at the mean velocity U_0 (``--velocity-um-s``). The cells start at their rest shape, at rest
+in plasma's Poiseuille profile: lying along the flow in staggered rows, or where those do not fit,
+standing across it in columns (:func:`place_cells`), tilted at random (``--seed``).
+Cells repel each other within a short range (:class:`~tirbc.cell.contact.CellContact`) and are
+pushed off the walls (:class:`~tirbc.cell.wall.ChannelWalls`); both ranges are
+``CONTACT_RANGE_NODES`` nodes, so that two membranes stay more than
+:data:`~tirbc.cell.contact.MIN_GAP_NODES` apart and every lattice link crosses at most one.
+
+Observables, sampled in time and averaged over the rows after ``--develop`` channel widths of
+travel (at U_0):
+- the cell-free layer at each wall: in each lattice column that a membrane crosses, the distance from
+  the wall to the nearest membrane point, averaged over those columns;
+- U, the suspension's mean velocity: the fluid nodes' flux plus each cell's area times its
+  centroid velocity, over the channel's area; the relative apparent viscosity is U_0' / U, with
+  U_0' the mean velocity of plasma alone on the same lattice at the same G (run before the cells
+  start: the half-way walls' slip is in both);
+- H_T / H_D = U / V_cells, V_cells the cells' area-weighted mean velocity: the discharge
+  haematocrit H_D is the cells' share of the flux;
+- the smallest gap between two membranes over every step (``min_membrane_gap_nodes``).
+The run stops when the means of the relative viscosity, the two layers and H_T / H_D over the last
+``--window`` channel widths of travel agree with those of the window before within
+``SETTLE_RELATIVE`` (or at ``--max-time-ms``).
+
+What 2D keeps and neglects: the cells are the seed's membrane ring (``--model membrane``, with
+bending and the area penalty) in a plane flow between plates, so a "cell" is an infinitely long
+cylinder of the biconcave cross-section, and the haematocrit is an area fraction. Cells cannot
+pass each other out of the plane, and a plane channel has no azimuthal direction to spread into:
+2D layers and viscosities are comparable with 3D tubes in trend, not in value (docs/scenes.md).
+
+Dimensionless numbers kept: the capillary number, the confinement D / W and H_T exactly; the
+Reynolds number is raised to ``--reynolds`` (physical Re 7e-3 at 1 mm/s).
+
+Defaults and cost: 8 cells, H_T = 0.2 in a 20 µm channel (26 µm long), U_0 = 1 mm/s, 12 nodes per
+cell diameter (a 40 x 31 lattice), f32; docs/scenes.md gives the run time.
+"""
+
+import math
+
+import numpy as np
+
+from tirbc.cell.contact import MIN_GAP_NODES, CellContact, stiffness_limit
+from tirbc.cell.forces import Drive
+from tirbc.cell.model import CellModel
+from tirbc.cell.network import Placement, cell_network
+from tirbc.cell.wall import ChannelWalls, Contact
+from tirbc.scenes.base import (
+    Plan,
+    Scene,
+    build_simulation,
+    cell_dynamics,
+    cell_params,
+    cell_summary,
+    checked_drive_scale,
+    coupling_config,
+    flow_scaling,
+    lattice_summary,
+    poiseuille_body_force,
+    walled_channel,
+    walled_view,
+)
+from tirbc.scenes.params import COMMON, Param, SceneInputError, positive, with_defaults
+from tirbc.units import nu_from_tau
+
+UM = 1e-6
+
+CONTACT_RANGE_NODES = 1.75
+"""Range of the cell–cell and cell–wall repulsion [nodes]: above the least gap the moving boundary
+accepts (√2 nodes) by the penetration the contact allows."""
+CONTACT_RELAXATION_STEPS = 8.0
+"""The contact springs relax under a particle's drag in this many steps (within the explicit
+limit of :func:`~tirbc.cell.contact.stiffness_limit`, which allows 4)."""
+START_GAP_NODES = 2.0
+"""Least gap between two cells, or a cell and a wall, at the start [nodes]."""
+TILT_RAD = 0.3
+"""The cells start tilted by up to this angle, at random (less where that does not fit)."""
+DEVELOP_WIDTHS = {"rows": 10.0, "columns": 30.0}
+"""Default start-up left out of the averages [channel widths of travel at U_0], by the start's
+layout. Measured (8 cells, 20 µm): from rows, the layers and the viscosity reach their plateau
+within 10 widths; columns across the channel jam, hold steady for 12 (H_T 0.2) to 25 (H_T 0.3)
+widths, then break up into the same core as from rows within 10 more."""
+SETTLE_RELATIVE = 0.03
+"""Settled: each observable's mean over the last window within this fraction of the window
+before's (the cell-free layers: of the channel's half width)."""
+PLASMA_STEPS_PER_DIFFUSION = 6.0
+"""The plasma-alone run lasts this many diffusion times W² / ν (its slowest mode decays as
+exp(−π² ν t / W²): to 1e-26 of the start)."""
+PLASMA_COLUMNS = 3
+"""Columns of the plasma-alone lattice (the fewest a lattice takes; the flow does not vary along
+x)."""
+SUBSAMPLE = 8
+"""Points per membrane segment where the cell-free layer looks for the membrane."""
+
+
+def cell_area_m2(values: dict, flow) -> float:
+    """The area of the rest cell's membrane polygon [m²]."""
+    net = cell_network(cell_params(values, flow))
+    ring = net.positions_m[: net.n_membrane]
+    x, y = ring.T
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def channel_length_m(values: dict, area_m2: float) -> float:
+    """L from H_T = n A_c / (L W)."""
+    return values["cells"] * area_m2 / (values["haematocrit"] * values["width_um"] * UM)
+
+
+def densified(ring: np.ndarray, points: int = SUBSAMPLE) -> np.ndarray:
+    """(n * points, 2) points along the closed polygon ``ring`` (n, 2)."""
+    nxt = np.roll(ring, -1, axis=0)
+    t = np.arange(points)[None, :, None] / points
+    return (ring[:, None, :] + t * (nxt - ring)[:, None, :]).reshape(-1, 2)
+
+
+def polygon_gap(a: np.ndarray, b: np.ndarray) -> float:
+    """The least distance between the outlines of two polygons, from densified points [m]."""
+    pa, pb = densified(a), densified(b)
+    return float(np.sqrt(((pa[:, None, :] - pb[None, :, :]) ** 2).sum(-1)).min())
+
+
+def place_cells(n, length_m, width_m, ring_m, gap_m, rng, tilt_rad=TILT_RAD):
+    """Centres and angles of ``n`` cells in a periodic channel [0, L) x [0, W], each at least
+    ``gap_m`` from the others (and their periodic images) and from both walls, tilted at random
+    by up to ``tilt_rad``. Lying along the flow in staggered rows where that fits (the cells'
+    orientation in a developed flow); else standing across the channel in columns (a denser
+    packing, which takes the flow longer to break up). ``ring_m``: the rest ring (n_m, 2) centred
+    at the origin, its diameter along x. Returns a list of Placement, or None when neither
+    fits."""
+    diameter = float(np.ptp(ring_m[:, 0]))
+    thickness = float(np.ptp(ring_m[:, 1]))
+
+    def outline(p):
+        c, s = math.cos(p.angle_rad), math.sin(p.angle_rad)
+        return ring_m @ np.array([[c, s], [-s, c]]) + np.array(p.center_m)
+
+    def fits(p, placed):
+        ring = outline(p)
+        if ring[:, 1].min() < gap_m or ring[:, 1].max() > width_m - gap_m:
+            return False
+        for q in placed:
+            other = outline(q)
+            for shift in (-length_m, 0.0, length_m):
+                if polygon_gap(ring, other + np.array([shift, 0.0])) < gap_m:
+                    return False
+        return True
+
+    def arrange(spots, angle):
+        placed = []
+        for x, y in spots:
+            choice = None
+            for attempt in range(50):
+                tilt = tilt_rad * rng.uniform(-1.0, 1.0) * (1.0 - attempt / 49)
+                p = Placement(center_m=(float(x), float(y)), angle_rad=angle + tilt)
+                if fits(p, placed):
+                    choice = p
+                    break
+            if choice is None:
+                return None
+            placed.append(choice)
+        return placed
+
+    # rows along the flow, every other one shifted by half a cell's pitch
+    per_row = int(length_m // (diameter + gap_m))
+    if per_row >= 1:
+        rows = math.ceil(n / per_row)
+        if rows * (thickness + gap_m) + gap_m <= width_m:
+            pitch = length_m / per_row
+            spots = [
+                ((k % per_row + 0.5 + 0.5 * ((k // per_row) % 2)) * pitch,
+                 gap_m + (k // per_row + 0.5) * (width_m - 2 * gap_m) / rows)
+                for k in range(n)
+            ]  # fmt: skip
+            placed = arrange(spots, 0.0)
+            if placed is not None:
+                return placed
+    # columns across the channel
+    rows = max(1, int((width_m - gap_m) // (diameter + gap_m)))
+    columns = math.ceil(n / rows)
+    pitch = length_m / columns
+    spots = []
+    for k in range(n):
+        column, row = divmod(k, rows)
+        in_column = min(rows, n - column * rows)
+        spots.append(
+            (
+                (column + 0.5) * pitch,
+                0.5 * width_m + (row - 0.5 * (in_column - 1)) * (diameter + gap_m),
+            )
+        )
+    return arrange(spots, 0.5 * math.pi)
+
+
+class Suspension(Scene):
+    """Red cells at a given haematocrit through a 2D channel; reports the cell-free layer, H_T/H_D
+    and the relative apparent viscosity."""
+
+    NAME = "suspension"
+    TITLE = "suspension"
+    OBSERVABLES = ("relative_apparent_viscosity", "cell_free_layer_um")
+    PARAMS = with_defaults(COMMON, resolution=12.0, reynolds=0.5, precision="f32") + (
+        positive("haematocrit", 0.2, "-", "tube haematocrit: the cells' area over the channel's", high=0.45),
+        Param("cells", 8, "-", "number of cells", low=2, high=64),
+        positive("width_um", 20.0, "µm", "channel width (wall to wall)"),
+        positive("velocity_um_s", 1000.0, "µm/s", "mean velocity of plasma alone at the imposed pressure gradient"),
+        positive("develop", None, "channel widths of travel", "start-up left out of the averages (default: 10 from rows along the flow, 30 from columns across it)", kind=float),
+        positive("window", 10.0, "channel widths of travel", "settled when the means over the last two such windows agree"),
+        positive("max_time_ms", 1200.0, "ms", "stop after this physical time if not settled"),
+        Param("seed", 1, "-", "seed of the cells' random tilts at the start", low=0),
+    )  # fmt: skip
+    COLUMNS = (
+        "step",
+        "time_s",
+        "cell_free_layer_bottom_um",
+        "cell_free_layer_top_um",
+        "mean_velocity_um_s",
+        "cell_velocity_um_s",
+        "relative_apparent_viscosity",
+        "tube_over_discharge_haematocrit",
+        "min_gap_nodes",
+        "area_ratio",
+    )
+    """``min_gap_nodes``: the least gap between two membranes since the last row, over every step;
+    ``area_ratio``: A / A_0 of the cell farthest from its rest area."""
+
+    @classmethod
+    def check(cls, v):
+        if v["cells"] < 2:
+            raise SceneInputError(f"--cells={v['cells']}: a suspension needs at least 2 cells")
+
+    @classmethod
+    def plan(cls, v) -> Plan:
+        flow = flow_scaling(v, v["velocity_um_s"] * UM, "--velocity-um-s")
+        dx = flow.units.dx_m
+        length = channel_length_m(v, cell_area_m2(v, flow))
+        return Plan(
+            flow=flow,
+            nx=max(int(round(length / dx)), 8),
+            ny=int(round(v["width_um"] * UM / dx)),
+            max_steps=int(v["max_time_ms"] * 1e-3 / flow.units.dt_s),
+            size_flags="--resolution, --width-um, --cells, --haematocrit",
+            too_short=(
+                f"--max-time-ms={v['max_time_ms']}: shorter than one step "
+                f"({flow.units.dt_s:.3g} s); the run would end before its first"
+            ),
+        )
+
+    @classmethod
+    def _layout(cls, v, plan, params):
+        """The placements, or SceneInputError naming the flags when the cells do not fit."""
+        dx = plan.flow.units.dx_m
+        net = cell_network(params)
+        ring = net.positions_m[: net.n_membrane]
+        ring = ring - ring.mean(axis=0)
+        placements = place_cells(
+            v["cells"],
+            plan.nx * dx,
+            plan.ny * dx,
+            ring,
+            START_GAP_NODES * dx,
+            np.random.default_rng(v["seed"]),
+        )
+        if placements is None:
+            raise SceneInputError(
+                f"--haematocrit={v['haematocrit']:g}, --cells={v['cells']}, --width-um="
+                f"{v['width_um']:g}: the cells do not fit in columns across the "
+                f"{plan.nx * dx / UM:.3g} x {plan.ny * dx / UM:.3g} µm channel with "
+                f"{START_GAP_NODES:g} nodes between them at --resolution={v['resolution']:g}; "
+                "lower the haematocrit or widen the channel"
+            )
+        return placements
+
+    @classmethod
+    def check_cell(cls, values, plan, params, net):
+        cls._layout(values, plan, params)
+
+    def __init__(self, v):
+        self.values = v
+        plan = self.plan(v)
+        flow = plan.flow
+        units = flow.units
+        dx = units.dx_m
+        params = cell_params(v, flow)
+        nx, ny = plan.nx, plan.ny
+        nu = nu_from_tau(v["tau"])
+        self.u0_target_lu = units.velocity_to_lattice(v["velocity_um_s"] * UM)
+        g = poiseuille_body_force(nu, self.u0_target_lu, ny)
+        self.body_force_lu = g
+        self.drive_scale = 1.0
+        # plasma alone at this gradient on this lattice: the reference of the viscosity
+        self.plasma_mean_lu = self._plasma_mean_velocity(v, nx, ny, g, nu)
+        fluid = walled_channel(v, nx, ny, body_force=(g, 0.0))
+        u = np.zeros((nx, ny, 2))
+        y = np.arange(ny) + 0.5
+        u[:, :, 0] = 6.0 * self.u0_target_lu * y * (ny - y) / ny**2
+        fluid.initialize(u=u)
+        placements = self._layout(v, plan, params)
+        cells = CellModel.from_cells(params, placements, cell_dynamics(v, units.dt_s))
+        self.sim = sim = build_simulation(v, fluid, cells, units, coupling_config(v))
+        membrane = cells.layout.is_membrane.astype(bool)
+        gamma = float(cells.drag.to_numpy()[membrane].min())  # the coupling's drag, as set
+        k = gamma / (CONTACT_RELAXATION_STEPS * units.dt_s)
+        reach = CONTACT_RANGE_NODES * dx
+        wall_bottom, wall_top = -0.5 * dx, (ny - 0.5) * dx  # the half-way walls
+        self.contact = CellContact(
+            cells, reach, k, (-0.5 * dx, wall_bottom), (nx * dx, ny * dx), (True, False)
+        )
+        self.walls = ChannelWalls(cells, wall_bottom, wall_top, Contact(reach, k))
+        self.areas_m2 = np.array([cells.observe(c).area_m2 for c in range(cells.n_cells)])
+        gradient_n_m3 = units.rho_kg_m3 * units.acceleration_to_si(g)
+        per_particle = np.zeros((cells.n_particles, 2))
+        for c, s in enumerate(cells.slices):
+            count = s.membrane.stop - s.membrane.start
+            per_particle[s.membrane, 0] = gradient_n_m3 * self.areas_m2[c] * sim.depth_m / count
+        self.cell_push_n = per_particle
+        self.drive = Drive(cells, per_particle)
+        for term in (self.contact, self.walls, self.drive):
+            sim.add_force(term)
+        self.rest_area = self.areas_m2.copy()
+        self.units, self.nx, self.ny = units, nx, ny
+        self.max_steps = plan.max_steps
+        travel_s = v["width_um"] * UM / (v["velocity_um_s"] * UM)  # one channel width at U_0
+        self.start_layout = "rows" if abs(placements[0].angle_rad) < 0.25 * math.pi else "columns"
+        develop = v["develop"] if v["develop"] is not None else DEVELOP_WIDTHS[self.start_layout]
+        self.develop_s = develop * travel_s
+        self.window_s = v["window"] * travel_s
+        self.expected_steps = min(
+            self.max_steps, int((self.develop_s + 2 * self.window_s) / units.dt_s)
+        )
+        self.sample_every = max(1, self.expected_steps // 600)
+        self.view = walled_view(v, nx, ny, dx, "suspension")
+        tube = float(self.areas_m2.sum() / (nx * ny * dx * dx))
+        self.derived = {
+            **lattice_summary(flow, nx, ny),
+            "length_um": nx * dx / UM,
+            "tube_haematocrit": tube,
+            "body_force_lu": g,
+            "plasma_mean_velocity_lu": self.plasma_mean_lu,
+            "plasma_mean_velocity_target_lu": self.u0_target_lu,
+            "contact_range_nodes": CONTACT_RANGE_NODES,
+            "contact_stiffness_n_m": k,
+            "contact_stiffness_limit_n_m": stiffness_limit(gamma, units.dt_s),
+            "min_gap_allowed_nodes": MIN_GAP_NODES,
+            "start_layout": self.start_layout,
+            "develop_s": self.develop_s,
+            "window_s": self.window_s,
+            "max_steps": self.max_steps,
+        }
+
+    @staticmethod
+    def _plasma_mean_velocity(v, nx, ny, g, nu) -> float:
+        """Mean velocity of plasma alone at body force ``g`` on this lattice [lattice units],
+        run from the analytic profile for PLASMA_STEPS_PER_DIFFUSION diffusion times."""
+        fluid = walled_channel(v, PLASMA_COLUMNS, ny, body_force=(g, 0.0))
+        y = np.arange(ny) + 0.5
+        u = np.zeros((PLASMA_COLUMNS, ny, 2))
+        u[:, :, 0] = g / (2 * nu) * y * (ny - y)
+        fluid.initialize(u=u)
+        fluid.step(int(PLASMA_STEPS_PER_DIFFUSION * ny**2 / nu) + 1)
+        return float(fluid.velocity()[..., 0].mean())
+
+    def set_drive_scale(self, scale: float) -> None:
+        """The suspension's drive is its pressure gradient: the body force on the fluid and its
+        push on the cells' interiors, scaled together."""
+        scale = checked_drive_scale(scale)
+        self.drive_scale = scale
+        self.sim.fluid.set_body_force(self.body_force_lu * scale, 0.0)
+        self.drive.set(self.cell_push_n * scale)
+
+    # ------------------------------------------------------------------ observables
+    def sample(self) -> dict:
+        sim = self.sim
+        cells = sim.cells
+        dx, to_si = self.units.dx_m, self.units.dx_m / self.units.dt_s
+        pos = cells.positions()
+        vel = cells.velocities()
+        length = self.nx * dx
+        columns_bottom = np.full(self.nx, np.inf)
+        columns_top = np.full(self.nx, np.inf)
+        area_now = np.zeros(cells.n_cells)
+        centroid_u = np.zeros(cells.n_cells)
+        for c, s in enumerate(cells.slices):
+            ring = pos[s.membrane]
+            x, y = ring.T
+            area_now[c] = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+            centroid_u[c] = float(vel[s.membrane, 0].mean())
+            points = densified(ring)
+            column = np.floor((points[:, 0] + 0.5 * dx) / dx).astype(int) % self.nx
+            np.minimum.at(columns_bottom, column, points[:, 1] + 0.5 * dx)
+            np.minimum.at(columns_top, column, (self.ny - 0.5) * dx - points[:, 1])
+        fluid_u = sim.velocity()[..., 0]  # lattice units, 0 inside the cells
+        flux_m3_s = float(fluid_u.sum()) * to_si * dx * dx + float(np.dot(area_now, centroid_u))
+        mean_u = flux_m3_s / (length * self.ny * dx)
+        cell_u = float(np.dot(area_now, centroid_u) / area_now.sum())
+        plasma_u = self.plasma_mean_lu * to_si * self.drive_scale
+        ratio = area_now / self.rest_area  # the cell farthest from its rest area is reported
+        gap = self.contact.min_gap_since_m() / dx
+        self.contact.reset_min_gap()
+        return {
+            "step": sim.steps,
+            "time_s": sim.time_s,
+            "cell_free_layer_bottom_um": _mean_finite(columns_bottom) / UM,
+            "cell_free_layer_top_um": _mean_finite(columns_top) / UM,
+            "mean_velocity_um_s": mean_u / UM,
+            "cell_velocity_um_s": cell_u / UM,
+            "relative_apparent_viscosity": plasma_u / mean_u if mean_u > 0 else math.nan,
+            "tube_over_discharge_haematocrit": mean_u / cell_u if cell_u > 0 else math.nan,
+            "min_gap_nodes": min(gap, self.contact.reach_m / dx),
+            "area_ratio": float(ratio[np.argmax(np.abs(ratio - 1.0))]),
+        }
+
+    def _means(self, log, since_s, until_s) -> dict | None:
+        t = log.column("time_s")
+        rows = (t >= since_s) & (t < until_s)
+        if rows.sum() < 3:
+            return None
+        return {
+            key: float(np.nanmean(log.column(key)[rows]))
+            for key in (
+                "relative_apparent_viscosity",
+                "tube_over_discharge_haematocrit",
+                "cell_free_layer_bottom_um",
+                "cell_free_layer_top_um",
+            )
+        }
+
+    def settled(self, log) -> bool:
+        t = log.rows[-1]["time_s"]
+        if t < self.develop_s + 2 * self.window_s:
+            return False
+        last = self._means(log, t - self.window_s, math.inf)
+        before = self._means(log, t - 2 * self.window_s, t - self.window_s)
+        if last is None or before is None:
+            return False
+        half_width_um = 0.5 * self.values["width_um"]
+        for key, value in last.items():
+            scale = half_width_um if key.startswith("cell_free") else abs(before[key])
+            if not abs(value - before[key]) <= SETTLE_RELATIVE * scale:
+                return False
+        return True
+
+    def label(self, row) -> str:
+        return (
+            f"CFL {row['cell_free_layer_bottom_um']:.2f} / {row['cell_free_layer_top_um']:.2f} µm"
+            f"  mu_rel {row['relative_apparent_viscosity']:.3f}"
+            f"  HT/HD {row['tube_over_discharge_haematocrit']:.3f}"
+        )
+
+    def summary(self, log) -> dict:
+        t = log.column("time_s")
+        developed = float(t[-1]) >= self.develop_s + self.window_s
+        # a run stopped before the start-up was over is averaged over its second half, and says so
+        since = self.develop_s if developed else 0.5 * float(t[-1])
+        means = self._means(log, since, math.inf) or {}
+        bottom = means.get("cell_free_layer_bottom_um")
+        top = means.get("cell_free_layer_top_um")
+        layer = None if bottom is None or top is None else 0.5 * (bottom + top)
+        return {
+            "relative_apparent_viscosity": means.get("relative_apparent_viscosity"),
+            "tube_over_discharge_haematocrit": means.get("tube_over_discharge_haematocrit"),
+            "cell_free_layer_um": layer,
+            "cell_free_layer_bottom_um": bottom,
+            "cell_free_layer_top_um": top,
+            "developed": developed,
+            "averaged_from_s": since,
+            "averaged_rows": int((t >= since).sum()),
+            "min_membrane_gap_nodes": float(np.min(log.column("min_gap_nodes"))),
+            "min_gap_allowed_nodes": MIN_GAP_NODES,
+            "tube_haematocrit": self.derived["tube_haematocrit"],
+            "cells": self.values["cells"],
+            "start_layout": self.start_layout,
+            "width_um": self.values["width_um"],
+            **cell_summary(self.values),
+        }
+
+
+def _mean_finite(values: np.ndarray) -> float:
+    finite = values[np.isfinite(values)]
+    return float(finite.mean()) if len(finite) else math.nan
+
+
+def main(argv=None) -> int:
+    from tirbc.scenes.runner import main as run
+
+    return run(Suspension, argv)
