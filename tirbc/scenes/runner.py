@@ -446,6 +446,294 @@ def _start_frame_worker(values: dict):
         return None
 
 
+class _Writers:
+    """What a run writes as it goes: the CSV rows, the frames (and VTK files) in order, the window,
+    and at the end the animations. No stepping here."""
+
+    def __init__(self, scene, values: dict, out: Path, resumed, drawing, window):
+        sim = scene.sim
+        self.scene, self.values, self.out = scene, values, out
+        self.drawing, self.window = drawing, window
+        self.frames_dir = out / "frames"
+        self.frames_dir.mkdir(exist_ok=True)
+        # a run resumed into its own folder keeps the frames drawn before the checkpoint
+        same_folder = resumed is not None and resumed["values"]["out"] == values["out"]
+        kept = resumed["frames"] if same_folder else 0
+        stale = [p for p in self.frames_dir.glob("frame_*.png") if _frame_index(p) >= kept]
+        stale += [] if same_folder else list((out / "vtk").glob("*.vtu"))
+        stale += [out / f"{scene.NAME}.{ext}" for ext in ("gif", "mp4")] + [out / "summary.json"]
+        for old in stale:
+            old.unlink(missing_ok=True)
+        self.vtk = None
+        if values["vtk"]:
+            from tirbc.scenes.vtk import VtkWriter
+
+            self.vtk = VtkWriter(out / "vtk", sim.fluid.nx, sim.fluid.ny, sim.units.dx_m)
+        self.series = SeriesLog(out / "series.csv", tuple(scene.COLUMNS) + CONTROL_COLUMNS)
+        if resumed:
+            self.series.rows = list(resumed["rows"])
+            if self.vtk is not None and same_folder:
+                self.vtk.count = resumed["vtk_files"]
+        self.frames: list[Path] = [frame_path(self.frames_dir, k) for k in range(kept)]
+        self.missing = [p for p in self.frames if not p.exists()]
+        if self.missing:  # deleted since the checkpoint: the animation shows the frames left
+            self.frames = [p for p in self.frames if p.exists()]
+        self.next_frame = kept  # the index of the next frame file
+        self.last_frame_step = resumed["last_frame_step"] if same_folder else -1
+
+    def state(self) -> dict:
+        """The writers' part of a checkpoint's ``extra``."""
+        return {
+            "rows": list(self.series.rows),
+            "frames": self.next_frame,
+            "last_frame_step": self.last_frame_step,
+            "vtk_files": self.vtk.count if self.vtk is not None else 0,
+        }
+
+    def frame(self, row) -> tuple[bool, np.ndarray | None]:
+        """Draw a frame of the state now (and VTK files) unless one was drawn at this step;
+        returns (drawn, the image when drawn in this process)."""
+        sim, scene = self.scene.sim, self.scene
+        if self.drawing is None or self.last_frame_step == sim.steps:
+            return False, None
+        path = frame_path(self.frames_dir, self.next_frame)
+        self.next_frame += 1
+        image = self.drawing.draw(scene.frame_state(scene.label(row)), path)
+        self.frames.append(path)
+        self.last_frame_step = sim.steps
+        if self.vtk is not None:
+            u = sim.velocity() * (sim.units.dx_m / sim.units.dt_s)
+            positions = _wrapped_positions(sim, scene.view.periodic_x)
+            links = sim.cells.layout.links
+            self.vtk.write(u, sim.covered_mask(), positions, sim.cells.velocities(), links)
+        return True, image
+
+    def finish(self, status: str, outputs: dict, notes: list) -> str:
+        """The CSV flushed, the last frame of a finished run (shown in the window too), the GIF
+        and MP4; each failure a note. Returns the status: "interrupted" after a Ctrl-C meanwhile,
+        else ``status``."""
+        name, fps = self.scene.NAME, self.values["fps"]
+        gif, mp4 = self.out / f"{name}.gif", self.out / f"{name}.mp4"
+        try:
+            if self.series.rows:
+                self.series.flush()
+            if status in ("max_steps", "settled") and self.drawing is not None and self.series.rows:
+                _, image = self.frame(self.series.rows[-1])
+                if self.window is not None and image is not None:
+                    self.window.show(image)
+            if self.drawing is not None:
+                written, failures = self.drawing.animate(self.frames, gif, mp4, fps)
+            else:
+                written, failures = assemble_animations(self.frames, gif, mp4, fps)
+            outputs.update({k: f"{name}.{k}" for k, ok in written.items() if ok})
+            notes += [f"{k} not written: {e}" for k, e in failures.items()]
+        except KeyboardInterrupt:
+            status = "interrupted"
+            notes.append("stopped by the user (Ctrl-C) while finishing the outputs")
+        except Exception as err:  # the summary must still say how the run ended
+            notes.append(f"finishing the outputs failed: {type(err).__name__}: {err}")
+        finally:
+            if self.drawing is not None:
+                self.drawing.close()
+        drawn = [p for p in self.frames if p.exists()]
+        if len(drawn) < len(self.frames):  # a worker that failed before it drew them
+            notes.append(f"{len(self.frames) - len(drawn)} frames were not drawn")
+        outputs["frames"] = len(drawn)
+        if self.vtk is not None:
+            outputs["vtk_files"] = self.vtk.count
+        return status
+
+
+class _Interrupt:
+    """The run's Ctrl-C handler: the first Ctrl-C asks the loop to stop after the stretch it is
+    in, at a state a checkpoint can hold; a second stops at once (KeyboardInterrupt)."""
+
+    def __init__(self):
+        self.asked = False
+
+    def __call__(self, signum, frame):
+        if self.asked:
+            raise KeyboardInterrupt
+        self.asked = True
+
+
+class _Loop:
+    """The run loop: steps in stretches between samples, frames, checkpoints and the scene's
+    events; takes the live controls' changes at each frame; keeps the last good state and the
+    periodic checkpoints; stops after the stretch in which ``interrupt`` was asked."""
+
+    def __init__(
+        self, scene, values: dict, out: Path, writers: _Writers, control, sources, interrupt, every
+    ):
+        self.scene, self.sim, self.values = scene, scene.sim, values
+        self.writers, self.control, self.sources = writers, control, sources
+        self.window = writers.window
+        self.every = every  # steps between frames, or None
+        self.checkpoint_every = values["checkpoint_every"]
+        self.checkpoint_path = out / "checkpoint.npz"
+        self.last_checkpoint = time.perf_counter()
+        self.periodic_step = None  # the step of the last periodic checkpoint this run wrote
+        self.good = {"state": None, "at": -math.inf, "cost": 0.0}
+        self.interrupt = interrupt
+        self.between_steps = False  # stopped by Ctrl-C at a state a checkpoint can hold
+        self.stepping_s = 0.0  # wall time spent stepping (and in the scene's phase changes)
+        self.first_stretch = None  # (steps, seconds) of the first stretch, which compiles
+
+    def sample(self) -> dict:
+        """A row of the scene's observables and the control values in force."""
+        return {**self.scene.sample(), **self.control.values()}
+
+    def extra(self) -> dict:
+        """A checkpoint's ``extra``: the parameters, the scene's state, the writers'."""
+        return {
+            "values": self.values,
+            "scene": self.scene.checkpoint_state(),
+            **self.writers.state(),
+        }
+
+    def after_checked_stretch(self) -> None:
+        """Checkpoint when due; refresh the in-memory last good state when it is cheap enough."""
+        sim, good = self.sim, self.good
+        now = time.perf_counter()
+        due = (
+            sim.steps % self.checkpoint_every == 0
+            if self.checkpoint_every
+            else now - self.last_checkpoint >= 60 * CHECKPOINT_MINUTES
+        )
+        if due:
+            checkpoint.save(self.checkpoint_path, sim, self.extra())
+            self.last_checkpoint = time.perf_counter()
+            self.periodic_step = sim.steps
+        if now - good["at"] >= SNAPSHOT_COST_FACTOR * good["cost"]:
+            first = good["state"] is None
+            good["state"] = checkpoint.state(sim, self.extra())
+            good["step"] = sim.steps
+            good["at"] = time.perf_counter()
+            # the first snapshot compiles the fields' copy kernels: time the next one instead
+            good["cost"] = 0.0 if first else good["at"] - now
+
+    def frame(self, row) -> bool:
+        """Draw a frame, show it, take the controls' changes; False when the window was
+        closed."""
+        drawn, image = self.writers.frame(row)
+        if not drawn:
+            return True
+        window = self.window
+        if window is not None and image is not None and not window.show(image):
+            return False
+        return self.take_changes(image)
+
+    def take_changes(self, image) -> bool:
+        """Apply the changes the window and the scripted controls ask for; while paused, keep
+        showing the window until it runs again. Returns False when the window was closed."""
+        sim, series, control, window = self.sim, self.writers.series, self.control, self.window
+        while True:
+            changed = False
+            for source in self.sources:
+                for change in source.poll(sim.steps):
+                    try:
+                        changed |= control.apply(change)
+                    except ValueError as err:
+                        print(
+                            f"scenes/{self.scene.NAME}.py: control refused: {err}", file=sys.stderr
+                        )
+                        if source is window:
+                            window.refused(change)
+            if changed and (not series.rows or series.rows[-1]["step"] != sim.steps):
+                series.append(self.sample())
+            elif changed:  # this step's row, with the new values
+                row = self.sample()
+                series.rows[-1] = {c: row[c] for c in series.columns}
+            if not control.paused or window is None or self.interrupt.asked:
+                break
+            if image is not None and not window.show(image):
+                return False
+            time.sleep(0.03)
+        if control.step_once:
+            control.step_once, control.paused = False, True
+        return True
+
+    def run(self, max_steps: int, sample_every: int, progress, resumed) -> tuple:
+        """Step to the end; returns (status, message, the error that stopped it or None)."""
+        sim, scene, series, every = self.sim, self.scene, self.writers.series, self.every
+        status, message, err_seen = "max_steps", "", None
+        try:
+            if not resumed:
+                row = self.sample()
+                series.append(row)
+                self.frame(row)
+            self.after_checked_stretch()
+            while sim.steps < max_steps:
+                ticked = time.perf_counter()
+                scene.before_chunk()
+                if sim.steps >= max_steps:
+                    break
+                target = (sim.steps // sample_every + 1) * sample_every
+                if every:
+                    target = min(target, (sim.steps // every + 1) * every)
+                if self.checkpoint_every:
+                    ce = self.checkpoint_every
+                    target = min(target, (sim.steps // ce + 1) * ce)
+                event = scene.next_event_step()
+                if event is not None and event > sim.steps:
+                    target = min(target, event)
+                n = min(target, max_steps) - sim.steps
+                sim.run(n, check_every=n)
+                self.stepping_s += time.perf_counter() - ticked
+                if self.first_stretch is None:
+                    self.first_stretch = (n, self.stepping_s)
+                row = None
+                if sim.steps % sample_every == 0 or sim.steps >= max_steps:
+                    row = self.sample()
+                    series.append(row)
+                    progress.update(sim.steps, scene.label(row))
+                    if self.values["settle"] and scene.settled(series):
+                        status = "settled"
+                        self.frame(row)
+                        break
+                if every and sim.steps % every == 0:
+                    if not self.frame(row if row is not None else self.sample()):
+                        status, message = "window_closed", "the live window was closed"
+                        break
+                self.after_checked_stretch()
+                if self.interrupt.asked:
+                    self.between_steps = True  # the state a checkpoint can hold
+                    status = "interrupted"
+                    message = f"stopped by the user (Ctrl-C) at step {sim.steps}"
+                    break
+        except (DivergenceError, CouplingError) as err:
+            status, message, err_seen = "diverged", str(err), err
+        except KeyboardInterrupt:
+            status, message = "interrupted", "stopped by the user (Ctrl-C)"
+        except Exception as err:  # keep what was written; say what broke
+            log.exception("the run failed")
+            status, message, err_seen = "failed", f"{type(err).__name__}: {err}", err
+        return status, message, err_seen
+
+    def final_checkpoint(self, status: str, err_seen, out: Path, outputs: dict, notes: list):
+        """The failure report of a broken run (returned), or the checkpoint of the state the run
+        ended in, to continue it with --resume (a second Ctrl-C, which may fall between the fluid
+        and the cell half of a step, leaves the last periodic one)."""
+        report = None
+        if status in ("diverged", "failed"):
+            report = _failure_report(err_seen, self.good, out)
+        elif status != "interrupted" or self.between_steps:
+            try:
+                checkpoint.save(self.checkpoint_path, self.sim, self.extra())
+                outputs["checkpoint"] = self.checkpoint_path.name
+                if status == "interrupted":
+                    notes.append(
+                        f"resume with: scenes/{self.scene.NAME}.py --resume "
+                        f"{self.checkpoint_path} and the same parameters"
+                    )
+            except Exception as err:
+                notes.append(f"checkpoint not written: {type(err).__name__}: {err}")
+        if "checkpoint" not in outputs and self.periodic_step is not None:
+            outputs["checkpoint"] = self.checkpoint_path.name  # the last periodic one
+            outputs["checkpoint_step"] = self.periodic_step
+        return report
+
+
 def _run(
     scene, values: dict, out: Path, args, started: float, resumed=None, worker=None, controls=None
 ) -> int:
@@ -482,252 +770,34 @@ def _run(
         )
         drawing.close()
         return 2
-    # Ctrl-C asks the loop to stop after the stretch it is in, at a state a checkpoint can hold;
-    # a second Ctrl-C stops at once. In place before config.json is written, so that a Ctrl-C
-    # once it exists is always a stop of the run
-    stop = {"asked": False}
-
-    def on_interrupt(signum, frame):
-        if stop["asked"]:
-            raise KeyboardInterrupt
-        stop["asked"] = True
-
-    previous_handler = signal.signal(signal.SIGINT, on_interrupt)
-    write_json(out / "config.json", config)
-    frames_dir = out / "frames"
-    frames_dir.mkdir(exist_ok=True)
-    # a run resumed into its own folder keeps the frames drawn before the checkpoint
-    same_folder = resumed is not None and resumed["values"]["out"] == values["out"]
-    kept_frames = resumed["frames"] if same_folder else 0
-    stale = [p for p in frames_dir.glob("frame_*.png") if _frame_index(p) >= kept_frames]
-    stale += [] if same_folder else list((out / "vtk").glob("*.vtu"))
-    stale += [out / f"{scene.NAME}.{ext}" for ext in ("gif", "mp4")] + [out / "summary.json"]
-    for old in stale:
-        old.unlink(missing_ok=True)
-    vtk = None
-    if values["vtk"]:
-        from tirbc.scenes.vtk import VtkWriter
-
-        vtk = VtkWriter(out / "vtk", sim.fluid.nx, sim.fluid.ny, sim.units.dx_m)
     control = LiveControl(scene, on_field=drawing.set_field if drawing else None)
     if window is not None:
         window.attach(control)
     sources = [s for s in (window, controls) if s is not None]
-    series = SeriesLog(out / "series.csv", tuple(scene.COLUMNS) + CONTROL_COLUMNS)
-
-    def sample() -> dict:
-        """A row of the scene's observables and the control values in force."""
-        return {**scene.sample(), **control.values()}
-
-    if resumed:
-        series.rows = list(resumed["rows"])
-        if vtk is not None and same_folder:
-            vtk.count = resumed["vtk_files"]
+    # the Ctrl-C handler is in place before config.json is written, so that a Ctrl-C once it
+    # exists is always a stop of the run
+    interrupt = _Interrupt()
+    previous_handler = signal.signal(signal.SIGINT, interrupt)
+    write_json(out / "config.json", config)
+    writers = _Writers(scene, values, out, resumed, drawing, window)
+    loop = _Loop(scene, values, out, writers, control, sources, interrupt, every)
     sample_every = values["sample_every"] or scene.sample_every
     max_steps = scene.max_steps
     if values["max_steps"] is not None:
         max_steps = min(max_steps, values["max_steps"])
     progress = Progress(max_steps, enabled=not values["quiet"])
-    frames: list[Path] = [frame_path(frames_dir, k) for k in range(kept_frames)]
-    missing = [p for p in frames if not p.exists()]
-    if missing:  # deleted since the checkpoint: the animation shows the frames that are left
-        frames = [p for p in frames if p.exists()]
-    next_frame = [kept_frames]  # the index of the next frame file
-    last_frame_step = resumed["last_frame_step"] if same_folder else -1
-    checkpoint_every = values["checkpoint_every"]
-    checkpoint_path = out / "checkpoint.npz"
-    last_checkpoint = time.perf_counter()
-    periodic = {"step": None}  # the step of the last periodic checkpoint this run wrote
-    good = {"state": None, "at": -math.inf, "cost": 0.0}
-
-    def extra():
-        return {
-            "values": values,
-            "scene": scene.checkpoint_state(),
-            "rows": list(series.rows),
-            "frames": next_frame[0],
-            "last_frame_step": last_frame_step,
-            "vtk_files": vtk.count if vtk is not None else 0,
-        }
-
-    def after_checked_stretch():
-        """Checkpoint when due; refresh the in-memory last good state when it is cheap enough."""
-        nonlocal last_checkpoint
-        now = time.perf_counter()
-        due = (
-            sim.steps % checkpoint_every == 0
-            if checkpoint_every
-            else now - last_checkpoint >= 60 * CHECKPOINT_MINUTES
-        )
-        if due:
-            checkpoint.save(checkpoint_path, sim, extra())
-            last_checkpoint = time.perf_counter()
-            periodic["step"] = sim.steps
-        if now - good["at"] >= SNAPSHOT_COST_FACTOR * good["cost"]:
-            first = good["state"] is None
-            good["state"] = checkpoint.state(sim, extra())
-            good["step"] = sim.steps
-            good["at"] = time.perf_counter()
-            # the first snapshot compiles the fields' copy kernels: time the next one instead
-            good["cost"] = 0.0 if first else good["at"] - now
-
-    def frame(row, controls_too: bool = True):
-        """Draw a frame (and VTK files); then, unless ``controls_too`` is False (the run's last
-        frame, after the CSV is final), take the controls' changes."""
-        nonlocal last_frame_step
-        if drawing is None or last_frame_step == sim.steps:
-            return True
-        path = frame_path(frames_dir, next_frame[0])
-        next_frame[0] += 1
-        image = drawing.draw(scene.frame_state(scene.label(row)), path)
-        frames.append(path)
-        last_frame_step = sim.steps
-        if vtk is not None:
-            u = sim.velocity() * (sim.units.dx_m / sim.units.dt_s)
-            positions = _wrapped_positions(sim, scene.view.periodic_x)
-            links = sim.cells.layout.links
-            vtk.write(u, sim.covered_mask(), positions, sim.cells.velocities(), links)
-        if window is not None and image is not None and not window.show(image):
-            return False
-        return take_changes(image) if controls_too else True
-
-    def take_changes(image) -> bool:
-        """Apply the changes the window and ``controls`` ask for; while paused, keep showing
-        the window until it runs again. Returns False when the window was closed."""
-        while True:
-            changed = False
-            for source in sources:
-                for change in source.poll(sim.steps):
-                    try:
-                        changed |= control.apply(change)
-                    except ValueError as err:
-                        print(f"scenes/{scene.NAME}.py: control refused: {err}", file=sys.stderr)
-                        if source is window:
-                            window.refused(change)
-            if changed and (not series.rows or series.rows[-1]["step"] != sim.steps):
-                series.append(sample())
-            elif changed:  # this step's row, with the new values
-                row = sample()
-                series.rows[-1] = {c: row[c] for c in series.columns}
-            if not control.paused or window is None or stop["asked"]:
-                break
-            if image is not None and not window.show(image):
-                return False
-            time.sleep(0.03)
-        if control.step_once:
-            control.step_once, control.paused = False, True
-        return True
-
-    status, message, err_seen = "max_steps", "", None
-    stepping_s = 0.0  # wall time spent stepping (and in the scene's phase changes)
-    first_stretch = None  # (steps, seconds) of the first stretch, which compiles the kernels
     start_step = sim.steps
-    try:
-        if not resumed:
-            row = sample()
-            series.append(row)
-            frame(row)
-        after_checked_stretch()
-        while sim.steps < max_steps:
-            ticked = time.perf_counter()
-            scene.before_chunk()
-            if sim.steps >= max_steps:
-                break
-            next_sample = (sim.steps // sample_every + 1) * sample_every
-            target = next_sample
-            if every:
-                target = min(target, (sim.steps // every + 1) * every)
-            if checkpoint_every:
-                target = min(target, (sim.steps // checkpoint_every + 1) * checkpoint_every)
-            event = scene.next_event_step()
-            if event is not None and event > sim.steps:
-                target = min(target, event)
-            n = min(target, max_steps) - sim.steps
-            sim.run(n, check_every=n)
-            stepping_s += time.perf_counter() - ticked
-            if first_stretch is None:
-                first_stretch = (n, stepping_s)
-            row = None
-            if sim.steps % sample_every == 0 or sim.steps >= max_steps:
-                row = sample()
-                series.append(row)
-                progress.update(sim.steps, scene.label(row))
-                if values["settle"] and scene.settled(series):
-                    status = "settled"
-                    frame(row)
-                    break
-            if every and sim.steps % every == 0:
-                if not frame(row if row is not None else sample()):
-                    status, message = "window_closed", "the live window was closed"
-                    break
-            after_checked_stretch()
-            if stop["asked"]:
-                stop["between_steps"] = True  # the state a checkpoint can hold
-                status = "interrupted"
-                message = f"stopped by the user (Ctrl-C) at step {sim.steps}"
-                break
-    except (DivergenceError, CouplingError) as err:
-        status, message, err_seen = "diverged", str(err), err
-    except KeyboardInterrupt:
-        status, message = "interrupted", "stopped by the user (Ctrl-C)"
-    except Exception as err:  # keep what was written; say what broke
-        log.exception("the run failed")
-        status, message, err_seen = "failed", f"{type(err).__name__}: {err}", err
+    status, message, err_seen = loop.run(max_steps, sample_every, progress, resumed)
     signal.signal(signal.SIGINT, previous_handler)
     progress.close()
     notes = [message] if message else []
-    if missing:
-        notes.append(f"{len(missing)} frames drawn before the checkpoint were missing")
+    if writers.missing:
+        notes.append(f"{len(writers.missing)} frames drawn before the checkpoint were missing")
     outputs = {"csv": "series.csv", "config": "config.json"}
-    report = None
-    if status in ("diverged", "failed"):
-        report = _failure_report(err_seen, good, out)
-    elif status != "interrupted" or stop.get("between_steps"):
-        # the state the run ended in, to continue it with --resume (a second Ctrl-C, which may
-        # fall between the fluid and the cell half of a step, leaves the last periodic one)
-        try:
-            checkpoint.save(checkpoint_path, sim, extra())
-            outputs["checkpoint"] = checkpoint_path.name
-            if status == "interrupted":
-                notes.append(
-                    f"resume with: scenes/{scene.NAME}.py --resume {checkpoint_path} and the "
-                    "same parameters"
-                )
-        except Exception as err:
-            notes.append(f"checkpoint not written: {type(err).__name__}: {err}")
-    if "checkpoint" not in outputs and periodic["step"] is not None:
-        outputs["checkpoint"] = checkpoint_path.name  # the last periodic one
-        outputs["checkpoint_step"] = periodic["step"]
-    try:
-        if series.rows:
-            series.flush()
-        if status in ("max_steps", "settled") and drawing is not None and series.rows:
-            frame(series.rows[-1], controls_too=False)
-        if drawing is not None:
-            written, failures = drawing.animate(
-                frames, out / f"{scene.NAME}.gif", out / f"{scene.NAME}.mp4", values["fps"]
-            )
-        else:
-            written, failures = assemble_animations(
-                frames, out / f"{scene.NAME}.gif", out / f"{scene.NAME}.mp4", values["fps"]
-            )
-        outputs.update({k: f"{scene.NAME}.{k}" for k, ok in written.items() if ok})
-        notes += [f"{k} not written: {e}" for k, e in failures.items()]
-    except KeyboardInterrupt:
-        status = "interrupted"
-        notes.append("stopped by the user (Ctrl-C) while finishing the outputs")
-    except Exception as err:  # the summary must still say how the run ended
-        notes.append(f"finishing the outputs failed: {type(err).__name__}: {err}")
-    finally:
-        if drawing is not None:
-            drawing.close()
-    drawn = [p for p in frames if p.exists()]
-    if len(drawn) < len(frames):  # a worker that failed before it drew them
-        notes.append(f"{len(frames) - len(drawn)} frames were not drawn")
-    outputs["frames"] = len(drawn)
+    report = loop.final_checkpoint(status, err_seen, out, outputs, notes)
+    status = writers.finish(status, outputs, notes)
     message = "; ".join(notes)
-    if vtk is not None:
-        outputs["vtk_files"] = vtk.count
+    series = writers.series
     try:
         result = scene.summary(series) if series.rows else {}
         if series.rows and "area_ratio" in series.columns:
@@ -749,9 +819,9 @@ def _run(
         "steps": sim.steps,
         "time_s": sim.time_s,
         "wall_time_s": time.perf_counter() - started,
-        "stepping_s": stepping_s,
+        "stepping_s": loop.stepping_s,
         "stepping_without_compile_s": _without_first_stretch(
-            stepping_s, first_stretch, sim.steps - start_step
+            loop.stepping_s, loop.first_stretch, sim.steps - start_step
         ),
         "outputs": outputs,
         **({"report": report} if report else {}),
@@ -769,12 +839,16 @@ def _run(
             window.hold()
         except KeyboardInterrupt:
             pass
+    return _exit_code(scene.NAME, status, message)
+
+
+def _exit_code(name: str, status: str, message: str) -> int:
     if status in ("diverged", "failed"):
-        print(f"{scene.NAME}: error: {message}", file=sys.stderr)
+        print(f"{name}: error: {message}", file=sys.stderr)
         return 1
     if status == "interrupted":
         return 130
     if status == "no_observable":
-        print(f"{scene.NAME}: {message}", file=sys.stderr)
+        print(f"{name}: {message}", file=sys.stderr)
         return 3
     return 0
