@@ -40,7 +40,10 @@ Dimensionless numbers kept: the capillary number, the confinement D / W and H_T 
 Reynolds number is raised to ``--reynolds`` (physical Re 7e-3 at 1 mm/s).
 
 Defaults and cost: 8 cells, H_T = 0.2 in a 20 µm channel (26 µm long), U_0 = 1 mm/s, 12 nodes per
-cell diameter (a 40 x 31 lattice), f32; docs/scenes.md gives the run time.
+cell diameter (a 40 x 31 lattice), f64; docs/scenes.md gives the run time. In f32 the cells'
+coordinates, which keep growing as they travel along the periodic channel, lose the precision the
+contact and the membrane forces need: at 16 nodes per diameter an f32 run blew up after 300 ms
+(1.1e5 steps, 0.4 mm of travel) where the same run in f64 did not.
 """
 
 import math
@@ -205,7 +208,7 @@ class Suspension(Scene):
     NAME = "suspension"
     TITLE = "suspension"
     OBSERVABLES = ("relative_apparent_viscosity", "cell_free_layer_um")
-    PARAMS = with_defaults(COMMON, resolution=12.0, reynolds=0.5, precision="f32") + (
+    PARAMS = with_defaults(COMMON, resolution=12.0, reynolds=0.5) + (
         positive("haematocrit", 0.2, "-", "tube haematocrit: the cells' area over the channel's", high=0.45),
         Param("cells", 8, "-", "number of cells", low=2, high=64),
         positive("width_um", 20.0, "µm", "channel width (wall to wall)"),
