@@ -22,9 +22,9 @@ from tirbc import checkpoint
 from tirbc.scenes import registry
 from tirbc.scenes.controls import CONTROL_COLUMNS
 
-pytestmark = pytest.mark.slow
-"""Compiles coupled simulations or runs scenes, studies or sweeps: the whole suite (CI) runs it,
-the everyday tier (``-m "not slow"``) leaves it out."""
+SLOW = pytest.mark.slow
+"""The tests below that run a scene for long or several times are the slow tier; the smoke run of
+every registered scene is in the everyday tier (and CI)."""
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -219,6 +219,7 @@ def test_impact_E_max_moves_towards_1_as_the_cell_stiffens(tmp_path, sweep):
         assert (max_a - 1) - (max_b - 1) > floor, runs
 
 
+@SLOW
 def test_a_run_that_breaks_exits_1_and_keeps_what_it_wrote(tmp_path):
     """A cell 1e7 times too soft for its drive collapses soon after the launch; the run must stop
     with exit 1 and a message naming the step and a node, and leave its frames, animations, CSV
@@ -259,6 +260,7 @@ RUPTURE = [
 quasi-static, which does not matter here) and bonds 8 times softer."""
 
 
+@SLOW
 def test_how_often_the_detachment_writes_does_not_change_when_it_lets_go(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     first = run_scene(
