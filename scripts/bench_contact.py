@@ -29,18 +29,17 @@ RANGE_M = 1.75 * 0.6517 * UM
 
 
 def build(n_cells: int):
-    import numpy as np
 
     from tirbc.cell.contact import CellContact
     from tirbc.cell.forces import ForceSet
+    from tirbc.cell.geometry import polygon_area
     from tirbc.cell.model import CellModel
     from tirbc.cell.network import Placement, cell_network
     from tirbc.cell.params import CellParams, Dynamics
 
     params = CellParams(cytosol=False, area_modulus_pa=1000.0)
     ring = cell_network(params).positions_m[:20]
-    x, y = ring.T
-    area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+    area = abs(polygon_area(ring))
     length = n_cells * area / (HAEMATOCRIT * WIDTH_M)
     rows = 4
     per_row = math.ceil(n_cells / rows)

@@ -153,7 +153,7 @@ def test_a_cell_pressed_onto_another_stops_apart_with_equal_and_opposite_forces(
     probe = side_by_side(0.0)
     dt = 0.5 * stability_limit(probe.networks[0], Dynamics(dt_s=1.0).integrator)
     cells = side_by_side(1.5 * RANGE, dynamics_dt=dt)
-    drag = float(cells.drag.to_numpy()[cells.layout.is_membrane.astype(bool)].min())
+    drag = cells.least_membrane_drag()
     k = 0.5 * stiffness_limit(drag, dt)
     contact = contact_for(cells, k=k)
     contact.check_time_step(dt)

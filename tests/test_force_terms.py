@@ -68,7 +68,7 @@ def test_channel_walls_push_membrane_particles_off_both_walls():
 
 def test_channel_walls_refuse_a_contact_too_stiff_for_the_step():
     cells = one_cell()
-    gamma = float(cells.drag.to_numpy()[cells.layout.is_membrane.astype(bool)].min())
+    gamma = cells.least_membrane_drag()
     dt = 1e-6
     limit = 0.5 * gamma / dt
     ChannelWalls(cells, -5 * UM, 5 * UM, Contact(0.1 * UM, 0.99 * limit)).check_time_step(dt)

@@ -249,15 +249,13 @@ class CellContact:
     def check_time_step(self, dt_s: float) -> None:
         """ValueError when k is beyond :func:`stiffness_limit` for the membrane particles' least
         drag at the step ``dt_s`` (the lattice's: the force is held over the cell substeps)."""
-        drag = self.cells.drag.to_numpy()[self.members.to_numpy()[: self.n_members]]
-        if not len(drag):
-            return
-        limit = stiffness_limit(float(drag.min()), dt_s)
+        drag = self.cells.least_membrane_drag()
+        limit = stiffness_limit(drag, dt_s)
         k = float(self.stiffness[None])
         if k > limit:
             raise ValueError(
                 f"CellContact.stiffness_n_m={k:.3g}: beyond the explicit step's limit {limit:.3g} "
-                f"N/m (drag {drag.min():.3g} N s/m, dt {dt_s:.3g} s)"
+                f"N/m (drag {drag:.3g} N s/m, dt {dt_s:.3g} s)"
             )
 
     def problems(self) -> list[str]:

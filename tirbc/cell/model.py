@@ -34,6 +34,7 @@ inertial (symplectic Euler)
     3. x_{n+1} = x_n + dt v_{n+1}.
 """
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
@@ -557,6 +558,12 @@ class CellModel:
     def set_external_forces(self, forces_n: np.ndarray) -> None:
         """External force on each particle (n, 2) [N]; stays until changed."""
         self.external_force.from_numpy(self._checked(forces_n, "forces_n"))
+
+    def least_membrane_drag(self) -> float:
+        """The smallest drag of a membrane particle, as set now [N s/m] (inf without membrane
+        particles): what bounds the stiffness of an explicit force on them."""
+        membrane = self.layout.is_membrane.astype(bool)
+        return float(self.drag.to_numpy()[membrane].min()) if membrane.any() else math.inf
 
     def set_drag(self, drag_n_s_m: np.ndarray) -> None:
         """Replace the drag coefficient of every particle (n,) [N s/m] (and the preconditioner

@@ -292,8 +292,7 @@ class ChannelWalls:
         """ValueError when k_c dt / γ > 1/2 for the least drag of a membrane particle (the
         overdamped step of a particle on its own is stable below 2; a particle may touch both
         walls only in a channel thinner than the range)."""
-        membrane = self.cells.layout.is_membrane.astype(bool)
-        gamma = float(self.cells.drag.to_numpy()[membrane].min())
+        gamma = self.cells.least_membrane_drag()
         limit = 0.5 * gamma / dt_s
         if self.contact_k[None] > limit:
             raise ValueError(

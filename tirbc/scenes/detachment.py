@@ -221,8 +221,7 @@ class Detachment(Scene):
         # the drag a membrane particle has in the coupling (set by Simulation) bounds the
         # stiffness an explicit step can take: the wall forces come after the simulation
         self.sim = build_simulation(v, fluid, cells, units, coupling_config(v))
-        membrane = cells.layout.is_membrane.astype(bool)
-        gamma = float(cells.drag.to_numpy()[membrane].min())
+        gamma = cells.least_membrane_drag()
         limit = gamma / (CONTACT_RELAXATION_STEPS * dt)
         if k_b > limit:
             raise SceneInputError(_too_stiff(v, k_b, limit, dt))

@@ -260,8 +260,7 @@ class Impact(Scene):
         dx = sim.units.dx_m
         contact_range = CONTACT_RANGE_NODES * dx
         k = drive / (CONTACT_PENETRATION * contact_range)
-        membrane = cells.layout.is_membrane.astype(bool)
-        gamma = float(cells.drag.to_numpy()[membrane].min())  # the coupling's drag, as set
+        gamma = cells.least_membrane_drag()  # the coupling's drag, as set
         k = min(k, gamma / (CONTACT_RELAXATION_STEPS * sim.units.dt_s))
         self.release_drive_n = per.tolist()  # plain data, for the checkpoint's scene state
         self.wall.set_drive(per * self.drive_scale)

@@ -53,6 +53,7 @@ import numpy as np
 
 from tirbc.cell.contact import MIN_GAP_NODES, CellContact, stiffness_limit
 from tirbc.cell.forces import Drive
+from tirbc.cell.geometry import polygon_area
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement, cell_network
 from tirbc.cell.wall import ChannelWalls, Contact
@@ -108,8 +109,7 @@ def cell_area_m2(values: dict, flow) -> float:
     """The area of the rest cell's membrane polygon [m²]."""
     net = cell_network(cell_params(values, flow))
     ring = net.positions_m[: net.n_membrane]
-    x, y = ring.T
-    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+    return abs(polygon_area(ring))
 
 
 def channel_length_m(values: dict, area_m2: float) -> float:
@@ -235,11 +235,6 @@ class Suspension(Scene):
     ``area_ratio``: A / A_0 of the cell farthest from its rest area."""
 
     @classmethod
-    def check(cls, v):
-        if v["cells"] < 2:
-            raise SceneInputError(f"--cells={v['cells']}: a suspension needs at least 2 cells")
-
-    @classmethod
     def plan(cls, v) -> Plan:
         flow = flow_scaling(v, v["velocity_um_s"] * UM, "--velocity-um-s")
         dx = flow.units.dx_m
@@ -308,8 +303,7 @@ class Suspension(Scene):
         placements = self._layout(v, plan, params)
         cells = CellModel.from_cells(params, placements, cell_dynamics(v, units.dt_s))
         self.sim = sim = build_simulation(v, fluid, cells, units, coupling_config(v))
-        membrane = cells.layout.is_membrane.astype(bool)
-        gamma = float(cells.drag.to_numpy()[membrane].min())  # the coupling's drag, as set
+        gamma = cells.least_membrane_drag()  # the coupling's drag, as set
         k = gamma / (CONTACT_RELAXATION_STEPS * units.dt_s)
         reach = CONTACT_RANGE_NODES * dx
         wall_bottom, wall_top = -0.5 * dx, (ny - 0.5) * dx  # the half-way walls
@@ -392,8 +386,7 @@ class Suspension(Scene):
         centroid_u = np.zeros(cells.n_cells)
         for c, s in enumerate(cells.slices):
             ring = pos[s.membrane]
-            x, y = ring.T
-            area_now[c] = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+            area_now[c] = abs(polygon_area(ring))
             centroid_u[c] = float(vel[s.membrane, 0].mean())
             points = densified(ring)
             column = np.floor((points[:, 0] + 0.5 * dx) / dx).astype(int) % self.nx
