@@ -6,7 +6,9 @@ Dask cluster; an interrupted sweep run again skips the cases already done.
     python scripts/sweep.py channel --vary velocity_um_s=100,400,1000 --scheduler tcp://host:8786
 
 Each case's outputs go to <out>/<scene>_<hash>/, the list of cases to <out>/index.csv. The last
-line printed is one JSON object: cases, done, failed, index.
+line printed is one JSON object: cases, done (with a result), no_result (ended not developed or
+without its observable), failed (diverged, failed, stopped), index. Exit code 0 when every case has
+a result, 3 when some ended without one but none failed, 1 when any failed.
 """
 
 import argparse
@@ -57,10 +59,13 @@ def main(argv=None) -> int:
     except ValueError as err:
         print(f"sweep: error: {err}", file=sys.stderr)
         return 2
-    failed = sum(r.get("status") not in ("settled", "max_steps") for r in results)
-    print(json.dumps({"cases": len(results), "done": len(results) - failed, "failed": failed,
-                      "index": str(Path(out) / "index.csv")}))  # fmt: skip
-    return 0 if failed == 0 else 1
+    statuses = [r.get("status") for r in results]
+    done = sum(s in ("settled", "max_steps") for s in statuses)
+    no_result = sum(s in ("not_developed", "no_observable") for s in statuses)
+    failed = len(results) - done - no_result
+    print(json.dumps({"cases": len(results), "done": done, "no_result": no_result,
+                      "failed": failed, "index": str(Path(out) / "index.csv")}))  # fmt: skip
+    return 1 if failed else 3 if no_result else 0
 
 
 if __name__ == "__main__":

@@ -19,6 +19,8 @@ the everyday tier (``-m "not slow"``) leaves it out."""
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {"resolution": 10, "max_steps": 40, "settle": False}
+"""40 steps: the impact ends not developed (the cell has not met the wall), which a rerun would
+not change."""
 
 
 def tiny_cases(values):
@@ -56,7 +58,7 @@ def test_a_case_is_named_by_its_scene_and_parameters_whatever_their_order():
 def test_a_local_pool_runs_every_case_and_lists_them(tmp_path):
     cases = tiny_cases((5e5, 1e6))
     results = run_sweep(cases, tmp_path, workers=2, progress=False)
-    assert [r["status"] for r in results] == ["max_steps", "max_steps"]
+    assert [r["status"] for r in results] == ["not_developed", "not_developed"]
     assert [r["ks_membrane_paper"] for r in results] == [5e5, 1e6]
     index = (tmp_path / "index.csv").read_text().splitlines()
     assert len(index) == 3 and index[0].startswith("key,scene,status")
@@ -73,17 +75,19 @@ def test_a_sweep_run_from_another_folder_with_a_relative_out_finds_every_case(tm
            "--set", "settle=false", "--workers", "2", "--out", "sweep"]  # fmt: skip
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.run(cmd, cwd=elsewhere, capture_output=True, text=True, env=env, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.returncode == 3, proc.stderr[-2000:]  # every case ended without a result
     last = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert last == {"cases": 2, "done": 2, "failed": 0, "index": "sweep/index.csv"}
+    assert last == {
+        "cases": 2, "done": 0, "no_result": 2, "failed": 0, "index": "sweep/index.csv"
+    }  # fmt: skip
     lines = (elsewhere / "sweep" / "index.csv").read_text().splitlines()
     header, rows = lines[0].split(","), [line.split(",") for line in lines[1:]]
     assert len(rows) == 2
     for row in rows:
         entry = dict(zip(header, row, strict=False))
-        assert entry["status"] == "max_steps"
+        assert entry["status"] == "not_developed"
         summary = elsewhere / "sweep" / f"{entry['scene']}_{entry['key']}" / "summary.json"
-        assert json.loads(summary.read_text())["status"] == "max_steps"
+        assert json.loads(summary.read_text())["status"] == "not_developed"
     assert not (ROOT / "sweep").exists()
 
 
@@ -97,7 +101,7 @@ def test_a_dask_cluster_runs_the_same_cases(tmp_path):
         distributed.Client(cluster) as client,
     ):
         results = run_sweep(cases, tmp_path, scheduler=client, progress=False)
-    assert [r["status"] for r in results] == ["max_steps", "max_steps"]
+    assert [r["status"] for r in results] == ["not_developed", "not_developed"]
     assert [r["ks_membrane_paper"] for r in results] == [5e5, 1e6]
 
 
@@ -125,9 +129,11 @@ def test_an_interrupted_sweep_resumes_without_redoing_finished_cases(tmp_path):
     }
 
     again = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert again.returncode == 0, again.stderr
+    assert again.returncode == 3, again.stderr
     assert f"{len(finished_before)} of 3 cases already done" in again.stderr
     for c in finished_before:  # not recomputed
         assert (case_dir(tmp_path, c) / "summary.json").stat().st_mtime_ns == stamps[c.key]
     last = json.loads(again.stdout.strip().splitlines()[-1])
-    assert last == {"cases": 3, "done": 3, "failed": 0, "index": str(tmp_path / "index.csv")}
+    assert last == {
+        "cases": 3, "done": 0, "no_result": 3, "failed": 0, "index": str(tmp_path / "index.csv")
+    }  # fmt: skip

@@ -10,6 +10,7 @@ from coupled_cases import coupled
 from test_scenes import run_scene
 
 from tirbc import checkpoint
+from tirbc.scenes.runner import EXIT_CODES
 
 pytestmark = pytest.mark.slow
 """Compiles coupled simulations or runs scenes, studies or sweeps: the whole suite (CI) runs it,
@@ -45,6 +46,14 @@ def test_a_checkpoint_of_another_lattice_is_refused(tmp_path):
         raise AssertionError("a checkpoint of a 48 x 24 lattice loaded into a 52 x 24 one")
 
 
+def ended_as_it_says(result, out) -> str:
+    """The status of the run in ``out``, after checking that its exit code is that status's (a
+    short impact run ends not_developed, exit 3: the cell has not met the wall)."""
+    status = json.loads((out / "summary.json").read_text())["status"]
+    assert result.returncode == EXIT_CODES[status], (status, result.stderr[-2000:])
+    return status
+
+
 # One thread: the membrane forces are summed with atomics, whose order (and so the last bit of the
 # sum) varies between runs on several threads.
 IMPACT = ("--threads", "1", "--resolution", "8", "--frames", "4", "--image-width", "160", "--quiet")
@@ -60,15 +69,15 @@ def test_a_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
     at step 40 and resumed to 120, across the release."""
     whole, cut = tmp_path / "whole", tmp_path / "cut"
     first = run_scene("impact", *IMPACT, "--max-steps", "120", "--out", str(whole))
-    assert first.returncode == 0, first.stderr[-2000:]
+    ended_as_it_says(first, whole)
     part = run_scene("impact", *IMPACT, "--max-steps", "40", "--out", str(cut))
-    assert part.returncode == 0, part.stderr[-2000:]
+    assert ended_as_it_says(part, cut) == "not_developed"
     assert json.loads((cut / "summary.json").read_text())["outputs"]["checkpoint"]
     rest = run_scene(
         "impact", *IMPACT, "--max-steps", "120", "--out", str(cut),
         "--resume", str(cut / "checkpoint.npz"),
     )  # fmt: skip
-    assert rest.returncode == 0, rest.stderr[-2000:]
+    assert ended_as_it_says(rest, cut) == ended_as_it_says(first, whole)
 
     a = checkpoint.read(whole / "checkpoint.npz")
     b = checkpoint.read(cut / "checkpoint.npz")
@@ -89,7 +98,7 @@ def test_a_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
 def test_resuming_with_other_physical_parameters_exits_2(tmp_path):
     out = tmp_path / "run"
     first = run_scene("impact", *IMPACT, "--max-steps", "20", "--out", str(out))
-    assert first.returncode == 0, first.stderr[-2000:]
+    ended_as_it_says(first, out)
     again = run_scene(
         "impact", *IMPACT, "--max-steps", "40", "--out", str(out), "--ks-membrane", "3e5",
         "--resume", str(out / "checkpoint.npz"),
@@ -104,6 +113,7 @@ def test_ctrl_c_writes_a_checkpoint_and_resuming_it_gives_the_uninterrupted_summ
     stretch it is in, writes checkpoint.npz, exits 130; --resume (into the same folder by
     default) then finishes the run as if it had not been stopped."""
     import os
+    import shlex
     import signal
     import subprocess
     import sys
@@ -114,7 +124,7 @@ def test_ctrl_c_writes_a_checkpoint_and_resuming_it_gives_the_uninterrupted_summ
     args = [*IMPACT, "--max-steps", "400", "--no-settle"]
     whole, cut = tmp_path / "whole", tmp_path / "cut"
     first = run_scene("impact", *args, "--out", str(whole))
-    assert first.returncode == 0, first.stderr[-2000:]
+    ended_as_it_says(first, whole)
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     script = str(ROOT / "scenes" / "impact.py")
     proc = subprocess.Popen(
@@ -126,16 +136,21 @@ def test_ctrl_c_writes_a_checkpoint_and_resuming_it_gives_the_uninterrupted_summ
         assert proc.poll() is None and time.monotonic() < deadline
         time.sleep(0.005)
     proc.send_signal(signal.SIGINT)
-    _, stderr = proc.communicate(timeout=300)
+    stdout, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 130, stderr[-2000:]
     stopped = json.loads((cut / "summary.json").read_text())
     assert stopped["status"] == "interrupted" and 0 < stopped["steps"] < 400, stopped
-    assert stopped["outputs"]["checkpoint"] == "checkpoint.npz" and "--resume" in stopped["message"]
+    assert stopped["outputs"]["checkpoint"] == "checkpoint.npz"
+    # the console's last line gives no number as a result, and the command that continues
+    last = stdout.strip().splitlines()[-1]
+    assert "no result" in last and "E_min" not in last, last
+    command = shlex.split(last.split("resume with: ", 1)[1])
+    assert command == stopped["resume_command"] and command[0] == "python", command
+    assert command[-2:] == ["--resume", str(cut / "checkpoint.npz")], command
     rest = subprocess.run(
-        [sys.executable, script, *args, "--resume", str(cut / "checkpoint.npz")],
-        capture_output=True, text=True, env=env, timeout=300,
-    )  # fmt: skip
-    assert rest.returncode == 0, rest.stderr[-2000:]
+        [sys.executable, *command[1:]], capture_output=True, text=True, env=env, timeout=300
+    )
+    ended_as_it_says(rest, cut)
     a = json.loads((whole / "summary.json").read_text())
     b = json.loads((cut / "summary.json").read_text())
     for key in ("status", "steps", "E_min", "E_max", "t_E_min_s", "E_final"):
@@ -146,15 +161,15 @@ def test_ctrl_c_writes_a_checkpoint_and_resuming_it_gives_the_uninterrupted_summ
 def test_resuming_after_the_frames_were_deleted_finishes_with_the_frames_left(tmp_path):
     out = tmp_path / "run"
     part = run_scene("impact", *IMPACT, "--max-steps", "40", "--out", str(out))
-    assert part.returncode == 0, part.stderr[-2000:]
+    ended_as_it_says(part, out)
     for png in (out / "frames").glob("*.png"):
         png.unlink()
     rest = run_scene(
         "impact", *IMPACT, "--max-steps", "120", "--resume", str(out / "checkpoint.npz")
     )
-    assert rest.returncode == 0, rest.stderr[-2000:]
+    ended_as_it_says(rest, out)
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == "max_steps" and summary["steps"] == 120
+    assert summary["steps"] == 120
     assert "frames drawn before the checkpoint were missing" in summary["message"]
     frames = sorted((out / "frames").glob("frame_*.png"))
     assert len(frames) == summary["outputs"]["frames"] > 0

@@ -9,6 +9,7 @@ starts, with no traceback.
 import csv
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -115,9 +116,39 @@ def test_summary_and_config_say_what_ran(tiny_run):
     assert config["numerics"]["resolution"] == 10.0
     assert config["derived"]["dt_s"] > 0 and config["derived"]["reynolds_model"] > 0
     assert config["numerics"]["max_steps"] == 40 and config["parameters"]
+    versions = config["versions"]
+    import numpy
+    import taichi
+
+    assert versions["taichi"] == ".".join(map(str, taichi.__version__))
+    assert versions["numpy"] == numpy.__version__
+    commit = versions["git_commit"]
+    assert commit == "unknown" or len(commit.removesuffix("+modified")) == 40, commit
+
+
+def test_every_key_of_the_summary_has_its_unit(tiny_run):
+    name, out, _, result = tiny_run
+    summary = json.loads((out / "summary.json").read_text())
+    units = summary["units"]
+    assert sorted(units) == sorted(summary), set(summary) ^ set(units)
+    assert all(isinstance(u, str) and u for u in units.values()), units
+
+
+def test_a_run_without_a_result_prints_no_number_as_one(tiny_run):
+    """The smoke runs end before their observables are results (40 steps): the console's last
+    line says how the run ended, and gives no observable."""
+    name, out, _, result = tiny_run
+    status, code = SCENES[name].smoke_status
+    assert code == 3
+    last = result.stdout.strip().splitlines()[-1]
+    assert last.startswith(f"{name}: {status} after 40 steps") and "no result" in last, last
+    scene = registry.scene_class(name)
+    assert not any(re.search(rf"{key}\s*[=:]?\s*[-+\d.]", last) for key in scene.OBSERVABLES), last
 
 
 def test_vtk_files_are_readable(tiny_run):
+    import xml.etree.ElementTree as ET
+
     meshio = pytest.importorskip("meshio")
     name, out, _, result = tiny_run
     fluid = sorted((out / "vtk").glob("fluid_*.vtu"))
@@ -128,7 +159,23 @@ def test_vtk_files_are_readable(tiny_run):
     cell_mesh = meshio.read(cells[-1])
     summary = json.loads((out / "summary.json").read_text())
     per_cell = 20 + (3 if summary["cytosol"] else 0)  # membrane (+ cytosol)
-    assert len(cell_mesh.points) == summary.get("cells", 1) * per_cell
+    n_cells = summary.get("cells", 1)
+    assert len(cell_mesh.points) == n_cells * per_cell
+    for field in ("pressure", "vorticity", "covered"):
+        assert mesh.point_data[field].shape == (len(mesh.points),), field
+        assert np.all(np.isfinite(mesh.point_data[field])), field
+    cell_id = cell_mesh.point_data["cell_id"]
+    assert cell_id.tolist() == np.repeat(np.arange(n_cells), per_cell).tolist()
+    kinds = [block.type for block in cell_mesh.cells]
+    assert kinds == ["line", "polygon"]  # every ring has 20 particles: one polygon block
+    assert len(cell_mesh.cells[1].data) == n_cells
+    strain = cell_mesh.cell_data["link_strain"]
+    assert np.all(np.isfinite(strain[0])) and np.all(np.isnan(strain[1]))
+    for kind, files in (("fluid", fluid), ("cells", cells)):
+        entries = list(ET.parse(out / "vtk" / f"{kind}.pvd").getroot().iter("DataSet"))
+        times = [float(d.get("timestep")) for d in entries]
+        assert len(set(times)) == len(times) == len(files) and times == sorted(times)
+        assert [d.get("file") for d in entries] == [p.name for p in files]
 
 
 @pytest.mark.parametrize(
@@ -136,7 +183,7 @@ def test_vtk_files_are_readable(tiny_run):
     [
         ("impact", ["--ks-membrane", "-1"], "--ks-membrane"),
         ("impact", ["--tau", "0.5"], "--tau"),
-        ("impact", ["--speed-um-s", "fast"], "--speed-um-s"),
+        ("impact", ["--velocity-um-s", "fast"], "--velocity-um-s"),
         ("channel", ["--width-um", "7"], "--width-um"),
         ("detachment", ["--break-nm", "5"], "--break-nm"),
         ("channel", ["--out", "/proc/no-such-folder"], "--out"),
@@ -169,10 +216,10 @@ def test_a_config_file_sets_parameters_and_the_command_line_overrides_it(tmp_pat
     from tirbc.scenes.params import build_parser, resolve
 
     toml = tmp_path / "run.toml"
-    toml.write_text('speed-um-s = 500.0\ntau = 0.8\nfield = "vorticity"\n')
+    toml.write_text('velocity-um-s = 500.0\ntau = 0.8\nfield = "vorticity"\n')
     parser = build_parser("impact", "", Impact.PARAMS)
     values = resolve(Impact.PARAMS, parser.parse_args(["--config", str(toml), "--tau", "0.9"]))
-    assert values["speed_um_s"] == 500.0 and values["field"] == "vorticity"
+    assert values["velocity_um_s"] == 500.0 and values["field"] == "vorticity"
     assert values["tau"] == 0.9
     bad = tmp_path / "bad.toml"
     bad.write_text("no_such_parameter = 1\n")

@@ -45,9 +45,12 @@ def test_reynolds_and_mach():
 def test_similarity_keeps_capillary_number_and_time_ratio():
     eta, u, ks, av, length = 1.2e-3, 1e-4, 2e-6, 1e-10, 8e-6
     s = SimilarityScaling(1e3)
-    ca = units.capillary_number(eta, u, ks)
-    ca_s = units.capillary_number(s.viscosity(eta), u, s.stiffness(ks))
+    ca = units.capillary_number(eta, u, ks, length)
+    ca_s = units.capillary_number(s.viscosity(eta), u, s.stiffness(ks), length)
     assert ca_s == pytest.approx(ca)
+    # dimensionless: the same number in another system of units, here mN, mm and s (eta in
+    # mN s/mm^2 = 1e3 Pa s, U in mm/s, Ks in mN, L in mm)
+    assert units.capillary_number(eta * 1e-3, u * 1e3, ks * 1e3, length * 1e3) == pytest.approx(ca)
     ratio = units.relaxation_ratio(ks, av, length, u)
     assert units.relaxation_ratio(s.stiffness(ks), s.damping(av), length, u) == pytest.approx(ratio)
     assert s.reynolds(1e-3) == pytest.approx(1.0)

@@ -29,9 +29,10 @@ from tirbc.scenes.registry import names, scene_class
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = names()
-FINISHED = ("settled", "max_steps", "no_observable")
-"""Statuses of a case that ran to its end (not run again); "no_observable" ended without its
-observable, which a rerun would not change."""
+FINISHED = ("settled", "max_steps", "not_developed", "no_observable")
+"""Statuses of a case that ran to its end (not run again): "not_developed" and "no_observable"
+ended without a result, which a rerun would not change. A case that failed, diverged or was
+stopped is run again."""
 
 
 @dataclass(frozen=True)

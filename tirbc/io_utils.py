@@ -15,6 +15,11 @@ def ensure_writable_dir(path) -> Path:
         ValueError: the folder cannot be created or written, with the path and the reason.
     """
     path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{str(path)!r} is a file, not a folder; name a folder (new or existing)")
+    blocking = next((p for p in path.parents if p.exists() and not p.is_dir()), None)
+    if blocking is not None:
+        raise ValueError(f"{str(blocking)!r} is a file, so no folder can be made inside it")
     try:
         path.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=path, prefix=".write-test-"):

@@ -140,6 +140,22 @@ def init(
     return _info
 
 
+def backend_available(arch: str | Arch) -> bool:
+    """Whether Taichi can start ``arch`` on this machine, asked before it starts (Taichi's own
+    notes on the libraries it looked for are kept quiet). "cpu" and "auto" always can: "auto"
+    falls back to the CPU."""
+    arch = _parse(Arch, arch, "arch")
+    if arch in (Arch.CPU, Arch.AUTO):
+        return True
+    from taichi.lang import misc
+
+    ti.set_logging_level(ti.ERROR)
+    try:
+        return bool(misc.is_arch_supported(_TI_ARCH[arch]()))
+    finally:
+        ti.set_logging_level(ti.WARN)
+
+
 def remember_source_positions() -> bool:
     """Make Taichi format each source position of a kernel once per process, not once per visit.
 

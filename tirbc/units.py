@@ -220,10 +220,20 @@ class SimilarityScaling:
         return re_physical * self.factor
 
 
-def capillary_number(viscosity_pa_s: float, velocity_m_s: float, stiffness_n: float) -> float:
-    """Ca = eta U / Ks: viscous force per unit length over spring stiffness (a 2D link network's
-    Ks is a force, so eta U is the matching viscous scale). Invariant under :class:`SimilarityScaling`."""
-    return viscosity_pa_s * velocity_m_s / stiffness_n
+CAPILLARY_NUMBER_DEFINITION = (
+    "Ca = eta U d_p / Ks_membrane: plasma viscosity, drive velocity, the membrane particle's drag "
+    "diameter, over the membrane link's force per unit strain (dimensionless)"
+)
+
+
+def capillary_number(
+    viscosity_pa_s: float, velocity_m_s: float, stiffness_n: float, length_m: float
+) -> float:
+    """Ca = eta U L / Ks, dimensionless: the viscous force eta U L on a body of size L [m] over the
+    force Ks [N] a link of the network exerts per unit strain. The scenes take L = d_p, the
+    membrane particle's drag diameter (the seed's drag is 3 pi eta d_p times the slip velocity).
+    Invariant under :class:`SimilarityScaling` (eta and Ks are divided by the same factor)."""
+    return viscosity_pa_s * velocity_m_s * length_m / stiffness_n
 
 
 def relaxation_ratio(

@@ -123,6 +123,19 @@ class Plan:
             )
 
 
+def shorter_than_a_step(values: dict, dt_s: float, velocity_flag: str) -> str:
+    """The message for a run whose --max-time-ms is below one lattice step: a step lasts
+    ``dt_s`` [s] at the velocity ``velocity_flag`` sets (at fixed --reynolds and --resolution the
+    similarity-scaled step grows as the velocity falls), so either flag may be the slip."""
+    velocity = values[velocity_flag[2:].replace("-", "_")]
+    return (
+        f"--max-time-ms={values['max_time_ms']:g} at {velocity_flag}={velocity:g}: one lattice "
+        f"step lasts {dt_s:.3g} s at this velocity (the similarity-scaled step grows as the "
+        "velocity falls), so the run would end before its first step; raise --max-time-ms above "
+        f"{dt_s * 1e3:.3g} or {velocity_flag} (check its unit, µm/s)"
+    )
+
+
 def available_memory_bytes() -> int | None:
     """Physical memory not in use now [bytes] (None where the system does not say)."""
     try:
@@ -322,6 +335,8 @@ class Scene:
     PARAMS: tuple = ()
     COLUMNS: tuple[str, ...] = ("step", "time_s")
     OBSERVABLES: tuple[str, ...] = ()
+    SUMMARY_UNITS: dict[str, str] = {}
+    """The unit of each key the scene's :meth:`summary` writes ("-": dimensionless or text)."""
     wall = None
 
     @classmethod
@@ -401,6 +416,11 @@ class Scene:
 
     def summary(self, log) -> dict:
         return {}
+
+    def undeveloped(self, log) -> str | None:
+        """Why the observables of a run that stopped at its step limit are not results yet (the
+        flow or the cell had not got as far as the observable needs), or None when they are."""
+        return None
 
     drive_scale = 1.0
     """The scene's drive (flow or force) over the one its parameters give; see set_drive_scale."""

@@ -13,7 +13,7 @@ time; the run stops when DI has varied by less than 1% (``SETTLE_DI_RANGE``) ove
 (the time the cell takes to travel its diameter). Reported: the settled DI, the cell's length
 along the flow (µm), its speed, its largest area change, the DI history (series.csv).
 
-Dimensionless numbers kept (similarity scaling): the capillary number eta U / Ks, the link relaxation
+Dimensionless numbers kept (similarity scaling): the capillary number eta U d_p / Ks, the link relaxation
 time over the flow time (Av/Ks)/(D/U), the confinement D / W = 0.84, all exactly; the Reynolds
 number is raised to ``--reynolds`` (physical Re 6e-4 at 0.1 mm/s).
 
@@ -57,11 +57,12 @@ from tirbc.scenes.base import (
     lattice_summary,
     poiseuille_body_force,
     range_over,
+    shorter_than_a_step,
     walled_channel,
     walled_view,
 )
 from tirbc.scenes.params import COMMON, SceneInputError, positive, with_defaults
-from tirbc.units import nu_from_tau
+from tirbc.units import CAPILLARY_NUMBER_DEFINITION, capillary_number, nu_from_tau
 
 UM = 1e-6
 
@@ -78,6 +79,14 @@ class Channel(Scene):
     NAME = "channel"
     TITLE = "channel"
     OBSERVABLES = ("deformation_index",)
+    SUMMARY_UNITS = {
+        "deformation_index": "- (DI = L / D at the end)",
+        "deformation_index_window_range": "- (max - min of DI over the last settle window)",
+        "length_um": "µm (cell length along the flow, mean over the last settle window)",
+        "cell_velocity_um_s": "µm/s (mean over the last settle window)",
+        "mean_flow_velocity_um_s": "µm/s (mean velocity of the flow without the cell)",
+        "area_ratio": "- (A/A0 at the end)",
+    }
     """Summary keys printed on the last line."""
     PARAMS = with_defaults(COMMON, resolution=20.0) + (
         positive("velocity_um_s", 100.0, "µm/s", "mean flow velocity of the cell-free channel"),
@@ -123,10 +132,7 @@ class Channel(Scene):
             ny=int(round(v["width_um"] * UM / units.dx_m)),
             max_steps=int(v["max_time_ms"] * 1e-3 / units.dt_s),
             size_flags="--resolution, --width-um, --length",
-            too_short=(
-                f"--max-time-ms={v['max_time_ms']}: shorter than one step ({units.dt_s:.3g} s); "
-                "the run would end before its first"
-            ),
+            too_short=shorter_than_a_step(v, units.dt_s, "--velocity-um-s"),
         )
 
     def __init__(self, v):
@@ -172,7 +178,10 @@ class Channel(Scene):
             "mean_velocity_lu": mean_lu,
             "max_steps": self.max_steps,
             "settle_window_s": self.settle_window_s,
-            "capillary_number": params.viscosity_pa_s * speed / params.ks_membrane_n,
+            "capillary_number": capillary_number(
+                params.viscosity_pa_s, speed, params.ks_membrane_n, params.particle_diameter_m
+            ),
+            "capillary_number_definition": CAPILLARY_NUMBER_DEFINITION,
             "force_scale_n_per_paper": params.paper_units.newton_per_paper_force
             * flow.similarity.factor,
         }
@@ -210,6 +219,21 @@ class Channel(Scene):
             return False
         spread = range_over(log, "deformation_index", t - self.settle_window_s)
         return spread < SETTLE_DI_RANGE * log.rows[-1]["deformation_index"]
+
+    def undeveloped(self, log) -> str | None:
+        if self.settled(log):
+            return None
+        window_us = self.settle_window_s * 1e6
+        t_us = log.rows[-1]["time_s"] * 1e6
+        if t_us < 2 * window_us:
+            return (
+                f"the run lasted {t_us:.3g} µs, less than the {2 * window_us:.3g} µs (two settle "
+                "windows) the deformation index needs to be judged steady"
+            )
+        return (
+            f"the deformation index still moved by more than {SETTLE_DI_RANGE:.0%} over the last "
+            f"{window_us:.3g} µs"
+        )
 
     def label(self, row) -> str:
         return f"DI = {row['deformation_index']:.3f}  v = {row['velocity_x_um_s']:6.1f} µm/s"

@@ -90,6 +90,19 @@ class Detachment(Scene):
     NAME = "detachment"
     TITLE = "detachment"
     OBSERVABLES = ("u_p_max_um_s", "u_last_break_um_s")
+    SUMMARY_UNITS = {
+        "u_p_max_um_s": "µm/s (mean flow velocity at the first bond's break)",
+        "detached": "- (true: every bond broke)",
+        "first_rupture_step": "lattice steps",
+        "u_last_break_um_s": "µm/s (mean flow velocity at the last bond's break)",
+        "last_rupture_step": "lattice steps",
+        "bonds": "- (count)",
+        "patch_length_um": "µm",
+        "patch_particles": "- (count)",
+        "contact_shape": "- (name)",
+        "bond_stiffness_n_m": "N/m",
+        "ramp_um_s_per_ms": "µm/s per ms",
+    }
     """Summary keys printed on the last line."""
     PARAMS = with_defaults(COMMON, resolution=20.0, model="network") + (
         Param("contact_shape", "adhered", "-", "rest shape on the wall: adhered (lower side flat along a contact patch, a bond on each patch particle) or biconcave (bonds under the two rims)", choices=("adhered", "biconcave")),

@@ -70,6 +70,7 @@ from tirbc.scenes.base import (
     walled_view,
 )
 from tirbc.scenes.params import COMMON, SceneInputError, positive, with_defaults
+from tirbc.units import CAPILLARY_NUMBER_DEFINITION, capillary_number
 
 UM = 1e-6
 
@@ -96,6 +97,17 @@ class Impact(Scene):
     NAME = "impact"
     TITLE = "impact"
     OBSERVABLES = ("E_min", "E_max")
+    SUMMARY_UNITS = {
+        "E_max": "- (largest area ratio A/A0)",
+        "E_min": "- (least area ratio A/A0)",
+        "t_E_max_s": "s (simulated)",
+        "t_E_min_s": "s (simulated)",
+        "E_final": "- (area ratio A/A0 at the end)",
+        "deformation_index_final": "- (L/D at the end)",
+        "impact_speed_um_s": "µm/s",
+        "drive_n": "N (per cell, after the release)",
+        "contact_time_s": "s (simulated; null: no contact)",
+    }
     """Summary keys printed on the last line."""
     PARAMS = with_defaults(
         COMMON,
@@ -106,10 +118,10 @@ class Impact(Scene):
         av_cytosol=10.0,
         model="network",
     ) + (
-        positive("speed_um_s", 1000.0, "µm/s", "impact speed U the cell is launched and driven at"),
+        positive("velocity_um_s", 1000.0, "µm/s", "impact speed U the cell is launched and driven at", aliases=("speed_um_s",)),
         positive("gap_um", 2.0, "µm", "initial gap between the cell's lowest point and the wall"),
         positive("launch_time", 0.3, "D²/nu", "launch: the cell is moved at U for this many viscous times of the model"),
-        positive("width", 3.0, "cell diameters", "box length along the wall (periodic)", high=50.0),
+        positive("length", 3.0, "cell diameters", "box length along the wall (periodic)", high=50.0, aliases=("width",)),
         positive("headroom", 1.5, "cell diameters", "fluid above the cell up to the top wall", high=50.0),
         positive("max_time_us", 40000.0, "µs", "stop after this physical time if not settled"),
     )  # fmt: skip
@@ -138,13 +150,13 @@ class Impact(Scene):
                 f"the cell {travel / UM:.2f} µm, more than half of --gap-um={v['gap_um']}; lower "
                 "either or widen the gap"
             )
-        if v["width"] * 1.0 < 1.2:
-            raise SceneInputError(f"--width={v['width']}: the box must be >= 1.2 cell diameters")
+        if v["length"] * 1.0 < 1.2:
+            raise SceneInputError(f"--length={v['length']}: the box must be >= 1.2 cell diameters")
 
     @classmethod
     def plan(cls, v) -> Plan:
-        speed = v["speed_um_s"] * UM
-        flow = flow_scaling(v, speed, "--speed-um-s")
+        speed = v["velocity_um_s"] * UM
+        flow = flow_scaling(v, speed, "--velocity-um-s")
         units = flow.units
         n = v["resolution"]
         height_m = v["gap_um"] * UM + CELL_THICKNESS_M + v["headroom"] * CELL_DIAMETER_M
@@ -153,12 +165,12 @@ class Impact(Scene):
         reach_s = launch_s + v["gap_um"] * UM / speed
         return Plan(
             flow=flow,
-            nx=max(int(math.ceil(v["width"] * n)), 8),
+            nx=max(int(math.ceil(v["length"] * n)), 8),
             ny=int(math.ceil(height_m / units.dx_m)),
             max_steps=int(v["max_time_us"] * UM / units.dt_s)
             if v["max_time_us"] * UM > reach_s
             else 0,
-            size_flags="--resolution, --width, --headroom, --gap-um",
+            size_flags="--resolution, --length, --headroom, --gap-um",
             too_short=(
                 f"--max-time-us={v['max_time_us']}: the cell reaches the wall only after "
                 f"{reach_s / UM:.4g} µs (the launch and the approach over --gap-um); raise it"
@@ -175,7 +187,7 @@ class Impact(Scene):
         self.values = v
         self.drive_scale = 1.0
         self.release_drive_n = None  # (n, 2) drive per particle from the release on [N]
-        speed = v["speed_um_s"] * UM
+        speed = v["velocity_um_s"] * UM
         plan = self.plan(v)
         flow = plan.flow
         units = flow.units
@@ -219,7 +231,10 @@ class Impact(Scene):
             "max_steps": self.max_steps,
             "settle_window_s": self.settle_window_s,
             "cell_relaxation_time_s": tau_cell,
-            "capillary_number": params.viscosity_pa_s * speed / params.ks_membrane_n,
+            "capillary_number": capillary_number(
+                params.viscosity_pa_s, speed, params.ks_membrane_n, params.particle_diameter_m
+            ),
+            "capillary_number_definition": CAPILLARY_NUMBER_DEFINITION,
             "force_scale_n_per_paper": params.paper_units.newton_per_paper_force
             * flow.similarity.factor,
             "wall_y_m": wall_y,
@@ -303,9 +318,21 @@ class Impact(Scene):
         if t - self.contact_at < self.settle_window_s:
             return False
         slow = (
-            abs(log.rows[-1]["velocity_y_um_s"]) < SETTLE_SPEED_FRACTION * self.values["speed_um_s"]
+            abs(log.rows[-1]["velocity_y_um_s"])
+            < SETTLE_SPEED_FRACTION * self.values["velocity_um_s"]
         )
         return slow and range_over(log, "area_ratio", t - self.settle_window_s) < SETTLE_AREA_RANGE
+
+    def undeveloped(self, log) -> str | None:
+        if self.contact_at is None:
+            return "the cell had not reached the wall, so its area had not met the impact"
+        since = log.rows[-1]["time_s"] - self.contact_at
+        if since < self.settle_window_s:
+            return (
+                f"the cell had been at the wall for {since * 1e6:.3g} µs, less than the "
+                f"{self.settle_window_s * 1e6:.3g} µs its deformation needs to pass its extremes"
+            )
+        return None
 
     def label(self, row) -> str:
         return f"E = {row['area_ratio']:.4f}  gap = {row['gap_um']:5.2f} µm"
@@ -322,7 +349,7 @@ class Impact(Scene):
             "t_E_min_s": float(t[i_min]),
             "E_final": last["area_ratio"],
             "deformation_index_final": last["deformation_index"],
-            "impact_speed_um_s": self.values["speed_um_s"],
+            "impact_speed_um_s": self.values["velocity_um_s"],
             "drive_n": self.drive_n,
             "contact_time_s": self.contact_at,
             **cell_summary(self.values),

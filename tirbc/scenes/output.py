@@ -5,8 +5,10 @@
 <out>/frames/frame_NNNNN.png
 <out>/<scene>.gif, <scene>.mp4   built frame by frame, each written whole at the end (also after a
                                  failure; from the PNGs when the frames are not all this run's)
-<out>/vtk/fluid_NNNNN.vtu, cells_NNNNN.vtu   with --vtk
-<out>/summary.json     the result and how the run ended
+<out>/vtk/fluid_NNNNN.vtu, cells_NNNNN.vtu   with --vtk, and fluid.pvd, cells.pvd (each frame's
+                                 simulated time, for ParaView), rewritten after every frame
+<out>/summary.json     the result, how the run ended and a unit for every key
+<out>/run.log          warnings and errors of the run, the traceback of whatever broke
 """
 
 from __future__ import annotations

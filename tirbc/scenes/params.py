@@ -26,6 +26,10 @@ MAX_THREADS = 4 * (os.cpu_count() or 1)
 """--threads above this is refused: more threads than four per core only cost."""
 
 
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
 @dataclass(frozen=True)
 class Param:
     """One scene parameter.
@@ -39,6 +43,8 @@ class Param:
         low, high: limits; ``low_open`` / ``high_open`` make them strict (value > low).
         choices: allowed values of a str parameter.
         kind: the type when ``default`` is None.
+        aliases: former names, still taken on the command line and in TOML files with a warning
+            (once a run) that names the new one.
     """
 
     name: str
@@ -51,10 +57,11 @@ class Param:
     high_open: bool = False
     choices: tuple[str, ...] | None = None
     kind: type | None = None
+    aliases: tuple[str, ...] = ()
 
     @property
     def flag(self) -> str:
-        return "--" + self.name.replace("_", "-")
+        return _flag(self.name)
 
     @property
     def type(self) -> type:
@@ -165,6 +172,28 @@ COMMON = (
 COMMON_NAMES = frozenset(p.name for p in COMMON)
 
 
+_warned_aliases: set[str] = set()
+
+
+def warn_alias(old: str, new: str) -> None:
+    """Say once a process that ``old`` is a former name of ``new`` (on stderr)."""
+    if old not in _warned_aliases:
+        _warned_aliases.add(old)
+        print(f"warning: {old} is a former name of {new}; use {new}", file=sys.stderr)
+
+
+class _AliasAction(argparse.Action):
+    """Stores a former flag's value under the parameter's name, warning once."""
+
+    def __init__(self, *args, new_flag: str, **kw):
+        self.new_flag = new_flag
+        super().__init__(*args, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        warn_alias(option_string, self.new_flag)
+        setattr(namespace, self.dest, values)
+
+
 def with_defaults(params: tuple[Param, ...], **defaults) -> tuple[Param, ...]:
     """``params`` with some defaults replaced (a scene's own choice of a common parameter)."""
     from dataclasses import replace
@@ -225,6 +254,15 @@ def build_parser(prog: str, description: str, params: tuple[Param, ...]) -> argp
                 metavar=p.type.__name__.upper(),
                 help=f"{p.help}{unit}{choices}{default}",
             )
+        for old in p.aliases:
+            parser.add_argument(
+                _flag(old),
+                dest=p.name,
+                default=None,
+                action=_AliasAction,
+                new_flag=p.flag,
+                help=argparse.SUPPRESS,
+            )
     return parser
 
 
@@ -238,6 +276,7 @@ def resolve(params: tuple[Param, ...], args: argparse.Namespace) -> dict:
     """
     values = {p.name: p.default for p in params}
     by_name = {p.name: p for p in params}
+    former = {old: p for p in params for old in p.aliases}
     if args.config:
         path = Path(args.config)
         try:
@@ -254,6 +293,9 @@ def resolve(params: tuple[Param, ...], args: argparse.Namespace) -> dict:
             raise SceneInputError(f"--config={str(path)!r}: not valid TOML: {err}") from None
         for key, value in table.items():
             name = key.replace("-", "_")
+            if name in former:
+                warn_alias(f"{key!r} in --config", repr(former[name].name.replace("_", "-")))
+                name = former[name].name
             if name not in by_name:
                 raise SceneInputError(
                     f"--config={str(path)!r}: unknown parameter {key!r} (see --help)"

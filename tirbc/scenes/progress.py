@@ -13,7 +13,10 @@ from tqdm import tqdm
 
 
 class Progress:
-    """Reports ``step`` of ``total`` with a free-text status and the time left at this pace."""
+    """Reports ``step`` of ``total`` with a free-text status and the time left at this pace.
+
+    ``total`` is the number of steps the run is expected to take (a scene's estimate, below its
+    step limit); a run that goes on past it moves the total along with the step."""
 
     def __init__(self, total: int, enabled: bool = True, stream=None):
         self.total = max(int(total), 1)
@@ -32,6 +35,8 @@ class Progress:
             )  # fmt: skip
             self.bar.set_postfix_str(f"{status}  (first stretch, with compilation, done)")
             return
+        if step > self.bar.total:
+            self.bar.total = step
         self.bar.update(max(0, step - self.bar.n))
         self.bar.set_postfix_str(status, refresh=False)
 

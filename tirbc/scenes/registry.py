@@ -30,11 +30,16 @@ class Entry:
 SCENES = {
     e.name: e
     for e in (
-        Entry("impact", ("E_max", "E_min", "t_E_min_s", "E_final", "max_area_change", "model")),
+        Entry(
+            "impact",
+            ("E_max", "E_min", "t_E_min_s", "E_final", "max_area_change", "model"),
+            smoke_status=("not_developed", 3),  # 40 steps do not reach the wall
+        ),
         Entry(
             "channel",
             ("deformation_index", "cell_velocity_um_s", "length_um", "max_area_change", "model"),
             smoke_options=("--width-um", "12"),
+            smoke_status=("not_developed", 3),  # 40 steps do not settle the cell's shape
         ),
         Entry(
             "detachment",
@@ -47,6 +52,7 @@ SCENES = {
             "suspension",
             ("relative_apparent_viscosity", "tube_over_discharge_haematocrit")
             + ("cell_free_layer_um", "min_membrane_gap_nodes", "max_area_change", "model"),
+            smoke_status=("not_developed", 3),  # 40 steps are far from the developed flow
         ),
     )
 }

@@ -26,6 +26,7 @@ from tirbc.fluid.diagnostics import DivergenceError
 from tirbc.io_utils import ensure_writable_dir
 from tirbc.scenes.controls import CONTROL_COLUMNS, LiveControl
 from tirbc.scenes.frame_worker import FrameWorker, WorkerFailed
+from tirbc.scenes.metadata import software_versions, summary_units
 from tirbc.scenes.output import SeriesLog, assemble_animations, frame_path, write_json, write_png
 from tirbc.scenes.params import COMMON_NAMES, SceneInputError, build_parser, resolve
 from tirbc.scenes.progress import Progress
@@ -367,6 +368,11 @@ def main(scene_cls, argv=None, controls=None) -> int:
             from tirbc.scenes.vtk import require_meshio
 
             require_meshio()
+        if not runtime.backend_available(values["arch"]):
+            raise SceneInputError(
+                f"--arch={values['arch']}: Taichi finds no usable {values['arch']} device on this "
+                "machine; use --arch cpu, or --arch auto to take a GPU where there is one"
+            )
         if values["gui"]:
             problem = display_problem()
             if problem:
@@ -375,7 +381,7 @@ def main(scene_cls, argv=None, controls=None) -> int:
         plan = scene_cls.plan(values)
         plan.check(values)
         scene_cls.preflight(values, plan)
-        resumed = _read_resume(values) if values["resume"] else None
+        resumed = _read_resume(values, scene_cls) if values["resume"] else None
         lock = OutputLock(out)
     except (SceneInputError, ValueError) as err:
         return _error(prog, str(err))
@@ -397,8 +403,12 @@ def main(scene_cls, argv=None, controls=None) -> int:
                 except (ValueError, TypeError, AttributeError) as err:
                     return _error(prog, f"--resume={values['resume']!r}: {err}")
             previous_handler = signal.getsignal(signal.SIGINT)
+            command = _command(scene_cls.NAME, sys.argv[1:] if argv is None else argv)
             try:
-                return _run(scene, values, out, args, started, resumed, worker, controls)
+                with _RunLog(out / RUN_LOG):
+                    return _run(
+                        scene, values, out, args, started, resumed, worker, controls, command
+                    )
             finally:  # _run's own Ctrl-C handler, gone however it ended
                 signal.signal(signal.SIGINT, previous_handler)
         finally:
@@ -406,9 +416,73 @@ def main(scene_cls, argv=None, controls=None) -> int:
                 worker.close()
 
 
-def _read_resume(values: dict) -> dict:
+RUN_LOG = "run.log"
+"""The run's log in its output folder: warnings, errors and the traceback of whatever broke."""
+
+
+class _RunLog:
+    """Copies tirbc's log records (INFO and above) into the run folder's ``run.log`` for the life
+    of the run."""
+
+    def __init__(self, path: Path):
+        self.handler = logging.FileHandler(path, mode="a", encoding="utf-8", delay=True)
+        self.handler.setLevel(logging.INFO)
+        self.handler.setFormatter(
+            logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s")
+        )
+        self.logger = logging.getLogger("tirbc")
+
+    def __enter__(self):
+        self.level = self.logger.level
+        # with no handler of its own, Python prints warnings on stderr; keep that once ours is in
+        self.console = None
+        if not self.logger.hasHandlers():
+            self.console = logging.StreamHandler(sys.stderr)
+            self.console.setLevel(logging.WARNING)
+            self.logger.addHandler(self.console)
+        if self.logger.getEffectiveLevel() > logging.INFO:
+            self.logger.setLevel(logging.INFO)
+        self.logger.addHandler(self.handler)
+        return self
+
+    def __exit__(self, *exc):
+        if self.console is not None:
+            self.logger.removeHandler(self.console)
+        self.logger.removeHandler(self.handler)
+        self.logger.setLevel(self.level)
+        self.handler.close()
+        return False
+
+
+def _command(name: str, argv) -> list[str]:
+    """The command line of this run, as a user would type it again: the script as it was
+    started (``scenes/<name>.py`` when the scene runs from elsewhere, a test or a sweep)."""
+    script = sys.argv[0] if Path(sys.argv[0]).name == f"{name}.py" else f"scenes/{name}.py"
+    return ["python", script, *[str(a) for a in argv]]
+
+
+def _resume_command(command: list[str], checkpoint_path: Path) -> str:
+    """The command that continues this run from ``checkpoint_path``: the same parameters, with
+    --resume in place of any earlier one."""
+    import shlex
+
+    kept, skip = [], False
+    for word in command:
+        if skip:
+            skip = False
+            continue
+        if word == "--resume":
+            skip = True
+            continue
+        if word.startswith("--resume="):
+            continue
+        kept.append(word)
+    return shlex.join([*kept, "--resume", str(checkpoint_path)])
+
+
+def _read_resume(values: dict, scene_cls) -> dict:
     """The ``extra`` of the checkpoint named by --resume, refused (SceneInputError) when it cannot
-    be read or was written with other physical parameters."""
+    be read, was written by another scene or with other physical parameters."""
     path = values["resume"]
     try:
         extra = checkpoint.extra_of(checkpoint.read(path))
@@ -423,7 +497,21 @@ def _read_resume(values: dict) -> dict:
         or not isinstance(extra["rows"], list)
     ):
         raise SceneInputError(f"--resume={path!r}: not a checkpoint of a scene run")
-    saved = extra["values"]
+    saved = dict(extra["values"])
+    writer = extra.get("scene_name")
+    if writer is None:  # a checkpoint from before the scene's name was saved in it
+        foreign = set(saved) - {p.name for p in scene_cls.PARAMS} - _former_names(scene_cls)
+        writer = "another scene" if foreign else scene_cls.NAME
+    if writer != scene_cls.NAME:
+        name = f"scenes/{writer}.py" if writer != "another scene" else writer
+        raise SceneInputError(
+            f"--resume={path!r}: a checkpoint of {name}, not of scenes/{scene_cls.NAME}.py; "
+            "resume it with the scene that wrote it"
+        )
+    for p in scene_cls.PARAMS:  # a checkpoint saved under a parameter's former name
+        for old in p.aliases:
+            if old in saved and p.name not in saved:
+                saved[p.name] = saved.pop(old)
     for name, value in values.items():
         if name not in RUN_CONTROL and saved.get(name) != value:
             flag = "--" + name.replace("_", "-")
@@ -432,6 +520,10 @@ def _read_resume(values: dict) -> dict:
                 f"{saved.get(name)!r}; a run continues only with its own parameters"
             )
     return extra
+
+
+def _former_names(scene_cls) -> set:
+    return {old for p in scene_cls.PARAMS for old in p.aliases}
 
 
 def _start_frame_worker(values: dict):
@@ -466,14 +558,17 @@ class _Writers:
             old.unlink(missing_ok=True)
         self.vtk = None
         if values["vtk"]:
-            from tirbc.scenes.vtk import VtkWriter
+            from tirbc.scenes.vtk import CellTopology, VtkWriter
 
-            self.vtk = VtkWriter(out / "vtk", sim.fluid.nx, sim.fluid.ny, sim.units.dx_m)
+            lay = sim.cells.layout
+            cells = CellTopology.from_slices(sim.cells.slices, lay.links, lay.rest_length_m)
+            kept_vtk = resumed["vtk_files"] if same_folder else 0
+            self.vtk = VtkWriter(
+                out / "vtk", sim.units, sim.fluid.nx, sim.fluid.ny, cells, count=kept_vtk
+            )
         self.series = SeriesLog(out / "series.csv", tuple(scene.COLUMNS) + CONTROL_COLUMNS)
         if resumed:
             self.series.rows = list(resumed["rows"])
-            if self.vtk is not None and same_folder:
-                self.vtk.count = resumed["vtk_files"]
         self.frames: list[Path] = [frame_path(self.frames_dir, k) for k in range(kept)]
         self.missing = [p for p in self.frames if not p.exists()]
         if self.missing:  # deleted since the checkpoint: the animation shows the frames left
@@ -502,10 +597,15 @@ class _Writers:
         self.frames.append(path)
         self.last_frame_step = sim.steps
         if self.vtk is not None:
-            u = sim.velocity() * (sim.units.dx_m / sim.units.dt_s)
             positions = _wrapped_positions(sim, scene.view.periodic_x)
-            links = sim.cells.layout.links
-            self.vtk.write(u, sim.covered_mask(), positions, sim.cells.velocities(), links)
+            self.vtk.write(
+                sim.time_s,
+                sim.fluid.density(),
+                sim.velocity(),
+                sim.covered_mask(),
+                positions,
+                sim.cells.velocities(),
+            )
         return True, image
 
     def finish(self, status: str, outputs: dict, notes: list) -> str:
@@ -586,6 +686,7 @@ class _Loop:
     def extra(self) -> dict:
         """A checkpoint's ``extra``: the parameters, the scene's state, the writers'."""
         return {
+            "scene_name": self.scene.NAME,
             "values": self.values,
             "scene": self.scene.checkpoint_state(),
             **self.writers.state(),
@@ -721,11 +822,6 @@ class _Loop:
             try:
                 checkpoint.save(self.checkpoint_path, self.sim, self.extra())
                 outputs["checkpoint"] = self.checkpoint_path.name
-                if status == "interrupted":
-                    notes.append(
-                        f"resume with: scenes/{self.scene.NAME}.py --resume "
-                        f"{self.checkpoint_path} and the same parameters"
-                    )
             except Exception as err:
                 notes.append(f"checkpoint not written: {type(err).__name__}: {err}")
         if "checkpoint" not in outputs and self.periodic_step is not None:
@@ -735,14 +831,26 @@ class _Loop:
 
 
 def _run(
-    scene, values: dict, out: Path, args, started: float, resumed=None, worker=None, controls=None
+    scene,
+    values: dict,
+    out: Path,
+    args,
+    started: float,
+    resumed=None,
+    worker=None,
+    controls=None,
+    command=None,
 ) -> int:
+    import shlex
+
     sim = scene.sim
     info = runtime.info()
+    command = command or _command(scene.NAME, sys.argv[1:])
     config = {
         "scene": scene.NAME,
         "tirbc_version": __version__,
-        "command": " ".join([f"scenes/{scene.NAME}.py", *sys.argv[1:]]),
+        "versions": software_versions(),
+        "command": shlex.join(command),
         "config_file": args.config,
         "backend": {"arch": info.arch, "precision": info.precision, "threads": info.threads},
         "machine": {"python": platform.python_version(), "platform": platform.platform()},
@@ -785,7 +893,7 @@ def _run(
     max_steps = scene.max_steps
     if values["max_steps"] is not None:
         max_steps = min(max_steps, values["max_steps"])
-    progress = Progress(max_steps, enabled=not values["quiet"])
+    progress = Progress(min(scene.expected_steps, max_steps), enabled=not values["quiet"])
     start_step = sim.steps
     status, message, err_seen = loop.run(max_steps, sample_every, progress, resumed)
     signal.signal(signal.SIGINT, previous_handler)
@@ -803,15 +911,21 @@ def _run(
         if series.rows and "area_ratio" in series.columns:
             change = np.abs(series.column("area_ratio") - 1.0)
             result["max_area_change"] = float(change.max())
-    except Exception as err:
-        result = {}
-        message += f"; the summary of the observables failed: {type(err).__name__}: {err}"
+    except Exception as err:  # a broken summary is a failed run, with its traceback kept
+        log.exception("the summary of the observables failed")
+        result, status = {}, "failed"
+        message = "; ".join([f"the summary of the observables failed: {type(err).__name__}: {err}"]
+                            + notes)  # fmt: skip
     if status in ("max_steps", "settled") and scene.OBSERVABLES:
+        why = None
         if result.get(scene.OBSERVABLES[0]) is None:
             status = "no_observable"
-            message = "; ".join(
-                [f"the run ended before its {scene.OBSERVABLES[0]} was found"] + notes
-            )
+            why = f"the run ended before its {scene.OBSERVABLES[0]} was found"
+        elif status == "max_steps":
+            why = scene.undeveloped(series)
+            status = "not_developed" if why else status
+        if why:
+            message = "; ".join([why, *notes])
     summary = {
         "scene": scene.NAME,
         "status": status,
@@ -827,28 +941,48 @@ def _run(
         **({"report": report} if report else {}),
         **result,
     }
+    resume = None
+    if status in ("interrupted", "window_closed") and "checkpoint" in outputs:
+        resume = _resume_command(command, out / outputs["checkpoint"])
+        summary["resume_command"] = resume
+    summary["units"] = summary_units(summary, scene.SUMMARY_UNITS)
     write_json(out / "summary.json", summary)
-    found = ", ".join(f"{k} {_short(summary.get(k))}" for k in scene.OBSERVABLES)
-    print(
-        f"{scene.NAME}: {status} after {sim.steps} steps ({sim.time_s * 1e6:.1f} µs simulated, "
-        f"{summary['wall_time_s']:.1f} s); {found}; results in {out}/"
-    )
+    line = _last_line(scene, status, message, summary, out, resume)
+    print(line, file=sys.stderr if status in ("diverged", "failed") else sys.stdout)
     if window is not None and values["hold"] and status in ("settled", "max_steps", "diverged"):
         print(f"{scene.NAME}: the window stays open on the last frame; close it to finish")
         try:
             window.hold()
         except KeyboardInterrupt:
             pass
-    return _exit_code(scene.NAME, status, message)
+    return EXIT_CODES.get(status, 1)
 
 
-def _exit_code(name: str, status: str, message: str) -> int:
+EXIT_CODES = {
+    "settled": 0,
+    "max_steps": 0,
+    "not_developed": 3,
+    "no_observable": 3,
+    "interrupted": 130,
+    "window_closed": 130,
+    "diverged": 1,
+    "failed": 1,
+}
+"""Exit code of each status a run ends with (2, bad input, ends a run before it starts)."""
+
+
+def _last_line(scene, status: str, message: str, summary: dict, out: Path, resume) -> str:
+    """The console's last line: the observables only when they are results, else what happened
+    and no number."""
+    name, steps = scene.NAME, summary["steps"]
+    ran = f"{steps} steps ({summary['time_s'] * 1e6:.1f} µs simulated, {summary['wall_time_s']:.1f} s)"
+    if status in ("settled", "max_steps"):
+        found = ", ".join(f"{k} {_short(summary.get(k))}" for k in scene.OBSERVABLES)
+        return f"{name}: {status} after {ran}; {found}; results in {out}/"
+    if status in ("interrupted", "window_closed"):
+        how = "stopped by the user" if status == "interrupted" else "the window was closed"
+        then = f"resume with: {resume}" if resume else "no checkpoint to resume from was written"
+        return f"{name}: {status} ({how}) after {ran}; no result; {then}"
     if status in ("diverged", "failed"):
-        print(f"{name}: error: {message}", file=sys.stderr)
-        return 1
-    if status == "interrupted":
-        return 130
-    if status == "no_observable":
-        print(f"{name}: {message}", file=sys.stderr)
-        return 3
-    return 0
+        return f"{name}: error: {status} after {ran}: {message}; no result; what was written is in {out}/"
+    return f"{name}: {status} after {ran}: {message}; no result; the outputs so far are in {out}/"
