@@ -6,6 +6,7 @@ print as the last line one JSON object with the numbers.
     python scripts/reproduce.py --fig8       # impact E_max, E_min against Ks at Av = 100
     python scripts/reproduce.py --fig11      # channel DI against the mean flow velocity
     python scripts/reproduce.py --all [--workers 2] [--scheduler tcp://host:8786]
+        [--hochmuth ../shared/reference/hochmuth1970_capillary_length.csv]
 
 Runs go through the resumable sweep runner (tirbc.batch) into <out>/runs/: run again, a
 finished case is not recomputed. Cost on 2 cores: Table 1 about 4 minutes, Figs. 7 and 8 under a
@@ -16,9 +17,14 @@ break at a fixed stretch grows in proportion to their stiffness k_b. k_b is fitt
 (one run at the scene's default, k_b scaled by 42.3 / u_p,max, one run to check) and the six other
 rows are predictions at that k_b. The force scale stays the scenes' default: one number cannot fix
 two constants, and u_p,max hardly depends on it (the cell is rigid next to its bonds).
+
+Fig. 11 sets the channel's cell lengths beside Hochmuth et al. (1970), read from ``--hochmuth``
+(by default ../shared/reference/hochmuth1970_capillary_length.csv beside the project); see
+:func:`hochmuth_comparison` for the rule.
 """
 
 import argparse
+import csv
 import json
 import math
 import sys
@@ -26,7 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+PROJECT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(PROJECT))
 
 from tirbc.batch import Case, run_sweep  # noqa: E402
 from tirbc.io_utils import (  # noqa: E402
@@ -266,20 +273,107 @@ def damper_against_contact(av_values, results) -> dict:
     }
 
 
-HOCHMUTH_BAND_UM = (4.4, 9.0)
-"""Cell lengths of Hochmuth et al. (1970) in 8.5-9.7 µm tubes at cell velocities of 0.4 mm/s or
-more (4.9-8.5 µm), widened by their scatter of about 0.5 µm."""
-HOCHMUTH_MIN_VELOCITY_UM_S = 400.0
-"""Below this cell velocity Hochmuth's band is not a test: nearly all its points lie above it."""
+HOCHMUTH_CSV = PROJECT.parent / "shared" / "reference" / "hochmuth1970_capillary_length.csv"
+"""Hochmuth et al. (1970), one row per cell: tube diameter D_um, cell velocity v_mm_s, length l_um
+(the default of ``--hochmuth``; read where it lies, never copied into the project)."""
+HOCHMUTH_SCATTERS = 2.0
+"""A simulated length is within the measured scatter when it lies within this many standard
+deviations of the measured lengths about their line (about 95% of the measured cells)."""
+
+
+def read_hochmuth(path) -> dict:
+    """Hochmuth's cells from ``path``: arrays ``tube_um``, ``velocity_um_s``, ``length_um``.
+    Lines starting with "#" are comments; ValueError names what is missing."""
+    with open(path) as fh:
+        rows = list(csv.DictReader(line for line in fh if not line.lstrip().startswith("#")))
+    if not rows or not {"D_um", "v_mm_s", "l_um"} <= set(rows[0]):
+        raise ValueError("need a CSV with columns D_um, v_mm_s, l_um")
+    return {
+        "tube_um": np.array([float(r["D_um"]) for r in rows]),
+        "velocity_um_s": np.array([1e3 * float(r["v_mm_s"]) for r in rows]),
+        "length_um": np.array([float(r["l_um"]) for r in rows]),
+    }
+
+
+def hochmuth_comparison(lengths_um, velocities_um_s, data: dict, channel_um: float) -> dict:
+    """The simulated cell lengths beside Hochmuth's at the same cell velocity.
+
+    The rule: of Hochmuth's tubes, the one whose diameter is closest to the channel's width (9.7
+    µm for the 9.3 µm channel); a least-squares line l(v) = a + b v through its cells; their
+    scatter s, the standard deviation of the measured lengths about that line (n - 2 degrees of
+    freedom). A simulated length L at cell velocity v is compared where v lies within the tube's
+    measured velocities (no extrapolation) and is within the measured scatter when |L - l(v)| <=
+    HOCHMUTH_SCATTERS s. ``within`` is true when at least one length is compared and every
+    compared one is within; None where a length or a velocity is missing.
+
+    Returns a dict: ``tube_um``, ``line_intercept_um`` (a), ``line_slope_um_per_um_s`` (b),
+    ``scatter_um`` (s), the ``velocity_range_um_s`` of the tube's cells, and per simulated point
+    ``compared``, ``hochmuth_length_um`` (l(v), None where not compared) and
+    ``deviation_in_scatters`` ((L - l(v)) / s), with ``within``.
+    """
+    tubes = np.unique(data["tube_um"])
+    tube = float(tubes[np.argmin(np.abs(tubes - channel_um))])
+    mine = data["tube_um"] == tube
+    v, length = data["velocity_um_s"][mine], data["length_um"][mine]
+    if len(v) < 3:
+        raise ValueError(f"Hochmuth's {tube:g} µm tube has {len(v)} cells: a line needs 3")
+    b, a = np.polyfit(v, length, 1)
+    scatter = float(np.sqrt(np.sum((length - (a + b * v)) ** 2) / (len(v) - 2)))
+    if not scatter > 0:
+        raise ValueError(f"Hochmuth's {tube:g} µm tube: its cells lie on a line, no scatter")
+    lo, hi = float(v.min()), float(v.max())
+    out = {
+        "tube_um": tube,
+        "line_intercept_um": float(a),
+        "line_slope_um_per_um_s": float(b),
+        "scatter_um": scatter,
+        "velocity_range_um_s": [lo, hi],
+        "compared": [],
+        "hochmuth_length_um": [],
+        "deviation_in_scatters": [],
+    }
+    complete = None not in lengths_um and None not in velocities_um_s
+    for sim_length, sim_v in zip(lengths_um, velocities_um_s, strict=True):
+        compared = bool(complete and lo <= sim_v <= hi)
+        ref = float(a + b * sim_v) if compared else None
+        out["compared"].append(compared)
+        out["hochmuth_length_um"].append(ref)
+        out["deviation_in_scatters"].append(
+            float((sim_length - ref) / scatter) if compared else None
+        )
+    deviations = [abs(d) for d in out["deviation_in_scatters"] if d is not None]
+    if complete:
+        out["within"] = bool(deviations) and max(deviations) <= HOCHMUTH_SCATTERS
+    else:
+        out["within"] = None
+    return out
+
+
+def rest_deformation_index(values: dict) -> float:
+    """DI of the channel's cell at rest: its rest ring placed as the channel places it (diameter
+    across the flow), DI = L / D as the channel reports it
+    (:func:`tirbc.cell.observables.deformation_index`)."""
+    from tirbc.cell.network import cell_network
+    from tirbc.cell.observables import deformation_index
+    from tirbc.scenes.base import cell_params
+    from tirbc.scenes.channel import Channel
+
+    v = {**{p.name: p.default for p in Channel.PARAMS}, **values}
+    net = cell_network(cell_params(v, Channel.plan(v).flow), angle_rad=0.5 * math.pi)
+    return deformation_index(net.positions_m[: net.n_membrane])
+
+
 FIG11_MIN_GROWTH = 0.15
 """DI at the highest velocity must be at least this fraction above DI at the lowest."""
 
 
-def fig11(out: Path, sweep) -> dict:
-    from tirbc.scenes.channel import SETTLE_DI_RANGE
+def fig11(out: Path, sweep, hochmuth: dict) -> dict:
+    """``hochmuth``: Hochmuth's cells (:func:`read_hochmuth`)."""
+    from tirbc.scenes.channel import SETTLE_DI_RANGE, Channel
 
     row0 = next(r for r in TABLE1 if r[0] == "0")
-    results = sweep([Case("channel", {**cell(*row0[1:5]), "velocity_um_s": u}) for u in FIG11_U])
+    base = cell(*row0[1:5])
+    results = sweep([Case("channel", {**base, "velocity_um_s": u}) for u in FIG11_U])
     rows = [
         {"velocity_um_s": u, "DI": s.get("deformation_index"), "status": s.get("status"),
          "cell_velocity_um_s": s.get("cell_velocity_um_s"), "length_um": s.get("length_um"),
@@ -299,12 +393,8 @@ def fig11(out: Path, sweep) -> dict:
     lengths = [r["length_um"] for r in rows]
     velocities = [r["cell_velocity_um_s"] for r in rows]
     complete = None not in di and None not in lengths and None not in velocities
-    lo, hi = HOCHMUTH_BAND_UM
-    in_band = complete and all(
-        lo <= length <= hi
-        for length, v in zip(lengths, velocities, strict=True)
-        if v >= HOCHMUTH_MIN_VELOCITY_UM_S
-    )
+    channel_um = next(p.default for p in Channel.PARAMS if p.name == "width_um")
+    beside = hochmuth_comparison(lengths, velocities, hochmuth, channel_um)
     growth = (di[-1] / di[0] - 1.0) if complete else None
     never_falls = complete and all(
         b >= a * (1.0 - SETTLE_DI_RANGE) for a, b in zip(di, di[1:], strict=False)
@@ -317,9 +407,9 @@ def fig11(out: Path, sweep) -> dict:
             "length_um": lengths,
             "max_area_change": [r["max_area_change"] for r in rows],
             "model": rows[0]["model"],
-            "DI_rest": 0.3281,
-            "lengths_in_hochmuth_band": in_band,
-            "hochmuth_band_um": list(HOCHMUTH_BAND_UM),
+            "DI_rest": rest_deformation_index(base),
+            "lengths_in_hochmuth_band": beside.pop("within"),
+            "hochmuth": beside,
             "DI_growth": growth,
             "DI_grows_15_percent": growth is not None and growth >= FIG11_MIN_GROWTH,
             "DI_never_falls_beyond_settle_tolerance": never_falls,
@@ -334,10 +424,18 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default="results/reproduce")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--scheduler", default=None, help="a Dask distributed scheduler address")
+    parser.add_argument("--hochmuth", default=str(HOCHMUTH_CSV),
+                        help="Hochmuth et al. (1970) cell lengths, CSV D_um, v_mm_s, l_um (Fig. "
+                             "11; default: %(default)s)")  # fmt: skip
     a = parser.parse_args(argv)
     chosen = [n for n in ("table1", "fig7", "fig8", "fig11") if getattr(a, n) or a.all]
     if not chosen:
         parser.error("choose --table1, --fig7, --fig8, --fig11 or --all")
+    try:
+        hochmuth = read_hochmuth(a.hochmuth) if "fig11" in chosen else None
+    except (OSError, ValueError) as err:
+        print(f"reproduce: error: --hochmuth={a.hochmuth}: {err}", file=sys.stderr)
+        return 2
     try:
         out = ensure_writable_dir(a.out)
     except ValueError as err:
@@ -361,7 +459,7 @@ def main(argv=None) -> int:
         result.update(impact_figure(out, sweep, "fig8", "Ks", FIG8_KS,
                                     lambda ks: cell(ks, ks, 100.0, 100.0)))  # fmt: skip
     if "fig11" in chosen:
-        result.update(fig11(out, sweep))
+        result.update(fig11(out, sweep, hochmuth))
     atomic_write_text(out / "reproduce.json", json.dumps(result, indent=2) + "\n")
     print(json.dumps(result[chosen[0]] if len(chosen) == 1 else result))
     return 0

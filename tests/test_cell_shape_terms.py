@@ -4,7 +4,8 @@ Their forces are checked against their energies (central finite differences, who
 round-off of order eps E / h ~ 1e-9 relative), for Newton's third law (no net force, no net torque:
 the energies depend on shape only), for zero force at the rest shape and for invariance under
 rotation; the Taichi kernel against the numpy reference to round-off; the stability limit that
-includes them against the growth of a perturbation stepped on either side of it (tests in f64).
+includes them against the growth of a perturbation stepped on either side of it (tests in f64). The
+area term's modulus is checked by what it means: the area change under a uniform pressure.
 """
 
 import numpy as np
@@ -13,7 +14,7 @@ import pytest
 from tirbc.cell import reference as ref
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement, cell_network
-from tirbc.cell.params import RBC_BENDING_MODULUS_J, CellParams, Dynamics, Integrator
+from tirbc.cell.params import MODELS, RBC_BENDING_MODULUS_J, CellParams, Dynamics, Integrator
 from tirbc.cell.stability import overdamped_limit, stability_limit
 
 UM = 1e-6
@@ -45,15 +46,94 @@ def rotate(points, angle):
     return points @ np.array([[c, s], [-s, c]])
 
 
-def test_moduli_map_onto_the_ring_per_unit_depth():
-    segment = np.linalg.norm(np.roll(RING, -1, axis=0) - RING, axis=1)
-    vertex = 0.5 * (segment + np.roll(segment, 1))
-    np.testing.assert_allclose(
-        NET.bending_stiffness_j, PARAMS.bending_modulus_j * PARAMS.depth_m / vertex, rtol=1e-14
+def ring_area(ring):
+    """Enclosed area of a counter-clockwise ring by the trapezoid rule, -sum (x' - x)(y' + y) / 2
+    [m^2] (written out here, apart from the code's shoelace)."""
+    x, y = ring[:, 0], ring[:, 1]
+    return -0.5 * float(np.sum((np.roll(x, -1) - x) * (np.roll(y, -1) + y)))
+
+
+def pressure_forces(ring, pressure_pa, depth_m):
+    """(n, 2) forces of a uniform pressure p pushing inward on the ring [N]: each segment s of the
+    counter-clockwise ring carries p |s| per unit depth along its inward normal, times the depth,
+    half on each of its two end particles."""
+    seg = np.roll(ring, -1, axis=0) - ring
+    inward_times_length = np.stack([-seg[:, 1], seg[:, 0]], axis=1)
+    f_seg = pressure_pa * depth_m * inward_times_length
+    return 0.5 * (f_seg + np.roll(f_seg, 1, axis=0))
+
+
+def equilibrium_under_pressure(net, pressure_pa, depth_m):
+    """Ring positions (n_membrane, 2) where the links, bending, the area term and the pressure
+    balance: Newton's method on the net force (its Jacobian by central differences), the rigid
+    motions left to the least-squares solve."""
+
+    def net_force(x):
+        ring = x.reshape(-1, 2)
+        f = ref.link_forces(
+            ring, net.links, net.rest_length_m, net.ks_n, net.av_n_s, np.zeros(net.n_links)
+        )
+        f += ref.bending_forces(ring, net.bending_stiffness_j, net.rest_angle_rad)
+        f += ref.area_forces(ring, net.area_stiffness_n_m3, net.rest_area_m2)
+        return (f + pressure_forces(ring, pressure_pa, depth_m)).ravel()
+
+    x = net.positions_m.ravel().copy()
+    load = abs(pressure_pa) * depth_m * 1e-6  # the pressure's force on a micrometre of ring
+    h = 1e-6 * 1e-6  # 1e-6 of a micrometre, far below the displacements (~1e-3 um)
+    for _ in range(20):
+        f = net_force(x)
+        if np.abs(f).max() < 1e-9 * load:
+            return x.reshape(-1, 2)
+        jac = np.empty((x.size, x.size))
+        for k in range(x.size):
+            e = np.zeros(x.size)
+            e[k] = h
+            jac[:, k] = (net_force(x + e) - net_force(x - e)) / (2 * h)
+        x = x + np.linalg.lstsq(jac, -f, rcond=1e-12)[0]
+    raise AssertionError(f"no equilibrium: residual {np.abs(f).max() / load:.3g} of the load")
+
+
+@pytest.mark.parametrize("pressure_pa", [2.0, -2.0])
+def test_a_pressure_p_changes_the_area_by_p_over_the_modulus(pressure_pa):
+    """The membrane model's cell (ring links, bending, the area term at K = 1000 Pa, no cytosol)
+    under a uniform pressure p (> 0: pushing in) settles at dA / A0 = -p / K.
+
+    The area term alone gives exactly that: its force and the pressure's are both multiples of
+    grad A (k_A (A - A0) = -p d_p, with k_A = K d_p / A0), at any p. Bending cannot resist a
+    change of size (turning angles do not change under a dilation), and the ring links resist it
+    at most as they resist a uniform dilation: the elastic cost of an area change is at most
+    Ks P s^2 / 2 for a dilation by 1 + s (P the perimeter, dA = 2 A0 s), so the response is
+    softened by at most a fraction Ks P / (4 A0 d_p K), 0.17% here; p = 2 Pa (dA / A0 = 2e-3, the
+    scenes' few pascals) keeps the response linear. The 2% tolerance is ten times that share, and
+    the second check holds the response to it."""
+    membrane = MODELS["membrane"]
+    params = CellParams(
+        paper_units=membrane.force_scale,
+        bending_modulus_j=membrane.bending_modulus_j,
+        area_modulus_pa=membrane.area_modulus_pa,
+        cytosol=membrane.cytosol,
     )
-    assert NET.area_stiffness_n_m3 == pytest.approx(
-        PARAMS.area_modulus_pa * PARAMS.depth_m / NET.rest_area_m2, rel=1e-14
+    net = cell_network(params)
+    assert net.n_particles == net.n_membrane  # the ring alone: the area term holds the interior
+    ring = equilibrium_under_pressure(net, pressure_pa, params.depth_m)
+    rest = ring_area(net.positions_m)
+    change = (ring_area(ring) - rest) / rest
+    expected = -pressure_pa / params.area_modulus_pa
+    assert change == pytest.approx(expected, rel=0.02)
+    perimeter = float(
+        np.sum(np.linalg.norm(np.roll(net.positions_m, -1, axis=0) - net.positions_m, axis=1))
     )
+    links_share = (
+        params.ks_membrane_n * perimeter / (4 * rest * params.depth_m * params.area_modulus_pa)
+    )
+    assert 0.002 > links_share > 0  # the links cannot hide the area term
+    # Newton stops at 1e-9 of the load; the links' and bending's non-linear terms are ~ p / K
+    # times their share, below 1e-5
+    assert 1.0 / (1.0 + links_share) - 1e-5 <= change / expected <= 1.0 + 1e-5
+
+
+def test_the_rest_ring_turns_once():
+    """The rest ring is a simple counter-clockwise polygon: its turning angles sum to 2 pi."""
     assert ref.turning_angles(RING).sum() == pytest.approx(2 * np.pi, rel=1e-12)
 
 

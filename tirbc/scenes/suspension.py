@@ -69,6 +69,7 @@ from tirbc.scenes.base import (
     flow_scaling,
     lattice_summary,
     poiseuille_body_force,
+    shorter_than_a_step,
     walled_channel,
     walled_view,
 )
@@ -209,6 +210,22 @@ class Suspension(Scene):
     NAME = "suspension"
     TITLE = "suspension"
     OBSERVABLES = ("relative_apparent_viscosity", "cell_free_layer_um")
+    SUMMARY_UNITS = {
+        "relative_apparent_viscosity": "- (plasma's mean velocity over the suspension's, same gradient)",
+        "tube_over_discharge_haematocrit": "- (H_T / H_D)",
+        "cell_free_layer_um": "µm (mean of the two walls')",
+        "cell_free_layer_bottom_um": "µm",
+        "cell_free_layer_top_um": "µm",
+        "developed": "- (true: averaged after the start-up)",
+        "averaged_from_s": "s (simulated)",
+        "averaged_rows": "- (count of CSV rows)",
+        "min_membrane_gap_nodes": "lattice spacings",
+        "min_gap_allowed_nodes": "lattice spacings",
+        "tube_haematocrit": "- (cells' area fraction H_T)",
+        "cells": "- (count)",
+        "start_layout": "- (rows or columns)",
+        "width_um": "µm",
+    }
     PARAMS = with_defaults(COMMON, resolution=12.0, reynolds=0.5) + (
         positive("haematocrit", 0.2, "-", "tube haematocrit: the cells' area over the channel's", high=0.45),
         Param("cells", 8, "-", "number of cells", low=2, high=64),
@@ -245,10 +262,7 @@ class Suspension(Scene):
             ny=int(round(v["width_um"] * UM / dx)),
             max_steps=int(v["max_time_ms"] * 1e-3 / flow.units.dt_s),
             size_flags="--resolution, --width-um, --cells, --haematocrit",
-            too_short=(
-                f"--max-time-ms={v['max_time_ms']}: shorter than one step "
-                f"({flow.units.dt_s:.3g} s); the run would end before its first"
-            ),
+            too_short=shorter_than_a_step(v, flow.units.dt_s, "--velocity-um-s"),
         )
 
     @classmethod
@@ -379,36 +393,25 @@ class Suspension(Scene):
         dx, to_si = self.units.dx_m, self.units.dx_m / self.units.dt_s
         pos = cells.positions()
         vel = cells.velocities()
-        length = self.nx * dx
-        columns_bottom = np.full(self.nx, np.inf)
-        columns_top = np.full(self.nx, np.inf)
-        area_now = np.zeros(cells.n_cells)
-        centroid_u = np.zeros(cells.n_cells)
-        for c, s in enumerate(cells.slices):
-            ring = pos[s.membrane]
-            area_now[c] = abs(polygon_area(ring))
-            centroid_u[c] = float(vel[s.membrane, 0].mean())
-            points = densified(ring)
-            column = np.floor((points[:, 0] + 0.5 * dx) / dx).astype(int) % self.nx
-            np.minimum.at(columns_bottom, column, points[:, 1] + 0.5 * dx)
-            np.minimum.at(columns_top, column, (self.ny - 0.5) * dx - points[:, 1])
+        rings = [pos[s.membrane] for s in cells.slices]
+        area_now = np.array([abs(polygon_area(ring)) for ring in rings])
+        centroid_u = np.array([float(vel[s.membrane, 0].mean()) for s in cells.slices])
+        bottom, top = cell_free_layers(rings, self.nx, self.ny, dx)
         fluid_u = sim.velocity()[..., 0]  # lattice units, 0 inside the cells
-        flux_m3_s = float(fluid_u.sum()) * to_si * dx * dx + float(np.dot(area_now, centroid_u))
-        mean_u = flux_m3_s / (length * self.ny * dx)
-        cell_u = float(np.dot(area_now, centroid_u) / area_now.sum())
         plasma_u = self.plasma_mean_lu * to_si * self.drive_scale
+        flow = suspension_flow(fluid_u, to_si, dx, area_now, centroid_u, plasma_u)
         ratio = area_now / self.rest_area  # the cell farthest from its rest area is reported
         gap = self.contact.min_gap_since_m() / dx
         self.contact.reset_min_gap()
         return {
             "step": sim.steps,
             "time_s": sim.time_s,
-            "cell_free_layer_bottom_um": _mean_finite(columns_bottom) / UM,
-            "cell_free_layer_top_um": _mean_finite(columns_top) / UM,
-            "mean_velocity_um_s": mean_u / UM,
-            "cell_velocity_um_s": cell_u / UM,
-            "relative_apparent_viscosity": plasma_u / mean_u if mean_u > 0 else math.nan,
-            "tube_over_discharge_haematocrit": mean_u / cell_u if cell_u > 0 else math.nan,
+            "cell_free_layer_bottom_um": bottom / UM,
+            "cell_free_layer_top_um": top / UM,
+            "mean_velocity_um_s": flow["mean_velocity_m_s"] / UM,
+            "cell_velocity_um_s": flow["cell_velocity_m_s"] / UM,
+            "relative_apparent_viscosity": flow["relative_apparent_viscosity"],
+            "tube_over_discharge_haematocrit": flow["tube_over_discharge_haematocrit"],
             "min_gap_nodes": min(gap, self.contact.reach_m / dx),
             "area_ratio": float(ratio[np.argmax(np.abs(ratio - 1.0))]),
         }
@@ -443,11 +446,25 @@ class Suspension(Scene):
                 return False
         return True
 
-    def label(self, row) -> str:
+    def undeveloped(self, log) -> str | None:
+        t, need = log.rows[-1]["time_s"], self.develop_s + self.window_s
+        if t >= need:
+            return None
         return (
-            f"CFL {row['cell_free_layer_bottom_um']:.2f} / {row['cell_free_layer_top_um']:.2f} µm"
-            f"  mu_rel {row['relative_apparent_viscosity']:.3f}"
-            f"  HT/HD {row['tube_over_discharge_haematocrit']:.3f}"
+            f"the suspension ran {t * 1e3:.3g} ms of the {need * 1e3:.3g} ms its statistics need "
+            "(start-up and one averaging window: --develop, --window)"
+        )
+
+    def label(self, row) -> str:
+        def shown(key, digits):
+            value = row[key]
+            return f"{value:.{digits}f}" if math.isfinite(value) else "–"
+
+        return (
+            f"cell-free layer {shown('cell_free_layer_bottom_um', 2)} / "
+            f"{shown('cell_free_layer_top_um', 2)} µm"
+            f"  viscosity ratio {shown('relative_apparent_viscosity', 3)}"
+            f"  H_T/H_D {shown('tube_over_discharge_haematocrit', 3)}"
         )
 
     def summary(self, log) -> dict:
@@ -481,6 +498,59 @@ class Suspension(Scene):
 def _mean_finite(values: np.ndarray) -> float:
     finite = values[np.isfinite(values)]
     return float(finite.mean()) if len(finite) else math.nan
+
+
+def cell_free_layers(rings, nx: int, ny: int, dx_m: float) -> tuple[float, float]:
+    """The cell-free layer at the bottom and at the top wall [m].
+
+    In each lattice column that a membrane crosses (column i holds x in [(i - 1/2) dx,
+    (i + 1/2) dx), taken modulo the channel's nx columns), the distance from the half-way wall
+    (y = -dx/2 at the bottom, (ny - 1/2) dx at the top) to the nearest point of any membrane, its
+    polygon densified to SUBSAMPLE points per segment; averaged over those columns (nan where no
+    membrane is). ``rings``: the membrane polygons, each (n, 2) [m]."""
+    columns_bottom = np.full(nx, np.inf)
+    columns_top = np.full(nx, np.inf)
+    for ring in rings:
+        points = densified(ring)
+        column = np.floor((points[:, 0] + 0.5 * dx_m) / dx_m).astype(int) % nx
+        np.minimum.at(columns_bottom, column, points[:, 1] + 0.5 * dx_m)
+        np.minimum.at(columns_top, column, (ny - 0.5) * dx_m - points[:, 1])
+    return _mean_finite(columns_bottom), _mean_finite(columns_top)
+
+
+def suspension_flow(
+    fluid_u_lu, velocity_to_si: float, dx_m: float, areas_m2, cell_u_m_s, plasma_u_m_s: float
+) -> dict:
+    """The suspension's mean velocity and what it gives, from the fluid's nodes and the cells.
+
+    Args:
+        fluid_u_lu: (nx, ny) velocity along the channel of every lattice node, 0 inside the cells
+            [lattice units].
+        velocity_to_si: metres per second per lattice unit of velocity (dx / dt).
+        dx_m: node spacing [m]; the channel is nx dx long and ny dx wide.
+        areas_m2: (n_cells,) the cells' areas; cell_u_m_s: (n_cells,) their velocities along the
+            channel [m/s].
+        plasma_u_m_s: U_0', the mean velocity of plasma alone at the same pressure gradient [m/s].
+
+    Returns:
+        ``mean_velocity_m_s`` U (the nodes' flux plus each cell's area times its velocity, over
+        the channel's area), ``cell_velocity_m_s`` V (the cells' area-weighted mean),
+        ``relative_apparent_viscosity`` U_0' / U and ``tube_over_discharge_haematocrit``
+        H_T / H_D = U / V (nan where U, or V, is not positive).
+    """
+    nx, ny = fluid_u_lu.shape
+    areas = np.asarray(areas_m2, dtype=float)
+    cell_u = np.asarray(cell_u_m_s, dtype=float)
+    fluid_m3_s = float(fluid_u_lu.sum()) * velocity_to_si * dx_m * dx_m
+    flux_m3_s = fluid_m3_s + float(np.dot(areas, cell_u))
+    mean_u = flux_m3_s / (nx * dx_m * ny * dx_m)
+    mean_cell_u = float(np.dot(areas, cell_u) / areas.sum())
+    return {
+        "mean_velocity_m_s": mean_u,
+        "cell_velocity_m_s": mean_cell_u,
+        "relative_apparent_viscosity": plasma_u_m_s / mean_u if mean_u > 0 else math.nan,
+        "tube_over_discharge_haematocrit": mean_u / mean_cell_u if mean_cell_u > 0 else math.nan,
+    }
 
 
 def main(argv=None) -> int:
