@@ -14,4 +14,7 @@ from tirbc import runtime
 @pytest.fixture(scope="session", autouse=True)
 def taichi_runtime():
     precision = os.environ.get("TIRBC_TEST_PRECISION", "f64")
-    return runtime.init(arch="cpu", precision=precision, offline_cache=True)
+    # the suite compiles many small set-ups and runs each for few steps: compile time dominates,
+    # which Taichi's advanced optimisations raise by about a fifth (the scenes the tests start
+    # as subprocesses run with them, as users do)
+    return runtime.init(arch="cpu", precision=precision, offline_cache=True, optimize=False)

@@ -145,7 +145,7 @@ def test_ctrl_c_writes_a_checkpoint_and_resuming_it_gives_the_uninterrupted_summ
     last = stdout.strip().splitlines()[-1]
     assert "no result" in last and "E_min" not in last, last
     command = shlex.split(last.split("resume with: ", 1)[1])
-    assert command == stopped["resume_command"] and command[0] == "python", command
+    assert command == shlex.split(stopped["resume_command"]) and command[0] == "python", command
     assert command[-2:] == ["--resume", str(cut / "checkpoint.npz")], command
     rest = subprocess.run(
         [sys.executable, *command[1:]], capture_output=True, text=True, env=env, timeout=300

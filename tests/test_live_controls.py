@@ -19,7 +19,9 @@ TINY_CHANNEL = [
     "--resolution", "10", "--width-um", "12", "--max-steps", "120", "--every", "20",
     "--sample-every", "10", "--image-width", "160", "--no-settle", "--quiet",
 ]  # fmt: skip
-"""The channel scene at ten nodes per cell diameter, 120 steps, a frame every 20 steps."""
+"""The channel scene at ten nodes per cell diameter, 120 steps, a frame every 20 steps: too short
+for the cell's shape to settle, so each run ends not developed (exit 3)."""
+NOT_DEVELOPED = 3
 CHANGE_AT = 60
 DRIVE, STIFFNESS = 1.5, 2.0
 
@@ -65,7 +67,7 @@ def test_drive_and_stiffness_changed_mid_run_take_effect_and_compile_nothing(
     controls = CountingControls(script, compilations)
     out = tmp_path / "run"
     code = runner.main(Channel, [*TINY_CHANNEL, "--out", str(out)], controls=controls)
-    assert code == 0
+    assert code == NOT_DEVELOPED
 
     # asked at every frame; no compilation after the first stretch of steps (the second poll)
     steps = [step for step, _ in controls.counts]
@@ -90,9 +92,8 @@ def test_the_changes_reach_the_physics(tmp_path):
         ("changed", {CHANGE_AT: [Change("drive_scale", DRIVE)]}),
     ):
         out = tmp_path / label
-        assert (
-            runner.main(Channel, [*TINY_CHANNEL, "--out", str(out)], ScriptedControls(script)) == 0
-        )
+        code = runner.main(Channel, [*TINY_CHANNEL, "--out", str(out)], ScriptedControls(script))
+        assert code == NOT_DEVELOPED
         runs[label] = rows_of(out / "series.csv")
     before = [r for r in runs["plain"] if int(r["step"]) < CHANGE_AT]
     assert before == [r for r in runs["changed"] if int(r["step"]) < CHANGE_AT]
@@ -104,7 +105,8 @@ def test_the_changes_reach_the_physics(tmp_path):
 def test_a_stiffness_the_integrator_cannot_run_is_refused_and_nothing_changes(tmp_path):
     out = tmp_path / "run"
     script = {20: [Change("stiffness_scale", 1e9)]}
-    assert runner.main(Channel, [*TINY_CHANNEL, "--out", str(out)], ScriptedControls(script)) == 0
+    code = runner.main(Channel, [*TINY_CHANNEL, "--out", str(out)], ScriptedControls(script))
+    assert code == NOT_DEVELOPED
     rows = rows_of(out / "series.csv")
     assert {float(r["stiffness_scale"]) for r in rows} == {1.0}
     assert np.isfinite([float(r["deformation_index"]) for r in rows]).all()

@@ -80,6 +80,7 @@ def init(
     threads: int | None = None,
     debug: bool = False,
     offline_cache: bool = True,
+    optimize: bool = True,
 ) -> RuntimeInfo:
     """Start Taichi once for this process and report what runs.
 
@@ -89,6 +90,9 @@ def init(
         threads: CPU worker threads (>= 1); None lets Taichi use every core.
         debug: Taichi's debug mode (bounds checks in kernels; slow).
         offline_cache: keep compiled kernels on disk between runs.
+        optimize: Taichi's advanced IR optimisations. Off, a kernel compiles in about a fifth less
+            time and runs slower, with the same arithmetic: for the test suite, whose runs are
+            short and whose kernels are many.
 
     Returns:
         The :class:`RuntimeInfo` of the running backend.
@@ -114,6 +118,7 @@ def init(
         default_fp=ti.f32 if precision is Precision.F32 else ti.f64,
         default_ip=ti.i32,
         debug=debug,
+        advanced_optimization=optimize,
         offline_cache=offline_cache,
         log_level=ti.WARN,
         # Taichi's control-flow-graph optimisation (store forwarding and dead-store removal
