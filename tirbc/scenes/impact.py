@@ -213,11 +213,16 @@ class Impact(Scene):
         tau_cell = max(params.tau_membrane_s, params.tau_cytosol_s)
         approach = v["gap_um"] * UM / speed
         self.settle_window_s = max(approach, tau_cell, 20 * units.dt_s)
+        # the film under the cell slows its approach: contact after about 1.5 approach times at
+        # the defaults (3.07 ms of 2 ms), settled one settle window later (6.3 ms in all)
         self.expected_steps = min(
             self.max_steps,
-            self.launch_steps + int((6 * approach + 4 * tau_cell) / units.dt_s),
+            self.launch_steps + int((3 * approach + 4 * tau_cell) / units.dt_s),
         )
-        self.sample_every = max(1, self.expected_steps // 400)
+        # the CSV: 400 rows over about twice the expected run (E_max and E_min are read from
+        # the rows, so this cadence sets them too)
+        long_run = self.launch_steps + int((6 * approach + 4 * tau_cell) / units.dt_s)
+        self.sample_every = max(1, min(self.max_steps, long_run) // 400)
         self.view = walled_view(v, nx, ny, dx, "impact")
         self.released_at = None
         self.contact_at = None

@@ -40,6 +40,11 @@ class Progress:
         self.bar.update(max(0, step - self.bar.n))
         self.bar.set_postfix_str(status, refresh=False)
 
-    def close(self) -> None:
+    def close(self, finished: bool = False) -> None:
+        """Close the bar; ``finished``: the run ended where it was meant to (settled, say,
+        before the estimate), so the bar shows it complete."""
         if self.bar is not None:
+            if finished and self.bar.n < self.bar.total:
+                self.bar.total = self.bar.n
+                self.bar.refresh()
             self.bar.close()

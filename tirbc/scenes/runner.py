@@ -863,7 +863,8 @@ def _run(
         expected = scene.expected_steps
         if values["max_steps"] is not None:
             expected = min(expected, values["max_steps"])
-        every = max(1, expected // values["frames"])
+        # --frames N over the expected run, its first step and its last among them
+        every = max(1, math.ceil(expected / max(1, values["frames"] - 1)))
     drawing = None
     if every:
         animations = (out / f"{scene.NAME}.gif", out / f"{scene.NAME}.mp4", values["fps"])
@@ -897,7 +898,7 @@ def _run(
     start_step = sim.steps
     status, message, err_seen = loop.run(max_steps, sample_every, progress, resumed)
     signal.signal(signal.SIGINT, previous_handler)
-    progress.close()
+    progress.close(finished=status in ("settled", "max_steps"))
     notes = [message] if message else []
     if writers.missing:
         notes.append(f"{len(writers.missing)} frames drawn before the checkpoint were missing")

@@ -463,7 +463,7 @@ class Suspension(Scene):
         return (
             f"cell-free layer {shown('cell_free_layer_bottom_um', 2)} / "
             f"{shown('cell_free_layer_top_um', 2)} µm"
-            f"  viscosity ratio {shown('relative_apparent_viscosity', 3)}"
+            f"  rel. viscosity {shown('relative_apparent_viscosity', 3)}"
             f"  H_T/H_D {shown('tube_over_discharge_haematocrit', 3)}"
         )
 
