@@ -948,10 +948,13 @@ def _run(
         summary["resume_command"] = resume
     summary["units"] = summary_units(summary, scene.SUMMARY_UNITS)
     write_json(out / "summary.json", summary)
-    line = _last_line(scene, status, message, summary, out, resume)
-    print(line, file=sys.stderr if status in ("diverged", "failed") else sys.stdout)
-    if window is not None and values["hold"] and status in ("settled", "max_steps", "diverged"):
+    held = ("settled", "max_steps", "not_developed", "no_observable", "diverged")
+    hold = window is not None and values["hold"] and status in held
+    if hold:
         print(f"{scene.NAME}: the window stays open on the last frame; close it to finish")
+    line = _last_line(scene, status, message, summary, out, resume)
+    print(line, file=sys.stderr if status in ("diverged", "failed") else sys.stdout, flush=True)
+    if hold:
         try:
             window.hold()
         except KeyboardInterrupt:
