@@ -29,7 +29,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from tirbc.batch import Case, parse_value, run_sweep  # noqa: E402
-from tirbc.calibration import covered_range, fit_force_scale, model_at  # noqa: E402
+from tirbc.calibration import (  # noqa: E402
+    covered_range,
+    fit_force_scale,
+    model_at,
+    read_hochmuth,
+)
 from tirbc.io_utils import atomic_write_text, ensure_writable_dir  # noqa: E402
 from tirbc.scenes.base import cell_model  # noqa: E402
 from tirbc.scenes.channel import Channel  # noqa: E402
@@ -51,16 +56,15 @@ def read_curve(path):
 
 def read_length_curve(path, tube_um: float):
     """(cell velocity [µm/s], length [µm]) of the rows of ``path`` with D_um == tube_um."""
-    with open(path) as fh:
-        rows = list(csv.DictReader(line for line in fh if not line.lstrip().startswith("#")))
-    if not rows or not {"D_um", "v_mm_s", "l_um"} <= set(rows[0]):
-        raise ValueError(f"--length-curve={path}: need a CSV with columns D_um, v_mm_s, l_um")
-    chosen = [r for r in rows if abs(float(r["D_um"]) - tube_um) < 1e-9]
-    if len(chosen) < 2:
-        tubes = sorted({float(r["D_um"]) for r in rows})
+    try:
+        cells = read_hochmuth(path)
+    except ValueError as err:
+        raise ValueError(f"--length-curve={path}: {err}") from None
+    chosen = np.abs(cells["tube_um"] - tube_um) < 1e-9
+    if chosen.sum() < 2:
+        tubes = sorted(set(cells["tube_um"].tolist()))
         raise ValueError(f"--tube-um={tube_um}: fewer than 2 rows; the file has tubes {tubes}")
-    v = np.array([1e3 * float(r["v_mm_s"]) for r in chosen])
-    length = np.array([float(r["l_um"]) for r in chosen])
+    v, length = cells["velocity_um_s"][chosen], cells["length_um"][chosen]
     order = np.argsort(v)
     return v[order], length[order]
 

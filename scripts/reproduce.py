@@ -24,7 +24,6 @@ Fig. 11 sets the channel's cell lengths beside Hochmuth et al. (1970), read from
 """
 
 import argparse
-import csv
 import json
 import math
 import sys
@@ -36,6 +35,7 @@ PROJECT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(PROJECT))
 
 from tirbc.batch import Case, run_sweep  # noqa: E402
+from tirbc.calibration import read_hochmuth  # noqa: E402
 from tirbc.io_utils import (  # noqa: E402
     atomic_save_figure,
     atomic_write_csv,
@@ -279,20 +279,6 @@ HOCHMUTH_CSV = PROJECT.parent / "shared" / "reference" / "hochmuth1970_capillary
 HOCHMUTH_SCATTERS = 2.0
 """A simulated length is within the measured scatter when it lies within this many standard
 deviations of the measured lengths about their line (about 95% of the measured cells)."""
-
-
-def read_hochmuth(path) -> dict:
-    """Hochmuth's cells from ``path``: arrays ``tube_um``, ``velocity_um_s``, ``length_um``.
-    Lines starting with "#" are comments; ValueError names what is missing."""
-    with open(path) as fh:
-        rows = list(csv.DictReader(line for line in fh if not line.lstrip().startswith("#")))
-    if not rows or not {"D_um", "v_mm_s", "l_um"} <= set(rows[0]):
-        raise ValueError("need a CSV with columns D_um, v_mm_s, l_um")
-    return {
-        "tube_um": np.array([float(r["D_um"]) for r in rows]),
-        "velocity_um_s": np.array([1e3 * float(r["v_mm_s"]) for r in rows]),
-        "length_um": np.array([float(r["l_um"]) for r in rows]),
-    }
 
 
 def hochmuth_comparison(lengths_um, velocities_um_s, data: dict, channel_um: float) -> dict:

@@ -9,7 +9,25 @@ scale, therefore gives the curve at every scale, and the fit is one-dimensional 
 constants, membrane and cytosol Ks and Av, scale together; their ratios stay the seed's).
 """
 
+import csv
+
 import numpy as np
+
+
+def read_hochmuth(path) -> dict:
+    """Cells measured in capillaries (Hochmuth et al. 1970), one row per cell, from a CSV with
+    columns D_um (tube diameter), v_mm_s (the cell's velocity) and l_um (its length); lines
+    starting with "#" are comments. Returns arrays ``tube_um``, ``velocity_um_s`` and
+    ``length_um``; ValueError names what is missing."""
+    with open(path) as fh:
+        rows = list(csv.DictReader(line for line in fh if not line.lstrip().startswith("#")))
+    if not rows or not {"D_um", "v_mm_s", "l_um"} <= set(rows[0]):
+        raise ValueError("need a CSV with columns D_um, v_mm_s, l_um")
+    return {
+        "tube_um": np.array([float(r["D_um"]) for r in rows]),
+        "velocity_um_s": np.array([1e3 * float(r["v_mm_s"]) for r in rows]),
+        "length_um": np.array([float(r["l_um"]) for r in rows]),
+    }
 
 
 def model_at(multiplier: float, model_u, model_di, u) -> np.ndarray:

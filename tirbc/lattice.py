@@ -55,3 +55,10 @@ def moments(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     rho = f.sum(axis=0)
     mom = np.einsum("qd,q...->...d", E.astype(float), f)
     return rho, mom / rho[..., None]
+
+
+def vorticity(u: np.ndarray, dx: float) -> np.ndarray:
+    """omega = du_y/dx - du_x/dy of a (nx, ny, 2) nodal velocity field on nodes ``dx`` apart, as
+    (nx, ny): second-order central differences inside, first-order one-sided ones on the edges
+    (``np.gradient``). Units: those of u over those of dx."""
+    return np.gradient(u[..., 1], dx, axis=0) - np.gradient(u[..., 0], dx, axis=1)

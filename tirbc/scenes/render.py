@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tirbc.lattice import vorticity
+
 UM = 1e6
 """Metres to micrometres."""
 AUTO_PERCENTILE = 99.5
@@ -195,8 +197,7 @@ class Renderer:
         if self.scene.field == "speed":
             f = np.linalg.norm(u, axis=-1) * UM
         else:
-            dx = self.scene.dx_m
-            f = np.gradient(u[..., 1], dx, axis=0) - np.gradient(u[..., 0], dx, axis=1)
+            f = vorticity(u, self.scene.dx_m)
         f = np.where(state.covered, np.nan, f)
         if self.scene.solid is not None:
             f = np.where(self.scene.solid, np.nan, f)

@@ -13,6 +13,7 @@ import logging
 import math
 import os
 import platform
+import shlex
 import signal
 import socket
 import sys
@@ -464,8 +465,6 @@ def _command(name: str, argv) -> list[str]:
 def _resume_command(command: list[str], checkpoint_path: Path) -> str:
     """The command that continues this run from ``checkpoint_path``: the same parameters, with
     --resume in place of any earlier one."""
-    import shlex
-
     kept, skip = [], False
     for word in command:
         if skip:
@@ -498,9 +497,13 @@ def _read_resume(values: dict, scene_cls) -> dict:
     ):
         raise SceneInputError(f"--resume={path!r}: not a checkpoint of a scene run")
     saved = dict(extra["values"])
+    for p in scene_cls.PARAMS:  # a checkpoint saved under a parameter's former name
+        for old in p.aliases:
+            if old in saved and p.name not in saved:
+                saved[p.name] = saved.pop(old)
     writer = extra.get("scene_name")
     if writer is None:  # a checkpoint from before the scene's name was saved in it
-        foreign = set(saved) - {p.name for p in scene_cls.PARAMS} - _former_names(scene_cls)
+        foreign = set(saved) - {p.name for p in scene_cls.PARAMS}
         writer = "another scene" if foreign else scene_cls.NAME
     if writer != scene_cls.NAME:
         name = f"scenes/{writer}.py" if writer != "another scene" else writer
@@ -508,10 +511,6 @@ def _read_resume(values: dict, scene_cls) -> dict:
             f"--resume={path!r}: a checkpoint of {name}, not of scenes/{scene_cls.NAME}.py; "
             "resume it with the scene that wrote it"
         )
-    for p in scene_cls.PARAMS:  # a checkpoint saved under a parameter's former name
-        for old in p.aliases:
-            if old in saved and p.name not in saved:
-                saved[p.name] = saved.pop(old)
     for name, value in values.items():
         if name not in RUN_CONTROL and saved.get(name) != value:
             flag = "--" + name.replace("_", "-")
@@ -520,10 +519,6 @@ def _read_resume(values: dict, scene_cls) -> dict:
                 f"{saved.get(name)!r}; a run continues only with its own parameters"
             )
     return extra
-
-
-def _former_names(scene_cls) -> set:
-    return {old for p in scene_cls.PARAMS for old in p.aliases}
 
 
 def _start_frame_worker(values: dict):
@@ -839,13 +834,12 @@ def _run(
     resumed=None,
     worker=None,
     controls=None,
-    command=None,
+    command=(),
 ) -> int:
-    import shlex
-
+    """Step ``scene`` to its end and write what the run leaves; returns the exit code.
+    ``command``: the run's command line as :func:`_command` gives it."""
     sim = scene.sim
     info = runtime.info()
-    command = command or _command(scene.NAME, sys.argv[1:])
     config = {
         "scene": scene.NAME,
         "tirbc_version": __version__,
@@ -858,11 +852,12 @@ def _run(
         "numerics": {k: values[k] for k in values if k in COMMON_NAMES},
         "derived": scene.derived,
     }
+    max_steps = scene.max_steps
+    if values["max_steps"] is not None:
+        max_steps = min(max_steps, values["max_steps"])
+    expected = min(scene.expected_steps, max_steps)
     every = values["every"]
     if every is None and values["frames"] > 0:
-        expected = scene.expected_steps
-        if values["max_steps"] is not None:
-            expected = min(expected, values["max_steps"])
         # --frames N over the expected run, its first step and its last among them
         every = max(1, math.ceil(expected / max(1, values["frames"] - 1)))
     drawing = None
@@ -891,10 +886,7 @@ def _run(
     writers = _Writers(scene, values, out, resumed, drawing, window)
     loop = _Loop(scene, values, out, writers, control, sources, interrupt, every)
     sample_every = values["sample_every"] or scene.sample_every
-    max_steps = scene.max_steps
-    if values["max_steps"] is not None:
-        max_steps = min(max_steps, values["max_steps"])
-    progress = Progress(min(scene.expected_steps, max_steps), enabled=not values["quiet"])
+    progress = Progress(expected, enabled=not values["quiet"])
     start_step = sim.steps
     status, message, err_seen = loop.run(max_steps, sample_every, progress, resumed)
     signal.signal(signal.SIGINT, previous_handler)

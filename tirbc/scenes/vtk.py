@@ -53,6 +53,7 @@ from pathlib import Path
 import numpy as np
 
 from tirbc.io_utils import atomic_write_bytes, atomic_write_text
+from tirbc.lattice import vorticity
 from tirbc.units import CS2, LatticeUnits
 
 log = logging.getLogger(__name__)
@@ -78,12 +79,6 @@ def _write(mesh, path: Path) -> None:
     meshio.write(tmp, mesh, file_format="vtu")
     atomic_write_bytes(path, tmp.read_bytes())
     tmp.unlink()
-
-
-def vorticity(velocity: np.ndarray, dx: float) -> np.ndarray:
-    """ω = ∂u_y/∂x − ∂u_x/∂y of a (nx, ny, 2) velocity on nodes ``dx`` apart, (nx, ny): second-order
-    central differences inside, first-order one-sided ones on the edges (``np.gradient``)."""
-    return np.gradient(velocity[..., 1], dx, axis=0) - np.gradient(velocity[..., 0], dx, axis=1)
 
 
 def pressure_pa(density_lu: np.ndarray, units: LatticeUnits) -> np.ndarray:
