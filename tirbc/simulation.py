@@ -31,6 +31,7 @@ import taichi as ti
 
 from tirbc import runtime
 from tirbc.cell.forces import ForceSet
+from tirbc.cell.laws import LINEAR_CHECKED_STRAIN
 from tirbc.coupling.config import CellForce, CouplingConfig
 from tirbc.coupling.membrane import FORCE_TO_SI, INV_DX, TO_SI, MembraneBoundary
 from tirbc.fluid.boundaries import Outlet, PressureOutlet, VelocityInlet
@@ -57,9 +58,10 @@ def relaxation_drag(drag_n_s_m, membrane, ring_mean_m: float, units, depth_m: fl
 RESTORE_MASS_EVERY = 100
 """Steps between two restorations of the fluid's mass (closed domains, see restore_mass)."""
 
-MAX_LINK_STRAIN = 1.0
-"""A link stretched to twice its rest length, or shrunk to nothing, stops the run (red-cell links
-stay below 0.5 in the scenes); beyond it the network has folded or torn."""
+MAX_LINK_STRAIN = LINEAR_CHECKED_STRAIN
+"""A link stretched to twice its rest length, or shrunk to nothing, stops the run; beyond it the
+network has folded or torn. A hardening ring law stops it earlier, at its checked strain
+(:func:`tirbc.cell.laws.checked_strain`)."""
 
 MEMBRANE_PEAK_FACTOR = 1.1
 """Peak fluid speed next to a moving membrane over the membrane's speed (1.05-1.09 measured for a
@@ -333,15 +335,23 @@ class Simulation:
     def _check_cells(self) -> None:
         cells = self.cells
         strain = cells.link_strains()
-        bad = ~(np.abs(strain) < MAX_LINK_STRAIN)  # NaN counts as bad
+        limit = cells.checked_strains()  # MAX_LINK_STRAIN, or a hardening law's checked strain
+        bad = ~(np.abs(strain) < limit)  # NaN counts as bad
         if bad.any():
             link = int(
                 np.flatnonzero(bad)[np.argmax(np.nan_to_num(np.abs(strain[bad]), nan=np.inf))]
             )
+            if limit[link] < MAX_LINK_STRAIN:
+                why = (
+                    f"the {cells.ring_law.value} law's checked strain {limit[link]:.3g} (the "
+                    "cell's time step is not known to be stable beyond it"
+                )
+            else:
+                why = f"+-{MAX_LINK_STRAIN} (the cell folded or tore"
             self._cell_failure(
                 int(cells.layout.links[link][0]),
-                f"link {link} has strain {strain[link]:.3g}, beyond +-{MAX_LINK_STRAIN} (the cell "
-                "folded or tore: lower the driving, raise the link stiffness or the resolution)",
+                f"link {link} has strain {strain[link]:.3g}, beyond {why}: lower the driving, "
+                "raise the link stiffness or the resolution)",
                 int(bad.sum()),
             )
         fast = self._fast_membrane() if self.check_stability else None

@@ -104,3 +104,96 @@ class Drive:
         ti.loop_config(serialize=True)
         for i in range(self.cells.n_particles):
             self.cells.external_force[i] += self.force[i]
+
+
+@ti.data_oriented
+class PressureGradient:
+    """The push of a uniform pressure gradient on the fluid each cell encloses: a force term.
+
+    A lattice driven by a body force has a periodic pressure, so the fall of the real pressure
+    along the flow never reaches a membrane whose interior is not lattice fluid. This term puts
+    it back: the linear pressure p(x) = −G ĝ·(x − c) (zero at each cell's area centroid c) acts
+    on the cell's ring, per depth d, as F_i = G d ∂(ĝ·M)/∂x_i, M the ring polygon's first moment
+    about c (:func:`tirbc.cell.reference.pressure_gradient_forces` gives the formula). The forces
+    sum to G d A ĝ, the gradient's push on the enclosed area A, with no net cross force and no
+    torque about c; a cell without a ring gets none.
+
+    Args:
+        cells: the cell model.
+        gradient_pa_m: G = −dp/ds along ``direction`` [Pa/m] (> 0 pushes along it); the body force
+            that drives the lattice's fluid is ρ g = G.
+        depth_m: the 2D cell's depth d [m] (``CellParams.depth_m``).
+        direction: ĝ, the flow direction (normalised here).
+
+    Stability: the forces are linear in the positions with coefficients of order G d L ~ G A d / L
+    per unit displacement, far below the links' (at the scenes' drives G A d is a few pN against
+    pN per unit strain per link).
+    """
+
+    NAME = "pressure_gradient"
+
+    def __init__(self, cells, gradient_pa_m: float, depth_m: float, direction=(1.0, 0.0)):
+        direction = np.asarray(direction, dtype=float)
+        norm = float(np.linalg.norm(direction))
+        if direction.shape != (2,) or not (np.isfinite(norm) and norm > 0):
+            raise ValueError(f"PressureGradient.direction={direction!r}: a nonzero 2-vector")
+        if not (np.isfinite(depth_m) and depth_m > 0):
+            raise ValueError(f"PressureGradient.depth_m={depth_m!r}: must be > 0")
+        self.cells = cells
+        self.direction = direction / norm
+        self.depth_m = float(depth_m)
+        self.gradient = ti.field(runtime.real(), shape=())
+        self.unit = ti.Vector.field(2, runtime.real(), shape=())
+        self.unit[None] = self.direction.tolist()
+        self.set(gradient_pa_m)
+
+    def set(self, gradient_pa_m: float) -> None:
+        """Replace G [Pa/m] (a drive scaled at run time; compiles nothing)."""
+        gradient = float(gradient_pa_m)
+        if not np.isfinite(gradient):
+            raise ValueError(f"PressureGradient.gradient_pa_m={gradient_pa_m!r}: must be finite")
+        self.gradient_pa_m = gradient
+        self.gradient[None] = gradient * self.depth_m
+
+    def push_n(self) -> np.ndarray:
+        """(n_cells, 2) the net force on each cell now, G d A ĝ [N] (numpy, from the positions)."""
+        cells = self.cells
+        pos = cells.positions()
+        out = np.zeros((cells.n_cells, 2))
+        for c, s in enumerate(cells.slices):
+            ring = pos[s.membrane]
+            if len(ring) >= 3:
+                x, y = ring[:, 0], ring[:, 1]
+                area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+                out[c] = self.gradient_pa_m * self.depth_m * area * self.direction
+        return out
+
+    @ti.func
+    def add_func(self):
+        cells = self.cells
+        gd = self.gradient[None]
+        g = self.unit[None]
+        for c in range(cells.n_cells):
+            nm = cells.membrane_count[c]
+            p0 = cells.particle_start[c]
+            if nm >= 3:
+                x0 = cells.position[p0]
+                area2 = 0.0
+                first = ti.Vector([0.0, 0.0], dt=cells.position.dtype)
+                for k in range(nm):
+                    i = p0 + k
+                    a = cells.position[i] - x0
+                    b = cells.position[cells.ring_next[i]] - x0
+                    cr = a.cross(b)
+                    area2 += cr
+                    first += (a + b) * cr
+                centre = x0 + first / (3.0 * area2)  # first / (6 A), with area2 = 2 A
+                for k in range(nm):
+                    i = p0 + k
+                    r = cells.position[i] - centre
+                    rn = cells.position[cells.ring_next[i]] - centre
+                    rp = cells.position[cells.ring_prev[i]] - centre
+                    grad = g * (r.cross(rn) + rp.cross(r))
+                    grad += g.dot(r + rn) * ti.Vector([rn[1], -rn[0]])
+                    grad -= g.dot(rp + r) * ti.Vector([rp[1], -rp[0]])
+                    cells.external_force[i] += (gd / 6.0) * grad

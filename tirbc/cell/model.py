@@ -42,7 +42,7 @@ import numpy as np
 import taichi as ti
 
 from tirbc import runtime
-from tirbc.cell import observables, reference
+from tirbc.cell import laws, observables, reference
 from tirbc.cell.network import Network, Placement, cell_network, flatten
 from tirbc.cell.params import CellParams, Dynamics, Integrator, StrainRate
 from tirbc.cell.stability import check_time_step
@@ -55,8 +55,8 @@ side's (near round-off of each precision)."""
 
 @ti.func
 def kelvin_voigt_force(ks, av, strain, rate):
-    """Tension of a Kelvin–Voigt link, F = Ks ε + Av dε/dt (seed eq. 15); > 0 pulls the ends
-    together."""
+    """Tension of a Kelvin–Voigt link, F = Ks ε + Av dε/dt (seed eq. 15; ``strain`` is f(ε) for a
+    hardening ring link, :mod:`tirbc.cell.laws`); > 0 pulls the ends together."""
     return ks * strain + av * rate
 
 
@@ -127,6 +127,8 @@ class CellModel:
 
         lay = flatten(networks)
         self.layout = lay
+        self.ring_law = lay.ring_law
+        self._law_code = lay.ring_law.code
         self.n_cells, self.n_particles, self.n_links = lay.n_cells, lay.n_particles, lay.n_links
         self.slices = tuple(
             CellSlices(
@@ -188,6 +190,9 @@ class CellModel:
         self.strain = ti.field(real, shape=m)
         self.strain_prev = ti.field(real, shape=m)
         self.link_direction = vec(m)
+        self.ring_link = ti.field(ti.i32, shape=m)
+        self.max_strain = ti.field(real, shape=())
+        self.max_strain[None] = lay.max_strain if math.isfinite(lay.max_strain) else 0.0
         # cells
         self.particle_start = ti.field(ti.i32, shape=cells + 1)
         self.link_start = ti.field(ti.i32, shape=cells + 1)
@@ -226,6 +231,7 @@ class CellModel:
             (self.ring_prev, lay.ring_prev),
             (self.ring_next, lay.ring_next),
             (self.link_ends, lay.links),
+            (self.ring_link, lay.ring_link),
             (self.particle_start, lay.particle_start),
             (self.link_start, lay.link_start),
             (self.membrane_count, lay.membrane_count),
@@ -287,7 +293,11 @@ class CellModel:
                     rate = (eps - self.strain_prev[l]) / self.time_step[None]
             ks = self.ks[l] if ti.static(spring) else 0.0
             av = self.av[l] if ti.static(damper) else 0.0
-            f = kelvin_voigt_force(ks, av, eps, rate) * e
+            spring_strain = eps
+            if ti.static(spring and self._law_code != 0):
+                if self.ring_link[l]:
+                    spring_strain = laws.law_tension(self._law_code, eps, self.max_strain[None])
+            f = kelvin_voigt_force(ks, av, spring_strain, rate) * e
             self.link_force[i] += f
             self.link_force[j] -= f
 
@@ -615,14 +625,23 @@ class CellModel:
         )
 
     def elastic_energy(self, cell: int | None = None) -> float:
-        """Σ ½ Ks L0 ε² over the links of ``cell`` (all cells when None) [J], at the Ks in
-        force (``stiffness_scale`` times the model's)."""
+        """Σ Ks L0 ∫f dε over the links of ``cell`` (all cells when None) [J], f the link's
+        tension law (½ ε² for a linear one), at the Ks in force (``stiffness_scale`` times the
+        model's)."""
         links = slice(None) if cell is None else self.slices[cell].links
         lay = self.layout
         ks = lay.ks_n[links] * self.stiffness_scale
         return reference.elastic_energy(
-            self.positions(), lay.links[links], lay.rest_length_m[links], ks
-        )
+            self.positions(), lay.links[links], lay.rest_length_m[links], ks,
+            ring=lay.ring_link[links].astype(bool), law=lay.ring_law, max_strain=lay.max_strain,
+        )  # fmt: skip
+
+    def checked_strains(self) -> np.ndarray:
+        """(m,) the largest strain each link may reach (:func:`tirbc.cell.laws.checked_strain`:
+        its time step was checked up to there)."""
+        lay = self.layout
+        ring = laws.checked_strain(lay.ring_law, lay.max_strain)
+        return np.where(lay.ring_link.astype(bool), ring, laws.LINEAR_CHECKED_STRAIN)
 
     def shape_energy(self, cell: int | None = None) -> float:
         """Bending plus area energy of ``cell`` (all cells when None) [J]; 0 for the seed's

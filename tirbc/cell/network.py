@@ -20,12 +20,14 @@ the three zero modes of rigid motion (checked in the tests). All links lie insid
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from tirbc.cell import reference
 from tirbc.cell.geometry import cytosol_points, membrane_points, place, polygon_area
+from tirbc.cell.laws import RingLaw, check_law
 from tirbc.cell.params import N_CYTOSOL, CellParams
 
 
@@ -125,6 +127,9 @@ class Network:
         rest_angle_rad: (n_membrane,) rest turning angles θ0_i; None: those of the initial ring.
         area_stiffness_n_m3: k_A of the area energy ½ k_A (A − A0)², A0 = rest_area_m2 [N/m³];
             0: none.
+        ring_law: tension law of the MEMBRANE links (:mod:`tirbc.cell.laws`); the others are
+            linear.
+        max_strain: the FENE law's largest strain ε_m (ignored by the other laws).
     """
 
     positions_m: np.ndarray
@@ -142,8 +147,11 @@ class Network:
     bending_stiffness_j: np.ndarray | None = None
     rest_angle_rad: np.ndarray | None = None
     area_stiffness_n_m3: float = 0.0
+    ring_law: RingLaw = RingLaw.LINEAR
+    max_strain: float = math.inf
 
     def __post_init__(self):
+        check_law(self.ring_law, self.max_strain)
         pos = np.array(self.positions_m, dtype=float)
         if pos.ndim != 2 or pos.shape[1] != 2 or len(pos) < 2:
             raise ValueError(f"positions_m has shape {pos.shape}, expected (n >= 2, 2)")
@@ -221,6 +229,11 @@ class Network:
     @property
     def n_particles(self) -> int:
         return len(self.positions_m)
+
+    @property
+    def ring_links(self) -> np.ndarray:
+        """(m,) bool: the links that follow ``ring_law`` (the membrane ring's)."""
+        return self.kinds == LinkKind.MEMBRANE
 
     @property
     def n_links(self) -> int:
@@ -328,6 +341,8 @@ def cell_network(
         bending_stiffness_j=params.bending_modulus_j * params.depth_m / vertex_length,
         rest_angle_rad=reference.turning_angles(ring),
         area_stiffness_n_m3=params.area_modulus_pa * params.depth_m / rest_area,
+        ring_law=params.ring_law,
+        max_strain=params.max_strain,
     )
 
 
@@ -360,6 +375,9 @@ class Layout:
     rest_angle_rad: np.ndarray
     area_stiffness_n_m3: np.ndarray
     rest_area_m2: np.ndarray
+    ring_link: np.ndarray
+    ring_law: RingLaw = RingLaw.LINEAR
+    max_strain: float = math.inf
 
     @property
     def n_cells(self) -> int:
@@ -375,7 +393,13 @@ class Layout:
 
 
 def flatten(networks) -> Layout:
-    """Concatenate bodies into one :class:`Layout`."""
+    """Concatenate bodies into one :class:`Layout`; their ring laws must agree (one law per
+    model, compiled into its kernels)."""
+    laws = {(net.ring_law, net.max_strain if net.ring_law is RingLaw.FENE else 0.0)
+            for net in networks}  # fmt: skip
+    if len(laws) > 1:
+        raise ValueError(f"the bodies have different ring laws {sorted(map(str, laws))}: one "
+                         "model steps one law")  # fmt: skip
     p_start = np.concatenate([[0], np.cumsum([net.n_particles for net in networks])])
     l_start = np.concatenate([[0], np.cumsum([net.n_links for net in networks])])
     n = int(p_start[-1])
@@ -416,4 +440,7 @@ def flatten(networks) -> Layout:
         rest_angle_rad=per_particle("rest_angle_rad"),
         area_stiffness_n_m3=np.array([net.area_stiffness_n_m3 for net in networks], dtype=float),
         rest_area_m2=np.array([net.rest_area_m2 for net in networks], dtype=float),
+        ring_link=np.concatenate([net.ring_links for net in networks]).astype(np.int64),
+        ring_law=networks[0].ring_law,
+        max_strain=float(networks[0].max_strain),
     )

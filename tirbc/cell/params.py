@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass, replace
 
 from tirbc.cell.geometry import EvansFung, particle_spacing
+from tirbc.cell.laws import RingLaw, check_law
 from tirbc.units import PLASMA_NU_M2_S, PLASMA_RHO_KG_M3, PaperUnits, SimilarityScaling
 
 N_CYTOSOL = 3
@@ -191,6 +192,9 @@ class CellParams:
             across the membrane changes the area by p / K. 0: no penalty (the seed's network).
         cytosol: True: the seed's 3 cytosol particles and their links (the cytosol Ks, Av); False:
             the membrane ring alone (its interior then needs the area penalty).
+        ring_law: tension law of the membrane ring links (:mod:`tirbc.cell.laws`; the seed's:
+            LINEAR).
+        max_strain: the FENE law's largest strain ε_m (ignored by the other laws).
     """
 
     shape: EvansFung = EvansFung()
@@ -206,8 +210,11 @@ class CellParams:
     bending_modulus_j: float = 0.0
     area_modulus_pa: float = 0.0
     cytosol: bool = True
+    ring_law: RingLaw = RingLaw.LINEAR
+    max_strain: float = math.inf
 
     def __post_init__(self):
+        check_law(self.ring_law, self.max_strain)
         n = self.n_membrane
         if not isinstance(n, int) or isinstance(n, bool) or n < 8:
             raise ValueError(f"n_membrane={n!r}: must be an integer >= 8 (limit 8)")

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from tirbc.cell.geometry import polygon_area
+from tirbc.cell.laws import RingLaw, energy, tension
 
 
 def link_geometry(positions, links, rest_length):
@@ -33,20 +34,32 @@ def strain_rates(positions, velocities, links, rest_length):
     return np.einsum("md,md->m", e, v[links[:, 1]] - v[links[:, 0]]) / rest_length
 
 
-def link_forces(positions, links, rest_length, ks, av, rates):
-    """Kelvin–Voigt forces on the particles, (n, 2) [N], for given strain rates (m,)."""
+def link_forces(
+    positions, links, rest_length, ks, av, rates, ring=None, law=RingLaw.LINEAR,
+    max_strain=np.inf,
+):  # fmt: skip
+    """Kelvin–Voigt forces on the particles, (n, 2) [N], for given strain rates (m,); the links
+    flagged in ``ring`` (m,) bool follow ``law`` (:mod:`tirbc.cell.laws`), the others are
+    linear."""
     e, _, eps = link_geometry(positions, links, rest_length)
-    f = (ks * eps + av * np.asarray(rates, dtype=float))[:, None] * e
+    spring = eps if ring is None else np.where(ring, tension(law, eps, max_strain), eps)
+    f = (ks * spring + av * np.asarray(rates, dtype=float))[:, None] * e
     out = np.zeros_like(np.asarray(positions, dtype=float))
     np.add.at(out, links[:, 0], f)
     np.add.at(out, links[:, 1], -f)
     return out
 
 
-def elastic_energy(positions, links, rest_length, ks) -> float:
-    """Σ ½ Ks L0 ε² over the links [J]."""
+def elastic_energy(
+    positions, links, rest_length, ks, ring=None, law=RingLaw.LINEAR, max_strain=np.inf
+) -> float:
+    """Σ Ks L0 ∫₀^ε f dε over the links [J]: ½ Ks L0 ε² for linear links; the links flagged in
+    ``ring`` follow ``law``."""
     _, _, eps = link_geometry(positions, links, rest_length)
-    return float(0.5 * np.sum(ks * rest_length * eps**2))
+    per_link = 0.5 * eps**2 if ring is None else np.where(
+        ring, energy(law, eps, max_strain), 0.5 * eps**2
+    )  # fmt: skip
+    return float(np.sum(ks * rest_length * per_link))
 
 
 def link_matrix(positions, links, rest_length, coefficient):
@@ -157,6 +170,36 @@ def area_energy(ring, stiffness_n_m3: float, rest_area_m2: float) -> float:
 def area_forces(ring, stiffness_n_m3: float, rest_area_m2: float) -> np.ndarray:
     """(n, 2) forces −k_A (A − A0) dA/dx on the ring's particles [N]."""
     return -stiffness_n_m3 * (polygon_area(ring) - rest_area_m2) * area_gradient(ring)
+
+
+def pressure_gradient_forces(ring, gradient_pa_m: float, depth_m: float, direction) -> np.ndarray:
+    """Forces (n, 2) [N] of the linear pressure p(x) = −G ĝ·(x − c) on a closed ring (n, 2)
+    [m], counter-clockwise, c its area centroid, per depth ``depth_m``: the exact gradient
+    F_i = G d ∂(ĝ·M)/∂x_i of the polygon's first moment M = ∫∫ (x − c) dA about c held fixed,
+
+        ∂(ĝ·M)/∂x_i = [ĝ (c_i + c_{i−1}) + ĝ·(r_i + r_{i+1}) ⊥r_{i+1}
+                       − ĝ·(r_{i−1} + r_i) ⊥r_{i−1}] / 6,
+
+    r_i = x_i − c, c_i = r_i × r_{i+1}, ⊥(a, b) = (b, −a). They sum to G d A ĝ exactly, with no
+    torque about c (M about c vanishes, so a rotation about c does no work)."""
+    x = np.asarray(ring, dtype=float)
+    g = np.asarray(direction, dtype=float)
+    g = g / np.linalg.norm(g)
+    rel = x - x[0]  # the centroid from coordinates near the ring (round-off)
+    nxt = np.roll(rel, -1, axis=0)
+    cross = rel[:, 0] * nxt[:, 1] - rel[:, 1] * nxt[:, 0]
+    area = 0.5 * cross.sum()
+    centre = ((rel + nxt) * cross[:, None]).sum(axis=0) / (6.0 * area)
+    r = rel - centre
+    r_next, r_prev = np.roll(r, -1, axis=0), np.roll(r, 1, axis=0)
+    c_here = r[:, 0] * r_next[:, 1] - r[:, 1] * r_next[:, 0]
+    c_prev = np.roll(c_here, 1)
+    grad = (
+        g[None, :] * (c_here + c_prev)[:, None]
+        - ((r + r_next) @ g)[:, None] * _perp(r_next)
+        + ((r_prev + r) @ g)[:, None] * _perp(r_prev)
+    ) / 6.0  # _perp is +90°, the opposite of ⊥
+    return gradient_pa_m * depth_m * grad
 
 
 def shape_stiffness(network) -> np.ndarray:

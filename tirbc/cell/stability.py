@@ -20,13 +20,18 @@ Inertial (symplectic Euler, link forces explicit, drag implicit):
     spectral radius <= 1 (bisection on the exact eigenvalues).
 
 The limits hold at the rest shape. A strongly strained cell adds geometric stiffness of order
-Ks ε / L per link, a fraction ε of the material one; leave that much margin.
+Ks ε / L per link, a fraction ε of the material one; leave that much margin. A hardening ring
+law (:mod:`tirbc.cell.laws`) is checked at its tangent stiffness at the strain up to which a run
+may go (:func:`tirbc.cell.laws.stiffening`), not at rest.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
+from tirbc.cell import laws
 from tirbc.cell.params import Dynamics, Integrator
 from tirbc.cell.reference import network_matrices
 
@@ -93,14 +98,26 @@ def inertial_limit(network) -> float:
     return lo
 
 
+def at_checked_strain(network):
+    """``network`` with each ring link's Ks raised to its law's tangent stiffness at the
+    strain the run may reach (:func:`tirbc.cell.laws.stiffening`; the network itself when 1)."""
+    factor = laws.stiffening(network.ring_law, network.max_strain)
+    if factor == 1.0:
+        return network
+    return replace(network, ks_n=np.where(network.ring_links, factor, 1.0) * network.ks_n)
+
+
 def stability_limit(network, integrator: Integrator) -> float:
-    """Largest stable time step of ``integrator`` for ``network`` at its rest shape [s]."""
+    """Largest stable time step of ``integrator`` for ``network`` at its rest shape, its ring
+    links at their checked tangent stiffness [s]."""
+    network = at_checked_strain(network)
     if integrator is Integrator.OVERDAMPED:
         return overdamped_limit(network)
     return inertial_limit(network)
 
 
 def _is_stable(network, dynamics: Dynamics) -> bool:
+    network = at_checked_strain(network)
     if dynamics.integrator is Integrator.OVERDAMPED:
         return dynamics.dt_s <= overdamped_limit(network)
     return inertial_radius(network, dynamics.dt_s) <= 1.0 + SPECTRAL_TOLERANCE
@@ -149,4 +166,6 @@ def _mechanics_key(net) -> tuple:
         net.mass_kg.tobytes(),
         net.bending_stiffness_j.tobytes(),
         net.area_stiffness_n_m3,
+        net.ring_law,
+        float(net.max_strain),
     )
