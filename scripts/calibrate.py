@@ -30,9 +30,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from tirbc.batch import Case, parse_value, run_sweep  # noqa: E402
 from tirbc.calibration import (  # noqa: E402
-    covered_range,
-    fit_force_scale,
-    model_at,
+    curve_between,
+    fit_between_sweeps,
     read_hochmuth,
 )
 from tirbc.io_utils import atomic_write_text, ensure_writable_dir  # noqa: E402
@@ -40,8 +39,6 @@ from tirbc.scenes.base import cell_model  # noqa: E402
 from tirbc.scenes.channel import Channel  # noqa: E402
 
 CHANNEL_DEFAULTS = {p.name: p.default for p in Channel.PARAMS}
-
-SEED_CELL = {"ks_membrane": 1.58e6, "av_membrane": 52.6, "ks_cytosol": 2.38e5, "av_cytosol": 11.3}
 
 
 def read_curve(path):
@@ -90,6 +87,13 @@ def main(argv=None) -> int:
                              "from a fifth of the data's lowest to 5 times its highest)")  # fmt: skip
     parser.add_argument("--set", action="append", default=[], metavar="NAME=V",
                         help="a channel-scene parameter for every model run")  # fmt: skip
+    parser.add_argument("--multipliers", default="0.5,0.7,1,1.4,2",
+                        help="--length-curve: comma-separated multipliers of the ring's constants "
+                             "to sweep (bending and the area penalty held; default "
+                             "0.5,0.7,1,1.4,2)")  # fmt: skip
+    parser.add_argument("--ship", action="store_true",
+                        help="--length-curve with the red cell: write the fit as its shipped "
+                             "constants (tirbc/cell/red_cell_fit.py)")  # fmt: skip
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--scheduler", default=None)
     parser.add_argument("--out", default="results/calibrate")
@@ -108,109 +112,208 @@ def main(argv=None) -> int:
         return 2
     if a.length_curve:
         return fit_length(a, u, di, check, out)
-    if a.model_velocities:
-        model_u = np.array(sorted(float(v) for v in a.model_velocities.split(",")))
-    else:
-        model_u = np.geomspace(u.min() / 5, u.max() * 5, 12)
+    return fit_di(a, u, di, out)
+
+
+def parse_sets(a) -> dict:
     fixed = {}
     for text in a.set:
         name, _, value = text.partition("=")
         fixed[name.replace("-", "_")] = parse_value(value)
-    base = {**SEED_CELL, **fixed}
-    scale = cell_model({**CHANNEL_DEFAULTS, **base})["force_scale_n_per_paper"]
-    cases = [Case("channel", {**base, "velocity_um_s": float(v)}) for v in model_u]
-    results = run_sweep(cases, out / "runs", workers=a.workers, scheduler=a.scheduler)
-    model_di = np.array([r.get("deformation_index", np.nan) for r in results], dtype=float)
-    ok = np.isfinite(model_di)
-    k, rms = fit_force_scale(u, di, model_u[ok], model_di[ok])
+    return fixed
+
+
+def fit_di(a, u, di, out) -> int:
+    """Fit the multiplier of the ring's constants (bending and the area penalty held) to DI
+    against the mean flow velocity."""
+    if a.model_velocities:
+        model_u = np.array(sorted(float(v) for v in a.model_velocities.split(",")))
+    else:
+        model_u = np.geomspace(u.min() / 5, u.max() * 5, 12)
+    multipliers = np.array(sorted(float(m) for m in a.multipliers.split(",")))
+    base = parse_sets(a)
+    model = cell_model({**CHANNEL_DEFAULTS, **base})
+    curves, statuses, rows = model_curves(
+        a, base, model, multipliers, model_u, out, "mean_flow_velocity_um_s", "deformation_index"
+    )
+    try:
+        k, rms, covered, at_edge = fit_between_sweeps(u, di, multipliers, curves)
+    except ValueError as err:
+        print(f"calibrate: error: {err} (statuses {statuses})", file=sys.stderr)
+        return 1
     result = {
+        "observable": "deformation_index against mean_flow_velocity_um_s",
+        "model": model["model"],
         "multiplier": k,
-        "force_scale_n_per_paper": k * scale,
+        "covered_multipliers": list(covered),
+        "at_edge_of_covered_range": at_edge,
         "rms_DI": rms,
+        **scaled_constants(model, k),
         "model_velocity_um_s": model_u.tolist(),
-        "model_DI": model_di.tolist(),
-        "cell_paper_units_at_base_scale": {
-            name: base[name] * k
-            for name in ("ks_membrane", "av_membrane", "ks_cytosol", "av_cytosol")
-        },
+        "sweeps": rows,
     }
     atomic_write_text(out / "calibration.json", json.dumps(result, indent=2) + "\n")
     print(json.dumps(result))
     return 0
 
 
+def scaled_constants(model: dict, k: float) -> dict:
+    """The ring's constants the multiplier ``k`` implies."""
+    if model["physical"]:
+        return {
+            "membrane_modulus_n_m": k * model["membrane_modulus_n_m"],
+            "membrane_viscosity_n_s_m": k * model["membrane_viscosity_n_s_m"],
+        }
+    return {"force_scale_n_per_paper": k * model["force_scale_n_per_paper"]}
+
+
+RING_CONSTANTS = {True: ("membrane_modulus", "membrane_viscosity"), False: ("force_scale",)}
+"""What a multiplier scales: the ring's modulus and viscosity (a physical model) or the force
+scale of every paper-unit Ks and Av (a paper model); bending and the area penalty stay."""
+
+
+def model_curves(a, base, model, multipliers, model_u, out, x_key, y_key):
+    """One channel sweep over the mean velocities ``model_u`` per multiplier of the ring's
+    constants. Returns, per multiplier, (summary[x_key], summary[y_key]) of the settled runs in
+    increasing x, the statuses of all runs and the sweeps' rows."""
+    physical = model["physical"]
+    unscaled = {
+        "membrane_modulus": model.get("membrane_modulus_n_m"),
+        "membrane_viscosity": model.get("membrane_viscosity_n_s_m"),
+        "force_scale": model.get("force_scale_n_per_paper"),
+    }
+    cases = []
+    for m in multipliers:
+        scaled = {name: m * unscaled[name] for name in RING_CONSTANTS[physical]}
+        cases += [Case("channel", {**base, **scaled, "velocity_um_s": float(u)}) for u in model_u]
+    results = run_sweep(cases, out / "runs", workers=a.workers, scheduler=a.scheduler)
+    curves, statuses, rows = [], [], []
+    for k, m in enumerate(multipliers):
+        res = results[k * len(model_u) : (k + 1) * len(model_u)]
+        status = [r.get("status") for r in res]
+        x = np.array([r.get(x_key, np.nan) for r in res], dtype=float)
+        y = np.array([r.get(y_key, np.nan) for r in res], dtype=float)
+        strain = np.array([r.get("max_strain", np.nan) for r in res], dtype=float)
+        ok = np.flatnonzero(
+            np.array([st == "settled" for st in status]) & np.isfinite(x) & np.isfinite(y)
+        )
+        ok = ok[np.argsort(x[ok])]
+        keep = ok[np.concatenate([[True], np.diff(x[ok]) > 0])] if len(ok) else ok
+        curves.append((x[keep], y[keep]))
+        statuses.append(status)
+        rows.append({"multiplier": float(m), "status": status, x_key: x.tolist(),
+                     y_key: y.tolist(), "max_strain": strain.tolist()})  # fmt: skip
+    return curves, statuses, rows
+
+
 def fit_length(a, data_v, data_l, check, out) -> int:
-    """Fit the multiplier of the elastic constants to cell length against cell velocity, over the
-    data at or above ``--min-velocity-um-s``; every such point must lie within the model's range."""
+    """Fit the multiplier of the ring's elastic constants (κ and the area penalty held) to cell
+    length against cell velocity, over the data at or above ``--min-velocity-um-s``; every such
+    point must lie within the model's range at the fitted multiplier."""
     if a.model_velocities:
         model_u = np.array(sorted(float(v) for v in a.model_velocities.split(",")))
     else:
         model_u = np.array([100.0, 185.0, 342.0, 632.0, 1000.0, 1400.0, 1800.0, 2200.0, 2600.0])
-    fixed = {}
-    for text in a.set:
-        name, _, value = text.partition("=")
-        fixed[name.replace("-", "_")] = parse_value(value)
-    base = {**SEED_CELL, **fixed}
+    multipliers = np.array(sorted(float(m) for m in a.multipliers.split(",")))
+    base = parse_sets(a)
     model = cell_model({**CHANNEL_DEFAULTS, **base})
-    cases = [Case("channel", {**base, "velocity_um_s": float(v)}) for v in model_u]
-    results = run_sweep(cases, out / "runs", workers=a.workers, scheduler=a.scheduler)
-    status = [r.get("status") for r in results]
-    model_v = np.array([r.get("cell_velocity_um_s", np.nan) for r in results], dtype=float)
-    model_l = np.array([r.get("length_um", np.nan) for r in results], dtype=float)
-    ok = np.array([s == "settled" for s in status]) & np.isfinite(model_v) & np.isfinite(model_l)
-    if ok.sum() < 2 or np.any(np.diff(model_v[ok]) <= 0):
-        print(f"calibrate: error: the model sweep settled in {ok.sum()} runs (statuses {status}) "
-              f"with cell velocities {model_v[ok].tolist()}; need 2 or more, increasing",
-              file=sys.stderr)  # fmt: skip
-        return 1
+    if a.ship and model["model"] != "red-cell":
+        print(f"calibrate: error: --ship writes the red cell's constants; this fit runs "
+              f"--model={model['model']}", file=sys.stderr)  # fmt: skip
+        return 2
+    curves, statuses, rows = model_curves(
+        a, base, model, multipliers, model_u, out, "cell_velocity_um_s", "length_um"
+    )
     fitted = data_v >= a.min_velocity_um_s
     if fitted.sum() < 2:
         print(f"calibrate: error: --min-velocity-um-s={a.min_velocity_um_s}: fewer than 2 data "
               "points at or above it", file=sys.stderr)  # fmt: skip
         return 2
-    mv, ml = model_v[ok], model_l[ok]
-    lo, hi = covered_range(data_v[fitted], mv)
+
     try:
-        k, rms = fit_force_scale(data_v[fitted], data_l[fitted], mv, ml, require_all=True)
+        k, rms, (lo, hi), at_edge = fit_between_sweeps(
+            data_v[fitted], data_l[fitted], multipliers, curves
+        )
     except ValueError as err:
-        print(f"calibrate: error: {err} (multipliers covering the data: {lo:.3g} to {hi:.3g}; the "
-              f"model settled up to {mv.max():.0f} µm/s)", file=sys.stderr)  # fmt: skip
+        print(f"calibrate: error: {err} (statuses {statuses}); widen --model-velocities or "
+              "--multipliers", file=sys.stderr)  # fmt: skip
         return 1
-    pred = model_at(k, mv, ml, data_v)
+    pred = curve_between(k, multipliers, curves, data_v)
     result = {
         "observable": "length_um against cell_velocity_um_s",
         "fit_tube_um": a.tube_um,
         "channel_width_um": float(base.get("width_um", CHANNEL_DEFAULTS["width_um"])),
         "min_velocity_um_s": a.min_velocity_um_s,
-        "multiplier": k,
-        "covered_multipliers": [lo, hi],
-        "at_edge_of_covered_range": bool(min(abs(k / lo - 1), abs(k / hi - 1)) < 1e-3),
-        "force_scale_n_per_paper": k * model["force_scale_n_per_paper"],
-        "bending_modulus_j": k * model["bending_modulus_j"],
-        "area_modulus_pa": k * model["area_modulus_pa"],
         "model": model["model"],
+        "held": {
+            "bending_modulus_j": model["bending_modulus_j"],
+            "area_modulus_pa": model["area_modulus_pa"],
+        },  # fmt: skip
+        "ring_law": model["ring_law"],
+        "fene_max_strain": model["fene_max_strain"],
+        "multiplier": k,
+        "multipliers_run": multipliers.tolist(),
+        "covered_multipliers": [lo, hi],
+        "at_edge_of_covered_range": at_edge,
         "rms_length_um": rms,
         "fit_points": int(fitted.sum()),
         "data_velocity_um_s": data_v.tolist(),
         "data_length_um": data_l.tolist(),
         "predicted_length_um": [None if not np.isfinite(x) else float(x) for x in pred],
         "model_velocity_um_s": model_u.tolist(),
-        "model_status": status,
-        "model_cell_velocity_um_s": model_v.tolist(),
-        "model_length_um": model_l.tolist(),
+        "sweeps": rows,
     }
+    result.update(scaled_constants(model, k))
     if check is not None:
-        pred = model_at(k, mv, ml, check[0])
-        covered = np.isfinite(pred)
-        resid = pred[covered] - check[1][covered]
+        pred = curve_between(k, multipliers, curves, check[0])
+        covered_check = np.isfinite(pred)
+        resid = pred[covered_check] - check[1][covered_check]
         result["check_tube_um"] = a.check_tube_um
-        result["check_points"] = f"{int(covered.sum())} of {len(pred)}"
-        result["check_rms_length_um"] = float(np.sqrt(np.mean(resid**2))) if covered.any() else None
-        result["check_mean_residual_um"] = float(np.mean(resid)) if covered.any() else None
+        result["check_points"] = f"{int(covered_check.sum())} of {len(pred)}"
+        result["check_rms_length_um"] = (
+            float(np.sqrt(np.mean(resid**2))) if covered_check.any() else None
+        )
+        result["check_mean_residual_um"] = float(np.mean(resid)) if covered_check.any() else None
     atomic_write_text(out / "calibration.json", json.dumps(result, indent=2) + "\n")
+    if a.ship:
+        ship(result, model, k, a)
     print(json.dumps(result))
     return 0
 
+
+def ship(result: dict, model: dict, k: float, a) -> None:
+    """Write the fit as the red cell's constants (tirbc/cell/red_cell_fit.py), whole."""
+    fit = {
+        "membrane_modulus_n_m": result["membrane_modulus_n_m"],
+        "membrane_viscosity_n_s_m": result["membrane_viscosity_n_s_m"],
+        "bending_modulus_j": model["bending_modulus_j"],
+        "area_modulus_pa": model["area_modulus_pa"],
+        "ring_law": model["ring_law"],
+        "max_strain": model["fene_max_strain"],
+        "multiplier": k,
+        "base_membrane_modulus_n_m": model["membrane_modulus_n_m"],
+        "base_membrane_viscosity_n_s_m": model["membrane_viscosity_n_s_m"],
+        "command": "python scripts/calibrate.py " + " ".join(sys.argv[1:]),
+        "rms_length_um": result["rms_length_um"],
+        "check_rms_length_um": result.get("check_rms_length_um"),
+    }
+    body = ",\n".join(f"    {key!r}: {value!r}" for key, value in fit.items())
+    text = FIT_MODULE.format(body=body).replace("'", '"')
+    atomic_write_text(FIT_PATH, text)
+    print(f"calibrate: wrote the red cell's constants to {FIT_PATH}", file=sys.stderr)
+
+
+FIT_PATH = Path(__file__).resolve().parents[1] / "tirbc" / "cell" / "red_cell_fit.py"
+FIT_MODULE = '''"""The red cell's fitted constants (the ``red-cell`` model of :data:`tirbc.cell.params.MODELS`).
+
+Written by ``python scripts/calibrate.py --length-curve ... --ship`` from its fit; edit by
+rerunning it, not by hand (``tests/test_calibration.py`` checks that the model ships these).
+"""
+
+FIT = {{
+{body},
+}}
+'''
 
 if __name__ == "__main__":
     sys.exit(main())

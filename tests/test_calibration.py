@@ -1,88 +1,102 @@
-"""Fitting the force scale to a DI curve: on a synthetic curve (exact up to interpolation), and on
-data the channel scene itself generates at a known force scale (slow)."""
+"""Fitting the ring's constants to a curve with the bending modulus held: read between sweeps at
+a few multipliers (synthetic curves with a known answer), the shipped red cell is the fit, and
+on data the channel scene itself generates at a known multiplier (slow)."""
 
 import numpy as np
 import pytest
 
 from tirbc.batch import Case, run_sweep
-from tirbc.calibration import covered_range, fit_force_scale, model_at
+from tirbc.calibration import curve_between, fit_between_sweeps
+from tirbc.cell import red_cell_fit
+from tirbc.cell.laws import RingLaw
 from tirbc.cell.params import MODELS
 
 
-def test_a_synthetic_curve_gives_back_its_multiplier():
-    model_u = np.geomspace(10.0, 5000.0, 200)
-    model_di = 0.33 + 0.2 * np.tanh(model_u / 400.0)
+def family(k, u):
+    """A made-up model family: the curve of multiplier k, smooth in log k and in u."""
+    return 0.33 + 0.2 * np.tanh(u / (400.0 * k)) + 0.01 * np.log(k)
+
+
+MULTIPLIERS = np.array([0.5, 0.7, 1.0, 1.4, 2.0])
+
+
+def sweeps(u_max=5000.0):
+    u = np.geomspace(10.0, u_max, 200)
+    return [(u, family(m, u)) for m in MULTIPLIERS]
+
+
+def test_a_fit_between_sweeps_gives_back_the_multiplier_of_the_data():
     data_u = np.array([100.0, 300.0, 600.0, 1000.0])
-    data_di = 0.33 + 0.2 * np.tanh(data_u / 2.5 / 400.0)
-    k, rms = fit_force_scale(data_u, data_di, model_u, model_di)
-    # linear interpolation on a grid 3% apart in velocity: relative error ~1e-4 here
-    assert k == pytest.approx(2.5, rel=1e-3)
-    assert rms < 1e-4
-    assert np.isnan(model_at(1.0, model_u, model_di, [1.0]))[0]
+    truth = 1.2  # between two sweeps: read by interpolation in log(multiplier)
+    k, rms, covered, at_edge = fit_between_sweeps(data_u, family(truth, data_u), MULTIPLIERS,
+                                                  sweeps())  # fmt: skip
+    # interpolation between sweeps 1.4x apart: the family's curvature in log k leaves ~1% here
+    assert k == pytest.approx(truth, rel=0.02)
+    assert rms < 2e-3 and not at_edge
+    assert covered == pytest.approx((0.5, 2.0))
+    on_sweep = curve_between(1.4, MULTIPLIERS, sweeps(), data_u)
+    np.testing.assert_allclose(on_sweep, family(1.4, data_u), rtol=1e-3)  # a sweep itself
+    assert np.isnan(curve_between(3.0, MULTIPLIERS, sweeps(), data_u)).all()  # beyond the runs
 
 
-def test_too_few_points_or_a_model_that_does_not_cover_the_data_are_refused():
-    with pytest.raises(ValueError, match="at least 2"):
-        fit_force_scale([1.0], [0.3], [1.0, 2.0], [0.3, 0.4])
-    with pytest.raises(ValueError, match="increase"):
-        fit_force_scale([1.0, 2.0], [0.3, 0.4], [2.0, 1.0], [0.3, 0.4])
+def test_data_the_sweeps_cannot_cover_are_refused_and_the_edge_is_flagged():
+    data_u = np.array([100.0, 8000.0])  # beyond every sweep's velocities
+    with pytest.raises(ValueError, match="every data point"):
+        fit_between_sweeps(data_u, family(1.0, data_u), MULTIPLIERS, sweeps())
+    data_u = np.array([100.0, 300.0])
+    k, _, _, at_edge = fit_between_sweeps(data_u, family(4.0, data_u), MULTIPLIERS, sweeps())
+    assert k == pytest.approx(2.0, rel=1e-2) and at_edge  # wants 4, the runs stop at 2
 
 
-def test_a_fit_that_must_cover_every_point_cannot_drop_points():
-    """A model curve short of the data's range: free, the fit picks the multiplier that leaves the
-    awkward points out; with require_all it stays where every point is covered, at the edge of
-    that range when the data want more."""
-    model_u = np.geomspace(100.0, 1000.0, 50)
-    model_y = np.log(model_u)
-    data_u = np.array([50.0, 300.0, 900.0])
-    data_y = np.log(data_u / 0.5) + np.array([2.0, 0.0, 0.0])  # first point off the curve
-    lo, hi = covered_range(data_u, model_u)
-    assert (lo, hi) == pytest.approx((0.9, 0.5))  # empty: no k covers 50 and 900 at once
-    with pytest.raises(ValueError, match="every"):
-        fit_force_scale(data_u, data_y, model_u, model_y, require_all=True)
-    data_u = np.array([300.0, 400.0, 900.0])  # on the curve at k = 0.5
-    data_y = np.log(data_u / 0.5)
-    k, _ = fit_force_scale(data_u, data_y, model_u, model_y, require_all=True)
-    assert k == pytest.approx(0.9, rel=1e-3)  # wants 0.5, covers 900 only down to 0.9
-    free, rms = fit_force_scale(data_u, data_y, model_u, model_y)
-    assert free == pytest.approx(0.5, rel=1e-3) and rms < 1e-3  # by leaving 900 out
+def test_the_red_cell_ships_the_constants_the_calibration_wrote():
+    fit, model = red_cell_fit.FIT, MODELS["red-cell"]
+    assert model.membrane_modulus_n_m == fit["membrane_modulus_n_m"]
+    assert model.membrane_viscosity_n_s_m == fit["membrane_viscosity_n_s_m"]
+    assert model.bending_modulus_j == fit["bending_modulus_j"]
+    assert model.area_modulus_pa == fit["area_modulus_pa"]
+    assert model.ring_law is RingLaw(fit["ring_law"]) and model.max_strain == fit["max_strain"]
+    # the fit's constants are its multiplier times the constants its sweeps started from
+    assert fit["membrane_modulus_n_m"] == pytest.approx(
+        fit["multiplier"] * fit["base_membrane_modulus_n_m"], rel=1e-12
+    )
+    assert fit["membrane_viscosity_n_s_m"] == pytest.approx(
+        fit["multiplier"] * fit["base_membrane_viscosity_n_s_m"], rel=1e-12
+    )
 
 
-TINY_CHANNEL = {
-    "resolution": 10, "width_um": 12.0, "max_steps": 600, "settle": False,
-    "ks_membrane": 1.58e6, "av_membrane": 52.6, "ks_cytosol": 2.38e5, "av_cytosol": 11.3,
-}  # fmt: skip
-BASE_SCALE = 3.659e-18
-"""The shear-modulus force scale: a cell soft enough to deform visibly within 600 steps."""
+TINY_CHANNEL = {"resolution": 10, "width_um": 12.0, "max_steps": 600, "settle": False}
 
 
 @pytest.mark.slow
-def test_the_fit_recovers_the_force_scale_the_data_was_made_with(tmp_path):
-    """Data: the channel scene (membrane model) with every elastic constant twice the base one:
-    the force scale, the bending and the area modulus. Model: the same scene at the base
-    constants, over velocities spaced by 1.25-1.33 times. The fitted multiplier must be 2 within 5%:
-    the quasi-static scaling DI_k(U) = DI(U / k) holds up to the cell's relaxation time over the
-    flow time (3e-3 here), and linear interpolation over the model's steps costs a few percent."""
-    truth = 2.0
-    membrane = MODELS["membrane"]
-    stiffer = {
-        "force_scale": truth * BASE_SCALE,
-        "bending_modulus": truth * membrane.bending_modulus_j,
-        "area_modulus": truth * membrane.area_modulus_pa,
-    }
-    data_u = [500.0, 700.0, 1000.0]
+def test_the_fit_recovers_the_multiplier_the_data_was_made_with(tmp_path):
+    """Data: the channel scene's red cell with its modulus and viscosity 1.4 times the shipped
+    ones (bending and area penalty held). Model: the same scene swept at multipliers 1 and 2.
+    The fitted multiplier must be 1.4 within 10%: linear interpolation in log(multiplier) over a
+    factor of 2 and in velocity over steps of 1.25-1.33 (the synthetic test above measures ~1%
+    at 1.4x steps; 10% allows for the wider step and the short, undeveloped runs)."""
+    red = MODELS["red-cell"]
+    truth = 1.4
+
+    def ring(m):
+        return {
+            "membrane_modulus": m * red.membrane_modulus_n_m,
+            "membrane_viscosity": m * red.membrane_viscosity_n_s_m,
+        }
+
+    data_u = [600.0, 800.0]
     data = run_sweep(
-        [Case("channel", {**TINY_CHANNEL, **stiffer, "velocity_um_s": u}) for u in data_u],
+        [Case("channel", {**TINY_CHANNEL, **ring(truth), "velocity_um_s": u}) for u in data_u],
         tmp_path / "data", progress=False,
     )  # fmt: skip
-    model_u = [200.0, 250.0, 300.0, 400.0, 500.0, 600.0]
-    model = run_sweep(
-        [Case("channel", {**TINY_CHANNEL, "force_scale": BASE_SCALE, "velocity_um_s": u})
-         for u in model_u],
-        tmp_path / "model", progress=False,
-    )  # fmt: skip
+    model_u = [400.0, 500.0, 600.0, 800.0, 1000.0, 1300.0]
+    curves = []
+    for m in (1.0, 2.0):
+        runs = run_sweep(
+            [Case("channel", {**TINY_CHANNEL, **ring(m), "velocity_um_s": u}) for u in model_u],
+            tmp_path / f"model{m}", progress=False,
+        )  # fmt: skip
+        curves.append((model_u, [r["deformation_index"] for r in runs]))
     data_di = [r["deformation_index"] for r in data]
-    model_di = [r["deformation_index"] for r in model]
-    assert model_di[-1] - model_di[0] > 0.01, model_di  # the curve carries information
-    k, rms = fit_force_scale(data_u, data_di, model_u, model_di)
-    assert k == pytest.approx(truth, rel=0.05), (k, data_di, model_di)
+    assert curves[0][1][-1] - curves[0][1][0] > 0.01, curves  # the curve carries information
+    k, rms, _, _ = fit_between_sweeps(data_u, data_di, [1.0, 2.0], curves)
+    assert k == pytest.approx(truth, rel=0.10), (k, data_di, curves)

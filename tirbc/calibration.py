@@ -1,12 +1,13 @@
-"""Fitting the force scale (paper units -> newtons) to a measured deformation-index curve.
+"""Fitting the cell's elastic constants to a measured curve (a deformation index, or a cell length,
+against velocity).
 
 In the channel the cell is quasi-static: its links relax in tens of microseconds, while the flow
-takes milliseconds to carry it its own length (at 1 mm/s, (Av/Ks) U / D = 0.004). Its shape then
-depends on the flow only through the capillary number eta U / (Ks scale), with Ks and Av of
-membrane and cytosol all in the same paper units. Multiplying the force scale by k is the same as
-dividing the velocity by k: DI_k(U) = DI_1(U / k). One sweep of the model over velocity, at one
-scale, therefore gives the curve at every scale, and the fit is one-dimensional (all four
-constants, membrane and cytosol Ks and Av, scale together; their ratios stay the seed's).
+takes milliseconds to carry it its own length. Were every elastic constant scaled together (the
+ring's modulus and viscosity, bending, the area penalty), constants k times larger would give
+y_k(U) = y(U / k) and one sweep would do. The fits hold the bending modulus at a literature value
+and the area penalty where it is, so that scaling does not hold: the model is swept at a few
+multipliers of the ring's constants and read between them (:func:`curve_between`), and the fit is
+one-dimensional in the multiplier (:func:`fit_between_sweeps`).
 """
 
 import csv
@@ -30,50 +31,57 @@ def read_hochmuth(path) -> dict:
     }
 
 
-def model_at(multiplier: float, model_u, model_di, u) -> np.ndarray:
-    """DI at velocities ``u`` [any unit, as model_u] for the force scale times ``multiplier``,
-    from a model curve (model_u increasing) at the base scale, by linear interpolation in U / k;
-    NaN outside the model's velocity range."""
-    model_u = np.asarray(model_u, dtype=float)
-    x = np.asarray(u, dtype=float) / multiplier
-    di = np.interp(x, model_u, np.asarray(model_di, dtype=float))
-    return np.where((x < model_u[0]) | (x > model_u[-1]), np.nan, di)
+def curve_between(k: float, multipliers, curves, u) -> np.ndarray:
+    """A model observable at velocities ``u`` for the ring's constants times ``k``, from sweeps
+    run at ``multipliers`` (increasing) of them with other constants held (e.g. the bending
+    modulus), where the scaling above does not hold: ``curves[i]`` = (velocities increasing,
+    values) of sweep i. Each sweep's curve is interpolated in velocity, then the two sweeps
+    around k linearly in log(multiplier). NaN where either does not cover a velocity, or k lies
+    outside the multipliers."""
+    logs = np.log(np.asarray(multipliers, dtype=float))
+    u = np.asarray(u, dtype=float)
+    x = np.log(k)
+    if x < logs[0] - 1e-12 or x > logs[-1] + 1e-12:
+        return np.full(len(u), np.nan)
+
+    def one(i):
+        cu, cy = (np.asarray(c, dtype=float) for c in curves[i])
+        if len(cu) < 2:
+            return np.full(len(u), np.nan)
+        return np.where((u < cu[0]) | (u > cu[-1]), np.nan, np.interp(u, cu, cy))
+
+    if len(logs) == 1:
+        return one(0)
+    j = int(np.clip(np.searchsorted(logs, x) - 1, 0, len(logs) - 2))
+    w = (x - logs[j]) / (logs[j + 1] - logs[j])
+    return (1 - w) * one(j) + w * one(j + 1)
 
 
-def fit_force_scale(
-    data_u, data_di, model_u, model_di, lo: float = 1e-3, hi: float = 1e3, require_all=False
-) -> tuple[float, float]:
-    """The multiplier k of the model's force scale that best fits ``data_di`` at ``data_u``
-    (least squares over the data points the model covers at that k), and the rms residual.
-    ``data_di`` may be any observable of the quasi-static cell (DI, a length). With
-    ``require_all``, only multipliers under which the model covers every data point count, so the
-    fit cannot improve by leaving points out; the best k may then lie at the edge of that range
-    (see :func:`covered_range`).
+def fit_between_sweeps(data_u, data_y, multipliers, curves, grid_points: int = 801):
+    """The multiplier k in [min, max] of ``multipliers`` that best fits ``data_y`` at
+    ``data_u`` by :func:`curve_between`, counting only multipliers under which the model covers
+    every data point. Returns (k, rms residual, (lowest, highest) covering multiplier, at_edge):
+    at_edge is True when k lies within two grid steps of either end of the covering range, i.e.
+    the best fit may lie beyond what was run.
 
     Raises:
-        ValueError: fewer than 2 data points, a model curve that does not increase in velocity,
-            or no multiplier in [lo, hi] under which the model covers at least 2 data points.
+        ValueError: no multiplier covers every data point.
     """
-    data_u, data_di = np.asarray(data_u, float), np.asarray(data_di, float)
-    model_u = np.asarray(model_u, float)
-    if len(data_u) < 2 or len(data_u) != len(data_di):
-        raise ValueError("data: need at least 2 (velocity, DI) points of equal count")
-    if len(model_u) < 2 or np.any(np.diff(model_u) <= 0):
-        raise ValueError("model_u: must increase, with at least 2 points")
+    data_u, data_y = np.asarray(data_u, float), np.asarray(data_y, float)
 
     def cost(log_k):
-        pred = model_at(np.exp(log_k), model_u, model_di, data_u)
-        ok = np.isfinite(pred)
-        if ok.sum() < 2 or (require_all and not ok.all()):
+        pred = curve_between(np.exp(log_k), multipliers, curves, data_u)
+        if not np.all(np.isfinite(pred)):
             return np.inf
-        return float(np.sqrt(np.mean((pred[ok] - data_di[ok]) ** 2)))
+        return float(np.sqrt(np.mean((pred - data_y) ** 2)))
 
-    grid = np.linspace(np.log(lo), np.log(hi), 2001)
+    logs = np.log(np.asarray(multipliers, dtype=float))
+    grid = np.linspace(logs[0], logs[-1], grid_points) if len(logs) > 1 else logs
     costs = np.array([cost(g) for g in grid])
-    if not np.isfinite(costs).any():
+    covered = grid[np.isfinite(costs)]
+    if not len(covered):
         raise ValueError(
-            f"no force-scale multiplier in [{lo}, {hi}] lets the model's velocity range cover "
-            f"{'every' if require_all else 'two'} data point(s): widen the model sweep"
+            f"at no multiplier in {np.exp(logs).tolist()} does the model cover every data point"
         )
     i = int(np.argmin(costs))
     a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
@@ -84,13 +92,12 @@ def fit_force_scale(
             b = d
         else:
             a = c
-    best = 0.5 * (a + b)
-    return float(np.exp(best)), cost(best)
-
-
-def covered_range(data_u, model_u) -> tuple[float, float]:
-    """The multipliers k under which the model's velocity range, divided into U / k, covers every
-    data point: [max(data) / max(model), min(data) / min(model)] (empty when the first is
-    larger)."""
-    data_u, model_u = np.asarray(data_u, float), np.asarray(model_u, float)
-    return float(data_u.max() / model_u.max()), float(data_u.min() / model_u.min())
+    best = 0.5 * (a + b) if np.isfinite(cost(0.5 * (a + b))) else grid[i]
+    step = (grid[1] - grid[0]) if len(grid) > 1 else 0.0
+    at_edge = bool(min(best - covered[0], covered[-1] - best) < 2 * step) or len(grid) == 1
+    return (
+        float(np.exp(best)),
+        cost(best),
+        (float(np.exp(covered[0])), float(np.exp(covered[-1]))),
+        at_edge,
+    )

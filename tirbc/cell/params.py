@@ -16,6 +16,7 @@ import enum
 import math
 from dataclasses import dataclass, replace
 
+from tirbc.cell import red_cell_fit
 from tirbc.cell.geometry import EvansFung, particle_spacing
 from tirbc.cell.laws import RingLaw, check_law
 from tirbc.units import PLASMA_NU_M2_S, PLASMA_RHO_KG_M3, PaperUnits, SimilarityScaling
@@ -53,21 +54,22 @@ scale. It is an estimate to start from; a scene fits the scale to one observable
 deformation index at one flow rate) and reports the fitted value.
 """
 
-MEMBRANE_AREA_MODULUS_N_M = 300e-6
-"""Area expansion modulus of the membrane, the low end of the 300-500 µN/m the seed quotes (Rawicz
-et al. 2000; Evans 1983) [N/m]."""
+SEED_PRINTED_AREA_MODULUS_N_M = 300e-6
+"""300 µN/m, the area expansion modulus the seed prints (after Rawicz et al. 2000 and Evans 1983).
+The measured membrane area modulus is about 0.3-0.5 N/m (Evans, Waugh & Melnik 1976), a thousand
+times more: the seed's "µN/m" is a misprint, so this number is not a reading of any modulus of
+the membrane [N/m]."""
 
-AREA_MODULUS_FORCE_SCALE = PaperUnits(
-    newton_per_paper_force=MEMBRANE_AREA_MODULUS_N_M
+SEED_FORCE_SCALE = PaperUnits(
+    newton_per_paper_force=SEED_PRINTED_AREA_MODULUS_N_M
     * particle_spacing(EvansFung(), 20)
     / SEED_KS_MEMBRANE_PAPER
 )
-"""About 1.83e-16 N per paper force unit: the seed's calibrated membrane Ks = 1.58e6 read as
-K_A d_p with K_A = 300 µN/m. The scenes' default: 50 times stiffer than
-:data:`SHEAR_MODULUS_FORCE_SCALE`, under which the force that drives a cell at the seed's 1 mm/s
-crushes every cell of its impact study flat (docs/scenes.md gives the reasons for the choice); a
-calibration fits the scale to one observable.
-"""
+"""About 1.83e-16 N per paper force unit: the seed's calibrated membrane Ks = 1.58e6 set equal to
+K d_p with the seed's printed K = 300 µN/m, i.e. 50 times :data:`SHEAR_MODULUS_FORCE_SCALE`. The
+one scale of the seed's own models (``seed``, ``network``) in every scene: under it the force
+that drives a cell at the seed's 1 mm/s does not crush the cells of its impact study flat
+(docs/scenes.md gives the reasons for the choice)."""
 
 
 RBC_BENDING_MODULUS_J = 1.8e-19
@@ -94,14 +96,26 @@ the data ask for a softer cell than the model can carry (docs/scenes.md)."""
 
 @dataclass(frozen=True)
 class ModelDefaults:
-    """What a named cell model sets when a scene does not: force scale, bending, area penalty."""
+    """What a named cell model sets when a scene does not: force scale, bending, area penalty,
+    ring law; for a model in physical units (``physical``), the membrane's modulus and viscosity
+    instead of paper-unit Ks and Av and a force scale."""
 
     name: str
-    force_scale: PaperUnits
+    force_scale: PaperUnits | None
     bending_modulus_j: float
     area_modulus_pa: float
     cytosol: bool
     description: str
+    membrane_modulus_n_m: float | None = None
+    membrane_viscosity_n_s_m: float | None = None
+    ring_law: RingLaw = RingLaw.LINEAR
+    max_strain: float = math.inf
+
+    @property
+    def physical(self) -> bool:
+        """True: the ring's constants are the membrane's modulus [N/m] and surface viscosity
+        [N s/m], per unit depth (Ks = modulus d_p, Av = viscosity d_p), not paper units."""
+        return self.membrane_modulus_n_m is not None
 
 
 MODELS = {
@@ -115,22 +129,36 @@ MODELS = {
         "an enclosed-area penalty for the incompressible interior (no cytosol particles), at the "
         "force scale calibrated on capillary data",
     ),
+    "red-cell": ModelDefaults(
+        "red-cell",
+        None,
+        red_cell_fit.FIT["bending_modulus_j"],
+        red_cell_fit.FIT["area_modulus_pa"],
+        False,
+        "a red cell in physical units: the 20-particle membrane ring with a strain-hardening "
+        "(FENE) tension law, membrane bending and the enclosed-area penalty (no cytosol "
+        "particles), its modulus and viscosity fitted on capillary data",
+        membrane_modulus_n_m=red_cell_fit.FIT["membrane_modulus_n_m"],
+        membrane_viscosity_n_s_m=red_cell_fit.FIT["membrane_viscosity_n_s_m"],
+        ring_law=RingLaw(red_cell_fit.FIT["ring_law"]),
+        max_strain=red_cell_fit.FIT["max_strain"],
+    ),
     "network": ModelDefaults(
         "network",
-        AREA_MODULUS_FORCE_SCALE,
+        SEED_FORCE_SCALE,
         RBC_BENDING_MODULUS_J,
         MEMBRANE_AREA_PENALTY_PA,
         True,
-        "the seed's pure 20 + 3 network at the area-modulus reading of its Ks, with membrane "
+        "the seed's pure 20 + 3 network at the seed's force scale, with membrane "
         "bending and the enclosed-area penalty added",
     ),
     "seed": ModelDefaults(
         "seed",
-        AREA_MODULUS_FORCE_SCALE,
+        SEED_FORCE_SCALE,
         0.0,
         0.0,
         True,
-        "the seed's pure 20 + 3 Kelvin-Voigt network at the area-modulus reading of its Ks",
+        "the seed's pure 20 + 3 Kelvin-Voigt network at the seed's force scale",
     ),
 }
 """The cell models a scene can run (``--model``)."""

@@ -12,7 +12,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from tirbc.cell.geometry import EvansFung
+from tirbc.cell.forces import PressureGradient
+from tirbc.cell.geometry import EvansFung, particle_spacing
+from tirbc.cell.laws import RingLaw
 from tirbc.cell.network import cell_network
 from tirbc.cell.params import (
     MODELS,
@@ -145,19 +147,34 @@ def available_memory_bytes() -> int | None:
 
 
 def cell_params(values: dict, flow: FlowScaling) -> CellParams:
-    """The cell in paper units from the scene's values, scaled with the lattice (viscosity, Ks,
-    Av divided by the similarity factor; the paper numbers stay visible)."""
+    """The cell from the scene's values, scaled with the lattice (viscosity, Ks, Av and the
+    moduli divided by the similarity factor). Paper models keep their paper-unit numbers visible
+    and carry the force scale; a physical model (``red-cell``) gives Ks = modulus d_p and
+    Av = viscosity d_p in newtons (a force scale of 1 N per unit)."""
     model = cell_model(values)
+    if model["physical"]:
+        depth = particle_spacing(EvansFung(), CellParams().n_membrane)
+        links = {
+            "ks_membrane_paper": model["membrane_modulus_n_m"] * depth,
+            "av_membrane_paper": model["membrane_viscosity_n_s_m"] * depth,
+            "paper_units": PaperUnits(1.0),
+        }
+    else:
+        links = {
+            "ks_membrane_paper": values["ks_membrane"],
+            "av_membrane_paper": values["av_membrane"],
+            "paper_units": PaperUnits(model["force_scale_n_per_paper"]),
+        }
     try:
         params = CellParams(
-            ks_membrane_paper=values["ks_membrane"],
-            av_membrane_paper=values["av_membrane"],
+            **links,
             ks_cytosol_paper=values["ks_cytosol"],
             av_cytosol_paper=values["av_cytosol"],
-            paper_units=PaperUnits(model["force_scale_n_per_paper"]),
             bending_modulus_j=model["bending_modulus_j"],
             area_modulus_pa=model["area_modulus_pa"],
             cytosol=model["cytosol"],
+            ring_law=RingLaw(model["ring_law"]),
+            max_strain=model["fene_max_strain"] or math.inf,
         )
     except ValueError as err:
         raise SceneInputError(f"--model={values['model']}: {err}") from None
@@ -195,6 +212,23 @@ def poiseuille_body_force(nu_lu: float, mean_lu: float, ny: int) -> float:
     return 12.0 * nu_lu * mean_lu / ny**2
 
 
+def pressure_push(values: dict, sim, body_force_lu: float):
+    """The push of the drive's pressure gradient on the fluid the cells enclose
+    (:class:`~tirbc.cell.forces.PressureGradient`, along +x), added to ``sim`` when
+    --pressure-push is on (else None): G = ρ g, g the lattice's body force in SI."""
+    if not values["pressure_push"]:
+        return None
+    units = sim.units
+    term = PressureGradient(sim.cells, pressure_gradient_pa_m(units, body_force_lu), sim.depth_m)
+    sim.add_force(term)
+    return term
+
+
+def pressure_gradient_pa_m(units, body_force_lu: float) -> float:
+    """G = ρ g [Pa/m] of a body force ``body_force_lu`` (lattice units) on the fluid."""
+    return units.rho_kg_m3 * units.acceleration_to_si(body_force_lu)
+
+
 def walled_view(values: dict, nx: int, ny: int, dx_m: float, title: str):
     """The frames' Scene2D of a walled_channel; the colour scale tops at --color-max, or at each
     frame's own range without it."""
@@ -212,29 +246,82 @@ def walled_view(values: dict, nx: int, ny: int, dx_m: float, title: str):
 
 PAPER_CONSTANTS = ("ks_membrane", "av_membrane", "ks_cytosol", "av_cytosol")
 
+DEFAULT_FENE_MAX_STRAIN = 1.0
+"""--fene-max-strain when --ring-law=fene is chosen for a model whose own law is not FENE."""
+
 
 def cell_model(values: dict) -> dict:
     """The cell model's effective constants: ``--model``'s defaults (:data:`MODELS`) under any of
-    --force-scale, --bending-modulus, --area-modulus, --cytosol given (physical values, before the
-    similarity scaling)."""
+    --force-scale, --membrane-modulus, --membrane-viscosity, --bending-modulus, --area-modulus,
+    --cytosol, --ring-law, --fene-max-strain given (physical values, before the similarity
+    scaling). SceneInputError for a flag the model does not take."""
     defaults = MODELS[values["model"]]
+    physical = defaults.physical
+    flag = f"--model={defaults.name}"
+    for name in ("membrane_modulus", "membrane_viscosity"):
+        if values.get(name) is not None and not physical:
+            raise SceneInputError(
+                f"--{name.replace('_', '-')}={values[name]:g}: {flag} takes its ring's constants "
+                "in paper units (--ks-membrane, --av-membrane); --model red-cell takes this one"
+            )
+    if physical and values.get("force_scale") is not None:
+        raise SceneInputError(
+            f"--force-scale={values['force_scale']:g}: {flag} gives its constants in physical "
+            "units (--membrane-modulus, --membrane-viscosity), not in paper units"
+        )
+    if physical and values.get("cytosol"):
+        raise SceneInputError(
+            f"--cytosol=true: {flag} is the membrane ring around an incompressible interior "
+            "(the area penalty), without the seed's cytosol links"
+        )
 
     def pick(name, default):
-        return default if values[name] is None else float(values[name])
+        return default if values.get(name) is None else float(values[name])
 
+    law = values.get("ring_law") or defaults.ring_law.value
+    fene = law == RingLaw.FENE.value
+    own_max = defaults.max_strain if defaults.ring_law is RingLaw.FENE else DEFAULT_FENE_MAX_STRAIN
+    out = {"model": defaults.name, "physical": physical}
+    if physical:
+        out["membrane_modulus_n_m"] = pick("membrane_modulus", defaults.membrane_modulus_n_m)
+        out["membrane_viscosity_n_s_m"] = pick(
+            "membrane_viscosity", defaults.membrane_viscosity_n_s_m
+        )
+    else:
+        out["force_scale_n_per_paper"] = pick(
+            "force_scale", defaults.force_scale.newton_per_paper_force
+        )
     return {
-        "model": defaults.name,
-        "force_scale_n_per_paper": pick("force_scale", defaults.force_scale.newton_per_paper_force),
+        **out,
         "bending_modulus_j": pick("bending_modulus", defaults.bending_modulus_j),
         "area_modulus_pa": pick("area_modulus", defaults.area_modulus_pa),
-        "cytosol": defaults.cytosol if values["cytosol"] is None else bool(values["cytosol"]),
+        "cytosol": defaults.cytosol if values.get("cytosol") is None else bool(values["cytosol"]),
+        "ring_law": law,
+        "fene_max_strain": pick("fene_max_strain", own_max) if fene else None,
     }
 
 
+def link_flags(values: dict) -> str:
+    """The flags that set the links' constants, with their values (for messages)."""
+    model = cell_model(values)
+    if model["physical"]:
+        text = (
+            f"--membrane-modulus={model['membrane_modulus_n_m']:g}, --membrane-viscosity="
+            f"{model['membrane_viscosity_n_s_m']:g}"
+        )
+    else:
+        text = ", ".join(f"--{n.replace('_', '-')}={values[n]:g}" for n in PAPER_CONSTANTS)
+    if model["ring_law"] == RingLaw.FENE.value:
+        text += f", --ring-law=fene, --fene-max-strain={model['fene_max_strain']:g}"
+    return text
+
+
 def cell_summary(values: dict) -> dict:
-    """The cell's model and constants (Ks, Av in paper units, comparable with the seed), for
-    summary.json."""
-    return {**{f"{name}_paper": values[name] for name in PAPER_CONSTANTS}, **cell_model(values)}
+    """The cell's model and constants, for summary.json: Ks, Av in paper units (comparable with
+    the seed) for the paper models, the membrane's modulus and viscosity for a physical one."""
+    model = cell_model(values)
+    paper = {} if model["physical"] else {f"{n}_paper": values[n] for n in PAPER_CONSTANTS}
+    return {**paper, **model}
 
 
 def coupling_config(values: dict) -> CouplingConfig:
@@ -382,8 +469,7 @@ class Scene:
                     f"{model['bending_modulus_j']:g} (--model={model['model']}): the shape terms are"
                 )
             else:
-                links = ", ".join(f"--{n.replace('_', '-')}={values[n]:g}" for n in PAPER_CONSTANTS)
-                culprit = f"{links}: the links are"
+                culprit = f"{link_flags(values)}: the links are"
             raise SceneInputError(
                 f"{culprit} too stiff for the cell's time step "
                 f"({dynamics.dt_s:.3g} s; the {dynamics.integrator.value} integrator is stable "

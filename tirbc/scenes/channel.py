@@ -56,12 +56,14 @@ from tirbc.scenes.base import (
     flow_scaling,
     lattice_summary,
     poiseuille_body_force,
+    pressure_gradient_pa_m,
+    pressure_push,
     range_over,
     shorter_than_a_step,
     walled_channel,
     walled_view,
 )
-from tirbc.scenes.params import COMMON, SceneInputError, positive, with_defaults
+from tirbc.scenes.params import COMMON, PRESSURE_PUSH, SceneInputError, positive, with_defaults
 from tirbc.units import CAPILLARY_NUMBER_DEFINITION, capillary_number, nu_from_tau
 
 UM = 1e-6
@@ -86,9 +88,11 @@ class Channel(Scene):
         "cell_velocity_um_s": "µm/s (mean over the last settle window)",
         "mean_flow_velocity_um_s": "µm/s (mean velocity of the flow without the cell)",
         "area_ratio": "- (A/A0 at the end)",
+        "max_strain": "- (largest |strain| of a link at the end)",
     }
     """Summary keys printed on the last line."""
-    PARAMS = with_defaults(COMMON, resolution=20.0) + (
+    PARAMS = with_defaults(COMMON, resolution=20.0, model="red-cell") + (
+        PRESSURE_PUSH,
         positive("velocity_um_s", 100.0, "µm/s", "mean flow velocity of the cell-free channel"),
         positive("width_um", 9.3, "µm", "channel width (wall to wall)"),
         positive("length", 4.0, "cell diameters", "channel length (periodic)", high=50.0),
@@ -162,6 +166,7 @@ class Channel(Scene):
             cell_dynamics(v, units.dt_s),
         )
         self.sim = build_simulation(v, fluid, cells, units, coupling_config(v))
+        self.pressure = pressure_push(v, self.sim, g)
         self.rest_area = cells.observe(0).area_m2
         self.speed = speed
         self.max_steps = plan.max_steps
@@ -182,8 +187,7 @@ class Channel(Scene):
                 params.viscosity_pa_s, speed, params.ks_membrane_n, params.particle_diameter_m
             ),
             "capillary_number_definition": CAPILLARY_NUMBER_DEFINITION,
-            "force_scale_n_per_paper": params.paper_units.newton_per_paper_force
-            * flow.similarity.factor,
+            "ring_link_stiffness_n": params.ks_membrane_n * flow.similarity.factor,
         }
 
     def set_drive_scale(self, scale: float) -> None:
@@ -192,6 +196,8 @@ class Channel(Scene):
         scale = checked_drive_scale(scale)
         self.drive_scale = scale
         self.sim.fluid.set_body_force(self.body_force_lu * scale, 0.0)
+        if self.pressure is not None:
+            self.pressure.set(pressure_gradient_pa_m(self.sim.units, self.body_force_lu * scale))
 
     def sample(self) -> dict:
         sim = self.sim
@@ -251,6 +257,7 @@ class Channel(Scene):
             "cell_velocity_um_s": float(np.mean(log.column("velocity_x_um_s")[window])),
             "mean_flow_velocity_um_s": self.values["velocity_um_s"],
             "area_ratio": last["area_ratio"],
+            "max_strain": last["max_strain"],
             **cell_summary(self.values),
         }
 

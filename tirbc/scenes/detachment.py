@@ -65,11 +65,20 @@ from tirbc.scenes.base import (
     flow_scaling,
     lattice_summary,
     poiseuille_body_force,
+    pressure_gradient_pa_m,
+    pressure_push,
     refuse_drag_next_to_wall,
     walled_channel,
     walled_view,
 )
-from tirbc.scenes.params import COMMON, Param, SceneInputError, positive, with_defaults
+from tirbc.scenes.params import (
+    COMMON,
+    PRESSURE_PUSH,
+    Param,
+    SceneInputError,
+    positive,
+    with_defaults,
+)
 from tirbc.simulation import relaxation_drag
 from tirbc.units import nu_from_tau
 
@@ -105,6 +114,7 @@ class Detachment(Scene):
     }
     """Summary keys printed on the last line."""
     PARAMS = with_defaults(COMMON, resolution=20.0, model="network") + (
+        PRESSURE_PUSH,
         Param("contact_shape", "adhered", "-", "rest shape on the wall: adhered (lower side flat along a contact patch, a bond on each patch particle) or biconcave (bonds under the two rims)", choices=("adhered", "biconcave")),
         positive("gap_nm", 10.0, "nm", "L0: gap between the contact and the wall, the bonds' rest length"),
         positive("break_nm", 20.0, "nm", "L_gr: a bond longer than this breaks"),
@@ -241,6 +251,7 @@ class Detachment(Scene):
         contact = Contact(range_m=0.5 * gap, stiffness_n_m=limit)
         self.wall = WallForces(cells, wall_y, contact, bonds)
         self.sim.add_force(self.wall)
+        self.pressure = pressure_push(v, self.sim, 0.0)  # ramped with the body force
         self.units, self.flow, self.params = units, flow, params
         self.rest_area = cells.observe(0).area_m2
         self.COLUMNS = type(self).COLUMNS + tuple(f"bond{k}_force_pn" for k in range(len(bonds)))
@@ -286,7 +297,10 @@ class Detachment(Scene):
 
     def _drive(self) -> None:
         mean_lu = self.units.velocity_to_lattice(self.mean_velocity()) * self.drive_scale
-        self.sim.fluid.set_body_force(poiseuille_body_force(self.nu_lu, mean_lu, self.ny), 0.0)
+        g = poiseuille_body_force(self.nu_lu, mean_lu, self.ny)
+        self.sim.fluid.set_body_force(g, 0.0)
+        if self.pressure is not None:
+            self.pressure.set(pressure_gradient_pa_m(self.units, g))
 
     def set_drive_scale(self, scale: float) -> None:
         """The detachment's drive is the body force of its ramped mean velocity; the scale

@@ -20,8 +20,8 @@ viscous-dominated; its effect on E is a measured number in the accuracy study, n
 The seed's Fig. 6 cell (Ks = 2.5e5, Av = 10 for all links, paper units) is the default; Figs. 7 and
 8 sweep Av at Ks = 5e5 and Ks at Av = 100 (``scripts/scene_trends.py``).
 
-Cell model: ``network`` by default, the seed's 20 + 3 network at the area-modulus reading of its
-Ks (``AREA_MODULUS_FORCE_SCALE``) with the membrane's bending and enclosed-area penalty turned on.
+Cell model: ``network`` by default, the seed's 20 + 3 network at the seed's force scale
+(``SEED_FORCE_SCALE``) with the membrane's bending and enclosed-area penalty turned on.
 Why not the channel's calibrated ``membrane`` model: the impact drives each particle with its share
 of the drag at 1 mm/s (about 1e-11 N), and the calibrated ring's links (7e-13 N per unit strain at
 Ks = 2.5e5) cannot carry the mismatch between that drive and the fluid's force as the cell nears
@@ -240,8 +240,7 @@ class Impact(Scene):
                 params.viscosity_pa_s, speed, params.ks_membrane_n, params.particle_diameter_m
             ),
             "capillary_number_definition": CAPILLARY_NUMBER_DEFINITION,
-            "force_scale_n_per_paper": params.paper_units.newton_per_paper_force
-            * flow.similarity.factor,
+            "ring_link_stiffness_n": params.ks_membrane_n * flow.similarity.factor,
             "wall_y_m": wall_y,
         }
 

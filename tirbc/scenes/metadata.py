@@ -38,6 +38,11 @@ CELL_UNITS = {
     "bending_modulus_j": "J",
     "area_modulus_pa": "Pa",
     "cytosol": "- (true: the 3 cytosol particles and their links)",
+    "physical": "- (true: the constants are physical, not paper units)",
+    "membrane_modulus_n_m": "N/m (ring tension per unit strain per unit depth, Ks / d_p)",
+    "membrane_viscosity_n_s_m": "N s/m (membrane surface viscosity, Av / d_p)",
+    "ring_law": "- (tension law of the ring links: linear, evans or fene)",
+    "fene_max_strain": "- (largest strain of a fene ring link; null for other laws)",
 }
 """Units of the cell's constants (``base.cell_summary``), in every scene's summary."""
 

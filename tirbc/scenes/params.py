@@ -153,21 +153,28 @@ COMMON = (
     positive("resolution", 12.0, "nodes per cell diameter", "lattice resolution: nodes across the 7.82 µm cell", high=200.0),
     Param("tau", 1.0, "-", "BGK relaxation time", low=0.5, low_open=True, high=5.0),
     positive("reynolds", 0.2, "-", "model Reynolds number U D / nu of the similarity-scaled lattice (D: cell diameter)", high=10.0),
-    positive("ks_membrane", 1.58e6, "paper units", "membrane link stiffness Ks (the seed's 'N')"),
+    positive("ks_membrane", 1.58e6, "paper units", "membrane link stiffness Ks (the seed's 'N'; paper models only, see --membrane-modulus)"),
     Param("av_membrane", 52.6, "paper units", "membrane link damping Av (the seed's 'N s')", low=0.0),
     positive("ks_cytosol", 2.38e5, "paper units", "cytosol link stiffness Ks"),
     Param("av_cytosol", 11.3, "paper units", "cytosol link damping Av", low=0.0),
-    Param("model", "membrane", "-", "cell model: membrane (the seed's ring with bending and an area penalty, no cytosol, calibrated scale), network (the seed's 20 + 3 network at its area-modulus scale with bending and the area penalty) or seed (the paper's pure network)", choices=("membrane", "network", "seed")),
-    positive("force_scale", None, "N per paper unit", "newtons per paper force unit (default: the model's; membrane 2.88e-18, fitted on capillary data; network and seed 1.83e-16, the area-modulus reading of the seed's Ks)", kind=float),
-    Param("bending_modulus", None, "J", "membrane bending modulus (default: the model's; membrane and network 1.8e-19, seed 0)", low=0.0, kind=float),
-    Param("area_modulus", None, "Pa", "modulus of the enclosed-area penalty (default: the model's; membrane and network 1000, seed 0)", low=0.0, kind=float),
-    Param("cytosol", None, "-", "the seed's 3 cytosol particles and their links (default: the model's; membrane no, network and seed yes)", kind=bool),
+    Param("model", "membrane", "-", "cell model: red-cell (a red cell in physical units: the membrane ring with a strain-hardening law, bending and an area penalty, fitted on capillary data), membrane (the seed's linear ring with bending and an area penalty, at its former fitted scale), network (the seed's 20 + 3 network at the seed's force scale with bending and the area penalty) or seed (the paper's pure network)", choices=("red-cell", "membrane", "network", "seed")),
+    positive("force_scale", None, "N per paper unit", "newtons per paper force unit of --ks-* and --av-* (default: the model's; membrane 2.88e-18; network and seed 1.83e-16, the seed's scale; not with --model red-cell, whose constants are physical)", kind=float),
+    positive("membrane_modulus", None, "N/m", "red-cell: the membrane ring's tension per unit strain per unit depth, Ks / d_p (default: the fitted value, docs/cell_model.md)", kind=float),
+    Param("membrane_viscosity", None, "N s/m", "red-cell: the membrane's surface viscosity, Av / d_p (default: the fitted value)", low=0.0, kind=float),
+    Param("bending_modulus", None, "J", "membrane bending modulus (default: the model's; red-cell, membrane and network 1.8e-19, seed 0)", low=0.0, kind=float),
+    Param("area_modulus", None, "Pa", "modulus of the enclosed-area penalty (default: the model's; red-cell, membrane and network 1000, seed 0)", low=0.0, kind=float),
+    Param("cytosol", None, "-", "the seed's 3 cytosol particles and their links (default: the model's; red-cell and membrane no, network and seed yes; not with --model red-cell)", kind=bool),
+    Param("ring_law", None, "-", "tension law of the membrane ring links (default: the model's; red-cell fene, the others linear): linear (seed eq. 15), evans (seed eq. 8) or fene (stiffens towards --max-strain)", choices=("linear", "evans", "fene"), kind=str),
+    positive("fene_max_strain", None, "-", "largest strain of a fene ring link (default: the model's; 1.0 for a model whose law is not fene)", high=2.0, kind=float),
     Param("coupling", "momentum_exchange", "-", "fluid force on the cell", choices=("momentum_exchange", "drag")),
     Param("refill", "extrapolation", "-", "how nodes the membrane uncovers are filled", choices=("extrapolation", "equilibrium")),
     Param("integrator", "overdamped", "-", "time integration of the cell's particles", choices=("overdamped", "inertial")),
     Param("cell_substeps", None, "-", "cell steps per lattice step (the cell's dt is the lattice's over this; default: the fewest the cell's stability limit allows)", low=1, high=64, kind=int),
 )  # fmt: skip
 """Parameters every scene takes."""
+
+PRESSURE_PUSH = Param("pressure_push", True, "-", "push the cells with the drive's pressure gradient on the fluid they enclose (G A d per cell; false: the body force on the lattice's fluid only, as the seed)")  # fmt: skip
+"""The scenes driven by a pressure gradient take this."""
 
 COMMON_NAMES = frozenset(p.name for p in COMMON)
 

@@ -5,8 +5,9 @@ apparent viscosity relative to plasma (the Fåhræus–Lindqvist effect).
 Physics. ``--cells`` cells between two walls ``--width-um`` apart, in a channel periodic along x
 whose length makes the cells' area fraction the tube haematocrit H_T = Σ A_c / (L W)
 (``--haematocrit``). A uniform pressure gradient G drives the flow: a body force on the lattice's
-fluid nodes and, on each cell, the push G A_c of the gradient on the fluid it encloses, spread over
-its membrane particles (:class:`~tirbc.cell.forces.Drive`). G is the gradient that would move plasma
+fluid nodes and, on each cell, the push G A_c d of the gradient on the fluid it encloses, as the
+linear pressure on its ring (:class:`~tirbc.cell.forces.PressureGradient`; ``--pressure-push
+false`` leaves it out). G is the gradient that would move plasma
 alone at the mean velocity U_0 (``--velocity-um-s``). The cells start at their rest shape, at rest
 in plasma's Poiseuille profile: lying along the flow in staggered rows, or where those do not fit,
 standing across it in columns (:func:`place_cells`), tilted at random (``--seed``).
@@ -52,7 +53,6 @@ import math
 import numpy as np
 
 from tirbc.cell.contact import MIN_GAP_NODES, CellContact, stiffness_limit
-from tirbc.cell.forces import Drive
 from tirbc.cell.geometry import polygon_area
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement, cell_network
@@ -69,11 +69,20 @@ from tirbc.scenes.base import (
     flow_scaling,
     lattice_summary,
     poiseuille_body_force,
+    pressure_gradient_pa_m,
+    pressure_push,
     shorter_than_a_step,
     walled_channel,
     walled_view,
 )
-from tirbc.scenes.params import COMMON, Param, SceneInputError, positive, with_defaults
+from tirbc.scenes.params import (
+    COMMON,
+    PRESSURE_PUSH,
+    Param,
+    SceneInputError,
+    positive,
+    with_defaults,
+)
 from tirbc.units import nu_from_tau
 
 UM = 1e-6
@@ -226,7 +235,8 @@ class Suspension(Scene):
         "start_layout": "- (rows or columns)",
         "width_um": "µm",
     }
-    PARAMS = with_defaults(COMMON, resolution=12.0, reynolds=0.5) + (
+    PARAMS = with_defaults(COMMON, resolution=12.0, reynolds=0.5, model="red-cell") + (
+        PRESSURE_PUSH,
         positive("haematocrit", 0.2, "-", "tube haematocrit: the cells' area over the channel's", high=0.45),
         Param("cells", 8, "-", "number of cells", low=2, high=64),
         positive("width_um", 20.0, "µm", "channel width (wall to wall)"),
@@ -326,15 +336,9 @@ class Suspension(Scene):
         )
         self.walls = ChannelWalls(cells, wall_bottom, wall_top, Contact(reach, k))
         self.areas_m2 = np.array([cells.observe(c).area_m2 for c in range(cells.n_cells)])
-        gradient_n_m3 = units.rho_kg_m3 * units.acceleration_to_si(g)
-        per_particle = np.zeros((cells.n_particles, 2))
-        for c, s in enumerate(cells.slices):
-            count = s.membrane.stop - s.membrane.start
-            per_particle[s.membrane, 0] = gradient_n_m3 * self.areas_m2[c] * sim.depth_m / count
-        self.cell_push_n = per_particle
-        self.drive = Drive(cells, per_particle)
-        for term in (self.contact, self.walls, self.drive):
+        for term in (self.contact, self.walls):
             sim.add_force(term)
+        self.pressure = pressure_push(v, sim, g)
         self.rest_area = self.areas_m2.copy()
         self.units, self.nx, self.ny = units, nx, ny
         self.max_steps = plan.max_steps
@@ -384,7 +388,8 @@ class Suspension(Scene):
         scale = checked_drive_scale(scale)
         self.drive_scale = scale
         self.sim.fluid.set_body_force(self.body_force_lu * scale, 0.0)
-        self.drive.set(self.cell_push_n * scale)
+        if self.pressure is not None:
+            self.pressure.set(pressure_gradient_pa_m(self.units, self.body_force_lu * scale))
 
     # ------------------------------------------------------------------ observables
     def sample(self) -> dict:
