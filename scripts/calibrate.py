@@ -91,6 +91,13 @@ def main(argv=None) -> int:
                         help="--length-curve: comma-separated multipliers of the ring's constants "
                              "to sweep (bending and the area penalty held; default "
                              "0.5,0.7,1,1.4,2)")  # fmt: skip
+    parser.add_argument("--bound-velocity-um-s", type=float, default=3000.0,
+                        help="--length-curve: mean flow velocity at which every fitted cell must "
+                             "settle without a ring link beyond --bound-strain (default 3000; 0: "
+                             "no bound)")  # fmt: skip
+    parser.add_argument("--bound-strain", type=float, default=0.5,
+                        help="--length-curve: largest ring-link strain allowed at "
+                             "--bound-velocity-um-s (default 0.5)")  # fmt: skip
     parser.add_argument("--ship", action="store_true",
                         help="--length-curve with the red cell: write the fit as its shipped "
                              "constants (tirbc/cell/red_cell_fit.py)")  # fmt: skip
@@ -206,10 +213,45 @@ def model_curves(a, base, model, multipliers, model_u, out, x_key, y_key):
     return curves, statuses, rows
 
 
+def strain_bound(a, base, model, multipliers, out) -> dict:
+    """One channel run per multiplier at ``--bound-velocity-um-s``: ``allowed`` (bool per
+    multiplier) is true where that run and the runs of every stiffer multiplier settled with
+    their largest ring-link strain at most ``--bound-strain`` (a softer ring strains more), so
+    the fit keeps only cells that carry that flow without tearing."""
+    if not a.bound_velocity_um_s:
+        return {"allowed": np.ones(len(multipliers), bool), "multipliers": multipliers.tolist(),
+                "velocity_um_s": None, "strain": None, "rows": []}  # fmt: skip
+    curves, statuses, rows = model_curves(
+        a, base, model, multipliers, np.array([a.bound_velocity_um_s]), out,
+        "cell_velocity_um_s", "length_um",
+    )  # fmt: skip
+    ok = np.array(
+        [st == ["settled"] and row["max_strain"][0] <= a.bound_strain
+         for st, row in zip(statuses, rows, strict=True)]
+    )  # fmt: skip
+    allowed = np.flip(np.logical_and.accumulate(np.flip(ok)))
+    return {
+        "allowed": allowed,
+        "multipliers": multipliers.tolist(),
+        "velocity_um_s": a.bound_velocity_um_s,
+        "strain": a.bound_strain,
+        "rows": [
+            {
+                "multiplier": r["multiplier"],
+                "status": r["status"][0],
+                "max_strain": r["max_strain"][0],
+            }
+            for r in rows
+        ],  # fmt: skip
+    }
+
+
 def fit_length(a, data_v, data_l, check, out) -> int:
     """Fit the multiplier of the ring's elastic constants (κ and the area penalty held) to cell
     length against cell velocity, over the data at or above ``--min-velocity-um-s``; every such
-    point must lie within the model's range at the fitted multiplier."""
+    point must lie within the model's range at the fitted multiplier, and the fit is kept to
+    the multipliers whose cell carries ``--bound-velocity-um-s`` within ``--bound-strain``
+    (:func:`strain_bound`)."""
     if a.model_velocities:
         model_u = np.array(sorted(float(v) for v in a.model_velocities.split(",")))
     else:
@@ -230,14 +272,24 @@ def fit_length(a, data_v, data_l, check, out) -> int:
               "points at or above it", file=sys.stderr)  # fmt: skip
         return 2
 
+    bound = strain_bound(a, base, model, multipliers, out)
+    allowed = bound["allowed"]
+    if not allowed.any():
+        print(f"calibrate: error: at no multiplier in {multipliers.tolist()} does the cell settle "
+              f"at {a.bound_velocity_um_s} µm/s with its ring-link strain <= {a.bound_strain} "
+              f"({bound['rows']}); run stiffer --multipliers", file=sys.stderr)  # fmt: skip
+        return 1
     try:
         k, rms, (lo, hi), at_edge = fit_between_sweeps(
-            data_v[fitted], data_l[fitted], multipliers, curves
-        )
+            data_v[fitted], data_l[fitted], multipliers[allowed],
+            [c for c, ok in zip(curves, allowed, strict=True) if ok],
+        )  # fmt: skip
     except ValueError as err:
         print(f"calibrate: error: {err} (statuses {statuses}); widen --model-velocities or "
               "--multipliers", file=sys.stderr)  # fmt: skip
         return 1
+    curves = [c for c, ok in zip(curves, allowed, strict=True) if ok]
+    multipliers = multipliers[allowed]
     pred = curve_between(k, multipliers, curves, data_v)
     result = {
         "observable": "length_um against cell_velocity_um_s",
@@ -252,7 +304,9 @@ def fit_length(a, data_v, data_l, check, out) -> int:
         "ring_law": model["ring_law"],
         "fene_max_strain": model["fene_max_strain"],
         "multiplier": k,
-        "multipliers_run": multipliers.tolist(),
+        "multipliers_run": bound["multipliers"],
+        "strain_bound": {key: bound[key] for key in ("velocity_um_s", "strain", "rows")},
+        "multipliers_within_strain_bound": multipliers.tolist(),
         "covered_multipliers": [lo, hi],
         "at_edge_of_covered_range": at_edge,
         "rms_length_um": rms,
@@ -297,10 +351,22 @@ def ship(result: dict, model: dict, k: float, a) -> None:
         "rms_length_um": result["rms_length_um"],
         "check_rms_length_um": result.get("check_rms_length_um"),
     }
-    body = ",\n".join(f"    {key!r}: {value!r}" for key, value in fit.items())
-    text = FIT_MODULE.format(body=body).replace("'", '"')
+    body = ",\n".join(
+        f"    {json.dumps(key)}: {shipped_literal(value)}" for key, value in fit.items()
+    )
+    text = FIT_MODULE.format(body=body)
     atomic_write_text(FIT_PATH, text)
     print(f"calibrate: wrote the red cell's constants to {FIT_PATH}", file=sys.stderr)
+
+
+def shipped_literal(value) -> str:
+    """A Python literal of ``value``: floats to 6 significant digits (the fit's grid is far
+    coarser), strings in double quotes, None as None."""
+    if isinstance(value, float):
+        return repr(float(f"{value:.6g}"))
+    if value is None:
+        return "None"
+    return json.dumps(value)
 
 
 FIT_PATH = Path(__file__).resolve().parents[1] / "tirbc" / "cell" / "red_cell_fit.py"

@@ -55,12 +55,13 @@ def test_the_red_cell_ships_the_constants_the_calibration_wrote():
     assert model.bending_modulus_j == fit["bending_modulus_j"]
     assert model.area_modulus_pa == fit["area_modulus_pa"]
     assert model.ring_law is RingLaw(fit["ring_law"]) and model.max_strain == fit["max_strain"]
-    # the fit's constants are its multiplier times the constants its sweeps started from
+    # the fit's constants are its multiplier times the constants its sweeps started from (each
+    # written to 6 significant digits)
     assert fit["membrane_modulus_n_m"] == pytest.approx(
-        fit["multiplier"] * fit["base_membrane_modulus_n_m"], rel=1e-12
+        fit["multiplier"] * fit["base_membrane_modulus_n_m"], rel=1e-5
     )
     assert fit["membrane_viscosity_n_s_m"] == pytest.approx(
-        fit["multiplier"] * fit["base_membrane_viscosity_n_s_m"], rel=1e-12
+        fit["multiplier"] * fit["base_membrane_viscosity_n_s_m"], rel=1e-5
     )
 
 

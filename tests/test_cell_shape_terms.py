@@ -12,10 +12,12 @@ import numpy as np
 import pytest
 
 from tirbc.cell import reference as ref
+from tirbc.cell.geometry import EvansFung, particle_spacing
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement, cell_network
 from tirbc.cell.params import MODELS, RBC_BENDING_MODULUS_J, CellParams, Dynamics, Integrator
 from tirbc.cell.stability import overdamped_limit, stability_limit
+from tirbc.units import PaperUnits
 
 UM = 1e-6
 # Moduli far above the membrane model's, so the shape terms dominate the links in the checks below.
@@ -71,8 +73,9 @@ def equilibrium_under_pressure(net, pressure_pa, depth_m):
     def net_force(x):
         ring = x.reshape(-1, 2)
         f = ref.link_forces(
-            ring, net.links, net.rest_length_m, net.ks_n, net.av_n_s, np.zeros(net.n_links)
-        )
+            ring, net.links, net.rest_length_m, net.ks_n, net.av_n_s, np.zeros(net.n_links),
+            net.ring_links, net.ring_law, net.max_strain,
+        )  # fmt: skip
         f += ref.bending_forces(ring, net.bending_stiffness_j, net.rest_angle_rad)
         f += ref.area_forces(ring, net.area_stiffness_n_m3, net.rest_area_m2)
         return (f + pressure_forces(ring, pressure_pa, depth_m)).ravel()
@@ -93,10 +96,33 @@ def equilibrium_under_pressure(net, pressure_pa, depth_m):
     raise AssertionError(f"no equilibrium: residual {np.abs(f).max() / load:.3g} of the load")
 
 
+def model_params(name: str) -> CellParams:
+    """The cell of model ``name`` as the scenes build it (without similarity scaling)."""
+    model = MODELS[name]
+    if model.physical:
+        depth = particle_spacing(EvansFung(), CellParams().n_membrane)
+        links = {
+            "ks_membrane_paper": model.membrane_modulus_n_m * depth,
+            "av_membrane_paper": model.membrane_viscosity_n_s_m * depth,
+            "paper_units": PaperUnits(1.0),
+        }
+    else:
+        links = {"paper_units": model.force_scale}
+    return CellParams(
+        **links,
+        bending_modulus_j=model.bending_modulus_j,
+        area_modulus_pa=model.area_modulus_pa,
+        cytosol=model.cytosol,
+        ring_law=model.ring_law,
+        max_strain=model.max_strain,
+    )
+
+
+@pytest.mark.parametrize("model", ["membrane", "red-cell"])
 @pytest.mark.parametrize("pressure_pa", [2.0, -2.0])
-def test_a_pressure_p_changes_the_area_by_p_over_the_modulus(pressure_pa):
-    """The membrane model's cell (ring links, bending, the area term at K = 1000 Pa, no cytosol)
-    under a uniform pressure p (> 0: pushing in) settles at dA / A0 = -p / K.
+def test_a_pressure_p_changes_the_area_by_p_over_the_modulus(pressure_pa, model):
+    """The membrane and red-cell models' cells (ring links, bending, the area term at K = 1000 Pa,
+    no cytosol) under a uniform pressure p (> 0: pushing in) settle at dA / A0 = -p / K.
 
     The area term alone gives exactly that: its force and the pressure's are both multiples of
     grad A (k_A (A - A0) = -p d_p, with k_A = K d_p / A0), at any p. Bending cannot resist a
@@ -105,14 +131,9 @@ def test_a_pressure_p_changes_the_area_by_p_over_the_modulus(pressure_pa):
     Ks P s^2 / 2 for a dilation by 1 + s (P the perimeter, dA = 2 A0 s), so the response is
     softened by at most a fraction Ks P / (4 A0 d_p K), 0.17% here; p = 2 Pa (dA / A0 = 2e-3, the
     scenes' few pascals) keeps the response linear. The 2% tolerance is ten times that share, and
-    the second check holds the response to it."""
-    membrane = MODELS["membrane"]
-    params = CellParams(
-        paper_units=membrane.force_scale,
-        bending_modulus_j=membrane.bending_modulus_j,
-        area_modulus_pa=membrane.area_modulus_pa,
-        cytosol=membrane.cytosol,
-    )
+    the second check holds the response to it. The red cell's FENE ring is linear to within
+    (dA / A0)^2 / epsilon_m^2 ~ 1e-5 at these strains."""
+    params = model_params(model)
     net = cell_network(params)
     assert net.n_particles == net.n_membrane  # the ring alone: the area term holds the interior
     ring = equilibrium_under_pressure(net, pressure_pa, params.depth_m)

@@ -27,9 +27,9 @@ import math
 import numpy as np
 import taichi as ti
 
-FENE_CHECKED_FRACTION = 0.8
+FENE_CHECKED_FRACTION = 0.9
 """A FENE link's time step is checked at the tangent stiffness at this fraction of its largest
-strain ε_m (13 times its stiffness at rest); a run past that strain stops (the explicit step is
+strain ε_m (50 times its stiffness at rest); a run past that strain stops (the explicit step is
 no longer known to be stable)."""
 
 LINEAR_CHECKED_STRAIN = 1.0
