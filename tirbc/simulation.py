@@ -335,7 +335,9 @@ class Simulation:
     def _check_cells(self) -> None:
         cells = self.cells
         strain = cells.link_strains()
-        limit = cells.checked_strains()  # MAX_LINK_STRAIN, or a hardening law's checked strain
+        # in extension MAX_LINK_STRAIN or a hardening law's checked strain; every law is linear
+        # in compression, where MAX_LINK_STRAIN holds
+        limit = np.where(strain > 0, cells.checked_strains(), MAX_LINK_STRAIN)
         bad = ~(np.abs(strain) < limit)  # NaN counts as bad
         if bad.any():
             link = int(

@@ -50,6 +50,7 @@ import numpy as np
 
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement
+from tirbc.cell.params import MODELS
 from tirbc.cell.wall import Contact, WallForces
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
@@ -91,6 +92,24 @@ CONTACT_RELAXATION_STEPS = 8.0
 (explicit Euler of the overdamped update is stable above 1/2 step)."""
 
 
+PAPER_IMPACT_SPEED_UM_S = 1000.0
+"""The seed's impact speed [µm/s], the default of its paper models."""
+
+RED_CELL_IMPACT_SPEED_UM_S = 200.0
+"""The red cell's default impact speed [µm/s]. The drive on each particle is its share of the drag
+at U (about 2e-12 N at 200 µm/s), against 3.2e-12 N per unit strain of a ring link: at 200 µm/s
+the cell comes to rest with E_min 0.9998; at 300 and 400 µm/s a ring link passed the FENE law's
+checked strain 0.54 at the wall (docs/scenes.md)."""
+
+
+def impact_speed_um_s(v) -> float:
+    """--velocity-um-s, or the model's default impact speed where it is not given [µm/s]."""
+    if v["velocity_um_s"] is not None:
+        return v["velocity_um_s"]
+    physical = MODELS[v["model"]].physical
+    return RED_CELL_IMPACT_SPEED_UM_S if physical else PAPER_IMPACT_SPEED_UM_S
+
+
 class Impact(Scene):
     """A red cell driven at 1000 µm/s onto a wall; reports E_max and E_min (seed Figs. 6-8)."""
 
@@ -118,7 +137,7 @@ class Impact(Scene):
         av_cytosol=10.0,
         model="network",
     ) + (
-        positive("velocity_um_s", 1000.0, "µm/s", "impact speed U the cell is launched and driven at", aliases=("speed_um_s",)),
+        positive("velocity_um_s", None, "µm/s", "impact speed U the cell is launched and driven at (default: 1000, the seed's, for the paper models; 200 for --model red-cell, whose ring cannot carry the drive at 1000)", kind=float, aliases=("speed_um_s",)),
         positive("gap_um", 2.0, "µm", "initial gap between the cell's lowest point and the wall"),
         positive("launch_time", 0.3, "D²/nu", "launch: the cell is moved at U for this many viscous times of the model"),
         positive("length", 3.0, "cell diameters", "box length along the wall (periodic)", high=50.0, aliases=("width",)),
@@ -155,7 +174,7 @@ class Impact(Scene):
 
     @classmethod
     def plan(cls, v) -> Plan:
-        speed = v["velocity_um_s"] * UM
+        speed = impact_speed_um_s(v) * UM
         flow = flow_scaling(v, speed, "--velocity-um-s")
         units = flow.units
         n = v["resolution"]
@@ -187,7 +206,7 @@ class Impact(Scene):
         self.values = v
         self.drive_scale = 1.0
         self.release_drive_n = None  # (n, 2) drive per particle from the release on [N]
-        speed = v["velocity_um_s"] * UM
+        speed = impact_speed_um_s(v) * UM
         plan = self.plan(v)
         flow = plan.flow
         units = flow.units
@@ -321,9 +340,8 @@ class Impact(Scene):
         t = log.rows[-1]["time_s"]
         if t - self.contact_at < self.settle_window_s:
             return False
-        slow = (
-            abs(log.rows[-1]["velocity_y_um_s"])
-            < SETTLE_SPEED_FRACTION * self.values["velocity_um_s"]
+        slow = abs(log.rows[-1]["velocity_y_um_s"]) < SETTLE_SPEED_FRACTION * impact_speed_um_s(
+            self.values
         )
         return slow and range_over(log, "area_ratio", t - self.settle_window_s) < SETTLE_AREA_RANGE
 
@@ -353,7 +371,7 @@ class Impact(Scene):
             "t_E_min_s": float(t[i_min]),
             "E_final": last["area_ratio"],
             "deformation_index_final": last["deformation_index"],
-            "impact_speed_um_s": self.values["velocity_um_s"],
+            "impact_speed_um_s": impact_speed_um_s(self.values),
             "drive_n": self.drive_n,
             "contact_time_s": self.contact_at,
             **cell_summary(self.values),
