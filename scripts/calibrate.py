@@ -34,7 +34,7 @@ from tirbc.calibration import (  # noqa: E402
     fit_between_sweeps,
     read_hochmuth,
 )
-from tirbc.io_utils import atomic_write_text, ensure_writable_dir  # noqa: E402
+from tirbc.io_utils import atomic_save_figure, atomic_write_text, ensure_writable_dir  # noqa: E402
 from tirbc.scenes.base import cell_model  # noqa: E402
 from tirbc.scenes.channel import Channel  # noqa: E402
 
@@ -329,10 +329,44 @@ def fit_length(a, data_v, data_l, check, out) -> int:
         )
         result["check_mean_residual_um"] = float(np.mean(resid)) if covered_check.any() else None
     atomic_write_text(out / "calibration.json", json.dumps(result, indent=2) + "\n")
+    plot_lengths(out / "calibration.png", result, multipliers, curves, check)
     if a.ship:
         ship(result, model, k, a)
     print(json.dumps(result))
     return 0
+
+
+def plot_lengths(path, result: dict, multipliers, curves, check) -> None:
+    """Cell length against cell velocity: Hochmuth's cells (fitted tube filled, check tube open),
+    the model's curve at each multiplier run (thin) and at the fit (thick)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    for m, (x, y) in zip(multipliers, curves, strict=True):
+        ax.plot(np.asarray(x) / 1e3, y, "-", color="0.75", lw=0.8)
+        if len(x):
+            ax.annotate(f"{m:g}", (x[-1] / 1e3, y[-1]), fontsize=7, color="0.5")
+    v = np.linspace(
+        min(min(c[0]) for c in curves if len(c[0])), max(max(c[0]) for c in curves), 200
+    )
+    fit = curve_between(result["multiplier"], multipliers, curves, v)
+    ax.plot(v / 1e3, fit, "-", color="C0", lw=2, label=f"model, k = {result['multiplier']:.3g}")
+    dv, dl = np.array(result["data_velocity_um_s"]), np.array(result["data_length_um"])
+    ax.plot(dv / 1e3, dl, "o", color="C1", label=f"Hochmuth {result['fit_tube_um']:g} µm (fitted)")
+    if check is not None:
+        ax.plot(check[0] / 1e3, check[1], "o", mfc="none", color="C2",
+                label=f"Hochmuth {result['check_tube_um']:g} µm (check)")  # fmt: skip
+    ax.set_xlabel("cell velocity [mm/s]")
+    ax.set_ylabel("cell length along the flow [µm]")
+    ax.set_title(f"{result['model']} in the {result['channel_width_um']:g} µm channel: rms "
+                 f"{result['rms_length_um']:.2f} µm", fontsize=9)  # fmt: skip
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    atomic_save_figure(fig, path)
+    plt.close(fig)
 
 
 def ship(result: dict, model: dict, k: float, a) -> None:
