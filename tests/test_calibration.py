@@ -65,16 +65,20 @@ def test_the_red_cell_ships_the_constants_the_calibration_wrote():
     )
 
 
-TINY_CHANNEL = {"resolution": 10, "width_um": 12.0, "max_steps": 600, "settle": False}
+TINY_CHANNEL = {"resolution": 10, "width_um": 12.0, "frames": 0}
+"""A coarse, wide channel whose cell settles in 8-17 s on one core: the fit interpolates between
+steady states, so the runs must reach them (600 undeveloped steps left DI within 0.02 of rest)."""
 
 
 @pytest.mark.slow
 def test_the_fit_recovers_the_multiplier_the_data_was_made_with(tmp_path):
     """Data: the channel scene's red cell with its modulus and viscosity 1.4 times the shipped
-    ones (bending and area penalty held). Model: the same scene swept at multipliers 1 and 2.
+    ones (bending and area penalty held), its length against the mean velocity (as the
+    calibration fits it; DI, set by the bending here, moved by 0.4% between multipliers 1 and 2).
+    Model: the same scene swept at multipliers 1 and 2.
     The fitted multiplier must be 1.4 within 10%: linear interpolation in log(multiplier) over a
-    factor of 2 and in velocity over steps of 1.25-1.33 (the synthetic test above measures ~1%
-    at 1.4x steps; 10% allows for the wider step and the short, undeveloped runs)."""
+    factor of 2 and in velocity over steps of 1.29-1.4 (the synthetic test above measures ~1%
+    at 1.4x steps; 10% allows for the wider steps and the settle tolerance of 1% in DI)."""
     red = MODELS["red-cell"]
     truth = 1.4
 
@@ -89,15 +93,18 @@ def test_the_fit_recovers_the_multiplier_the_data_was_made_with(tmp_path):
         [Case("channel", {**TINY_CHANNEL, **ring(truth), "velocity_um_s": u}) for u in data_u],
         tmp_path / "data", progress=False,
     )  # fmt: skip
-    model_u = [400.0, 500.0, 600.0, 800.0, 1000.0, 1300.0]
+    model_u = [500.0, 700.0, 900.0]
     curves = []
     for m in (1.0, 2.0):
         runs = run_sweep(
             [Case("channel", {**TINY_CHANNEL, **ring(m), "velocity_um_s": u}) for u in model_u],
             tmp_path / f"model{m}", progress=False,
         )  # fmt: skip
-        curves.append((model_u, [r["deformation_index"] for r in runs]))
-    data_di = [r["deformation_index"] for r in data]
-    assert curves[0][1][-1] - curves[0][1][0] > 0.01, curves  # the curve carries information
-    k, rms, _, _ = fit_between_sweeps(data_u, data_di, [1.0, 2.0], curves)
-    assert k == pytest.approx(truth, rel=0.10), (k, data_di, curves)
+        assert [r["status"] for r in runs] == ["settled"] * len(model_u), runs
+        curves.append((model_u, [r["length_um"] for r in runs]))
+    assert [r["status"] for r in data] == ["settled"] * len(data_u), data
+    data_length = [r["length_um"] for r in data]
+    # the curves carry information: the length grows with velocity and falls with stiffness
+    assert curves[0][1][-1] - curves[0][1][0] > 0.1 and curves[0][1][1] - curves[1][1][1] > 0.1
+    k, rms, _, _ = fit_between_sweeps(data_u, data_length, [1.0, 2.0], curves)
+    assert k == pytest.approx(truth, rel=0.10), (k, data_length, curves)

@@ -17,6 +17,8 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from tirbc.units import CAPILLARY_NUMBER_DEFINITION
+
 
 class SceneInputError(ValueError):
     """A parameter a scene cannot run with; the message names it, its value and the limit."""
@@ -235,6 +237,7 @@ def build_parser(prog: str, description: str, params: tuple[Param, ...]) -> argp
     parser = _Parser(
         prog=prog,
         description=description,
+        epilog=f"capillary_number, where config.json reports it: {CAPILLARY_NUMBER_DEFINITION}.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         allow_abbrev=False,
     )
