@@ -2,6 +2,7 @@
 print as the last line one JSON object with the numbers.
 
     python scripts/reproduce.py --table1     # u_p,max of the seven cells; bond stiffness fitted on row "0"
+    python scripts/reproduce.py --table1 --sensitivity  # and each variant's slope per constant
     python scripts/reproduce.py --fig7       # impact E_max, E_min against Av at Ks = 5e5
     python scripts/reproduce.py --fig8       # impact E_max, E_min against Ks at Av = 100
     python scripts/reproduce.py --fig11      # channel DI against the mean flow velocity
@@ -9,8 +10,16 @@ print as the last line one JSON object with the numbers.
         [--hochmuth ../shared/reference/hochmuth1970_capillary_length.csv]
 
 Runs go through the resumable sweep runner (tirbc.batch) into <out>/runs/: run again, a
-finished case is not recomputed. Cost on 2 cores: Table 1 about 4 minutes, Figs. 7 and 8 under a
-minute each, Fig. 11 about 4 minutes.
+finished case is not recomputed. Cost on 2 cores: Table 1 about 4 minutes (with --sensitivity
+about 30), Figs. 7 and 8 a few minutes each, Fig. 11 about 4 minutes.
+
+Figs. 7 and 8 run the seed's pure network (``model`` "seed"), whose area can change, at the
+impact's 12 nodes per cell diameter and again at 20, to say how much of E_min is the lattice.
+
+Table 1's sensitivities (``--sensitivity``): for each variant of the detachment (:data:`VARIANTS`:
+what a bond is, and the particles' dynamics), row "0" is run with one constant changed at a time
+(:data:`PERTURBATIONS`), and ``sensitivity[variant][constant]`` is d ln u_p,max / d ln(constant),
+set beside the seed's (:data:`SEED_SENSITIVITY`).
 
 Table 1 and its calibration. The seed leaves the bonds open; u_p,max of a cell held by bonds that
 break at a fixed stretch grows in proportion to their stiffness k_b. k_b is fitted on row "0" alone
@@ -152,13 +161,19 @@ def seed_exponent() -> float:
     return exponent([r for r in rows if r["case"] != "+10%"])
 
 
-def table1(out: Path, sweep) -> dict:
+def table1(out: Path, sweep, sensitivity: bool = False) -> dict:
     seed_row0 = next(r for r in TABLE1 if r[0] == "0")
     guess = default_bond_stiffness()
     fitted, fit_runs = fit_bond_stiffness(sweep, seed_row0, guess)
     rows_in = [*TABLE1, PLUS10_CORRECTED]
     cases = [Case("detachment", {**cell(*r[1:5]), "bond_stiffness": fitted}) for r in rows_in]
-    results = sweep(cases)
+    if sensitivity:  # one sweep: the table's rows and every variant's runs share the workers
+        plan = sensitivity_cases(fitted)
+        results = unique_sweep(sweep, cases + [c for _, _, c in plan])
+        sens = sensitivities(plan, results[len(cases) :])
+        results = results[: len(cases)]
+    else:
+        results = sweep(cases)
     rows = []
     for r, s in zip(rows_in, results, strict=True):
         u = s.get("u_p_max_um_s")
@@ -189,8 +204,20 @@ def table1(out: Path, sweep) -> dict:
     predicted = [r for r in rows if r["role"] == "predicted"]
     errs = [abs(r["rel_err"]) for r in predicted if r["rel_err"] is not None]
     ordered = [_u(rows, name) for name in SEED_ORDER]
+    extra = (
+        {}
+        if not sensitivity
+        else {
+            "sensitivity": sens,
+            "sensitivity_seed": SEED_SENSITIVITY,
+            "default_variant": DEFAULT_VARIANT,
+            "variants_tried": {name: dict(over) for name, over in VARIANTS.items()},
+            "variants_as_seed": [name for name, d in sens.items() if as_seed(d)],
+        }
+    )
     return {
         "table1": {
+            **extra,
             "calibrated_on": "0",
             "free_constant": "bond_stiffness",
             "bond_stiffness_first_guess_n_m": guess,
@@ -215,34 +242,178 @@ def table1(out: Path, sweep) -> dict:
     }  # fmt: skip
 
 
+VARIANTS = {
+    "H4_spring": {"bond_law": "spring"},
+    "H1_membrane_bond": {"bond_law": "membrane"},
+    "H3_kelvin_voigt_bond": {"bond_law": "kelvin-voigt"},
+    "H2_kelvin_voigt_bond_inertial": {"bond_law": "kelvin-voigt", "integrator": "inertial"},
+    "H5_membrane_bond_energy_break": {"bond_law": "membrane", "bond_break": "energy"},
+}
+"""The detachment's variants (docs/reproduction.md): what a bond is, and the particles' dynamics.
+H4 is the scene's default; H1 makes the bond a membrane link to the wall (its stiffness follows
+the membrane's Ks), H3 adds the membrane's damper to it, H2 gives the particles the cell's mass,
+H5 keeps H1's bond but breaks it at a fixed energy instead of the seed's fixed length."""
+DEFAULT_VARIANT = "H4_spring"
+"""The variant the scene runs at its defaults."""
+PERTURBATIONS = {
+    # constant: (parameter, factors); one constant changed at a time, on row "0"
+    "ks_membrane": ("ks_membrane", (0.9, 1.1)),
+    "ks_cytosol": ("ks_cytosol", (0.9, 1.1)),
+    "av_membrane": ("av_membrane", (1.0, 2.0)),
+    "particle_mass": ("cell_mass_pg", (0.5, 2.0)),
+    "ramp": ("ramp", (0.5, 1.0)),
+}
+"""The per-constant sensitivities: d ln u_p,max / d ln(constant) from the two factors' runs (1.0:
+the variant's row-"0" run)."""
+SEED_SENSITIVITY = {"ks_membrane": 0.51, "ks_cytosol": 0.0}
+"""The seed's Table 1 read per constant: the six rows but the elastic one fit u_p,max ∝ Ks_mem^0.51
+Ks_cyt^0.00 (the +10% row as printed); the seed's Av moves with its Ks in every row, so its table
+says nothing of Av alone."""
+AS_SEED = {"ks_membrane": (0.40, 0.60), "ks_cytosol": (-0.10, 0.10)}
+"""A variant's sensitivities match the seed's when they lie in these ranges."""
+
+
+def unique_sweep(sweep, cases) -> list[dict]:
+    """``sweep`` of ``cases`` where one case may be given more than once (a variant's row "0" is
+    the table's): each distinct case runs once, and every position gets its result."""
+    keys = [c.key for c in cases]
+    first = {}
+    for k, c in zip(keys, cases, strict=True):
+        first.setdefault(k, c)
+    done = dict(zip(first, sweep(list(first.values())), strict=True))
+    return [done[k] for k in keys]
+
+
+def sensitivity_cases(k_b: float) -> list[tuple[str, str, Case]]:
+    """(variant, label, case) of every run of the sensitivities: each variant's row "0" at
+    ``k_b`` (fitted with the default variant; at row "0" a membrane bond is that spring) and its
+    perturbations. The particle mass enters only with the inertial integrator."""
+    row0 = next(r for r in TABLE1 if r[0] == "0")
+    base = {**cell(*row0[1:5]), "bond_stiffness": k_b}
+    defaults = {"ramp": default_param("ramp"), "cell_mass_pg": default_param("cell_mass_pg")}
+    plan = []
+    for name, over in VARIANTS.items():
+        values = {**base, **over}
+        plan.append((name, "base", Case("detachment", values)))
+        for constant, (param, factors) in PERTURBATIONS.items():
+            if constant == "particle_mass" and over.get("integrator") != "inertial":
+                continue
+            ref = values.get(param, defaults.get(param))
+            for f in factors:
+                if f != 1.0:
+                    case = Case("detachment", {**values, param: ref * f})
+                    plan.append((name, f"{constant}*{f:g}", case))
+    return plan
+
+
+def sensitivities(plan, results) -> dict:
+    """sensitivity[variant][constant]: d ln u_p,max / d ln(constant), None where a run gave no
+    u_p,max or the constant does not enter the variant; with each variant's u_p,max runs."""
+    u = {
+        (name, label): s.get("u_p_max_um_s")
+        for (name, label, _), s in zip(plan, results, strict=True)
+    }
+    out = {}
+    for name in VARIANTS:
+        d = {"runs_um_s": {label: u[(n, label)] for n, label in u if n == name}}
+        for constant, (_, factors) in PERTURBATIONS.items():
+            ends = [u.get((name, "base" if f == 1.0 else f"{constant}*{f:g}")) for f in factors]
+            d[constant] = (
+                math.log(ends[1] / ends[0]) / math.log(factors[1] / factors[0])
+                if None not in ends else None
+            )  # fmt: skip
+        out[name] = d
+    return out
+
+
+def as_seed(d: dict) -> bool:
+    """True when a variant's sensitivities lie in :data:`AS_SEED`'s ranges."""
+    return all(d.get(k) is not None and lo <= d[k] <= hi for k, (lo, hi) in AS_SEED.items())
+
+
+def default_param(name: str):
+    from tirbc.scenes.detachment import Detachment
+
+    return next(p.default for p in Detachment.PARAMS if p.name == name)
+
+
 def _u(rows, name):
     return next(r["u_p_max_tirbc_um_s"] or 0 for r in rows if r["case"] == name)
 
 
+FIG_MODEL = "seed"
+"""Figs. 7 and 8 run the paper's pure network: with the area penalty E stays within 1e-3 of 1."""
+FIG_RESOLUTIONS = (12, 20)
+"""Nodes per cell diameter of Figs. 7 and 8: the impact's default, and a finer check."""
+
+
+def trend(values) -> str | None:
+    """'towards 1', 'away from 1' or 'mixed': how |E - 1| moves along the sweep."""
+    if None in values:
+        return None
+    steps = [abs(b - 1) - abs(a - 1) for a, b in zip(values, values[1:], strict=False)]
+    if all(d < 0 for d in steps):
+        return "towards 1"
+    return "away from 1" if all(d > 0 for d in steps) else "mixed"
+
+
 def impact_figure(out: Path, sweep, name: str, label: str, values, make) -> dict:
-    results = sweep([Case("impact", make(v)) for v in values])
-    rows = [
-        {label: v, "E_min": s.get("E_min"), "E_max": s.get("E_max"), "status": s.get("status")}
-        for v, s in zip(values, results, strict=True)
+    coarse, fine = FIG_RESOLUTIONS
+    cases = [
+        Case("impact", {**make(v), "model": FIG_MODEL, "resolution": float(n)})
+        for n in FIG_RESOLUTIONS
+        for v in values
     ]
+    both = sweep(cases)
+    results, finer = both[: len(values)], both[len(values) :]
+    rows = [
+        {label: v, "E_min": s.get("E_min"), "E_max": s.get("E_max"), "status": s.get("status"),
+         f"E_min_{fine}": f.get("E_min"), f"E_max_{fine}": f.get("E_max"),
+         f"status_{fine}": f.get("status")}
+        for v, s, f in zip(values, results, finer, strict=True)
+    ]  # fmt: skip
     atomic_write_csv(out / f"{name}.csv", rows)
 
     def draw(ax):
         ax.plot(values, [r["E_max"] for r in rows], "o-", label="E_max")
         ax.plot(values, [r["E_min"] for r in rows], "s-", label="E_min")
+        ax.plot(
+            values,
+            [r[f"E_max_{fine}"] for r in rows],
+            "o:",
+            color="C0",
+            mfc="none",
+            label=f"E_max, {fine} nodes",
+        )
+        ax.plot(values, [r[f"E_min_{fine}"] for r in rows], "s:", color="C1", mfc="none",
+                label=f"E_min, {fine} nodes")  # fmt: skip
         ax.axhline(1.0, color="grey", lw=0.8)
         ax.set_xlabel(f"{label} [paper units]")
-        ax.set_title(f"seed {name[:3].title()}. {name[3:]}: impact at 1000 µm/s", fontsize=9)
+        ax.set_title(f"seed {name[:3].title()}. {name[3:]}: impact at 1000 µm/s, the seed's pure "
+                     f"network\n{coarse} nodes per diameter (dotted: {fine})", fontsize=9)  # fmt: skip
         ax.legend(fontsize=8)
 
     _plot(out / f"{name}.png", draw)
+    e_min = [r["E_min"] for r in rows]
+    e_min_fine = [r[f"E_min_{fine}"] for r in rows]
     figure = {
         label: list(values),
-        "E_min": [r["E_min"] for r in rows],
+        "resolution": coarse,
+        "E_min": e_min,
         "E_max": [r["E_max"] for r in rows],
-        "E_min_towards_1": towards_one([r["E_min"] for r in rows]),
+        "E_min_towards_1": towards_one(e_min),
         "E_max_towards_1": towards_one([r["E_max"] for r in rows]),
+        "E_min_trend": trend(e_min),
+        f"E_min_{fine}": e_min_fine,
+        f"E_max_{fine}": [r[f"E_max_{fine}"] for r in rows],
+        f"E_min_trend_{fine}": trend(e_min_fine),
+        f"E_max_towards_1_{fine}": towards_one([r[f"E_max_{fine}"] for r in rows]),
+        f"E_min_change_{coarse}_to_{fine}": [
+            None if None in (a, b) else b - a for a, b in zip(e_min, e_min_fine, strict=True)
+        ],
         "model": results[0].get("model"),
+        "status": [r["status"] for r in rows],
+        f"status_{fine}": [r[f"status_{fine}"] for r in rows],
         "max_area_change": [s.get("max_area_change") for s in results],
     }
     if label == "Av":
@@ -407,6 +578,9 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     for name in ("table1", "fig7", "fig8", "fig11", "all"):
         parser.add_argument(f"--{name}", action="store_true")
+    parser.add_argument("--sensitivity", action="store_true",
+                        help="with --table1: each variant's u_p,max sensitivity to one constant "
+                             "at a time (VARIANTS, PERTURBATIONS; about 20 minutes on 2 cores)")  # fmt: skip
     parser.add_argument("--out", default="results/reproduce")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--scheduler", default=None, help="a Dask distributed scheduler address")
@@ -417,6 +591,8 @@ def main(argv=None) -> int:
     chosen = [n for n in ("table1", "fig7", "fig8", "fig11") if getattr(a, n) or a.all]
     if not chosen:
         parser.error("choose --table1, --fig7, --fig8, --fig11 or --all")
+    if a.sensitivity and "table1" not in chosen:
+        parser.error("--sensitivity: goes with --table1 (or --all)")
     try:
         hochmuth = read_hochmuth(a.hochmuth) if "fig11" in chosen else None
     except (OSError, ValueError) as err:
@@ -434,7 +610,7 @@ def main(argv=None) -> int:
     result = {}
     if "table1" in chosen:
         try:
-            result.update(table1(out, sweep))
+            result.update(table1(out, sweep, sensitivity=a.sensitivity))
         except RuntimeError as err:
             print(f"reproduce: error: {err}", file=sys.stderr)
             return 1

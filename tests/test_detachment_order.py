@@ -2,20 +2,18 @@
 faster flow. The seed's u_p,max: 38.5 µm/s for its "elastic" cell, 42.3 for row "0", 47.8 for its
 "stiff" cell (Ks, Av of membrane and cytosol all raised together).
 
-The three runs are the scene's own (scenes/detachment.py through the sweep runner, two at a time)
-at coarse, fast settings. 12 nodes per cell diameter: at 10 (default ramp) the membrane crossed
-the wall line right after the first rupture; at 11 the three let go at 58.2, 61.8 and 65.3 µm/s,
-the same order, but far from the finer runs. The flow ramped 4 times faster than the default
-(1 µm/s per ms, 1.4 of the channel's viscous times to 50 µm/s, so the flow lags the ramp and
-every u_p,max comes out higher than at the default), and stopped at 57 µm/s, past the stiff
-cell's first rupture, instead of after the whole detachment. The order is the cells' own: all
-three share the lag.
+The three runs are the scene's own (scenes/detachment.py through the sweep runner, two at a time,
+the seed's pure network, its default) at coarse, fast settings. 12 nodes per cell diameter: at 10
+(default ramp) the membrane crossed the wall line right after the first rupture. The flow ramped
+4 times faster than the default (1 µm/s per ms, 1.4 of the channel's viscous times to 50 µm/s, so
+the flow lags the ramp more) and stopped at a nominal 57 µm/s, past the stiff cell's first
+rupture, instead of after the whole detachment; the bonds at 2.5e-5 N/m, softer than the default,
+so that the three let go within that ramp. The order is the cells' own: all three share the lag.
 
-Measured (f64, 2 cores): u_p,max 47.67, 50.08 and 53.10 µm/s: margins of 2.4 and 3.0 µm/s, 4 and
-5 steps of the ramp's staircase (the body force is updated every RAMP_EVERY steps, 0.60 µm/s
-apart here), against the seed's 3.8 and 5.5 µm/s. A u_p,max is known to one such step, so each
-margin must exceed one. Run time, warm kernel cache: 31 s with the 2 cores lightly shared, 48 s
-with them busier; about 35 s with the kernels compiled first.
+Measured (f64, 2 cores): u_p,max 29.22, 30.32 and 31.88 µm/s (the flow reached): margins of 1.10
+and 1.56 µm/s. A u_p,max is known to about one step of the ramp's staircase (the body force is
+updated every RAMP_EVERY steps, 0.60 µm/s apart in the nominal velocity, less in the flow
+reached), so each margin must exceed one nominal step. Run time: 26 s with the 2 cores free.
 """
 
 import importlib.util
@@ -32,7 +30,7 @@ spec = importlib.util.spec_from_file_location("reproduce", ROOT / "scripts" / "r
 reproduce = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(reproduce)
 
-FAST = {"resolution": 12, "ramp": 1.0, "max_velocity": 57.0, "threads": 1}
+FAST = {"resolution": 12, "ramp": 1.0, "max_velocity": 57.0, "bond_stiffness": 2.5e-5, "threads": 1}
 """Coarse and fast settings (module docstring); one thread a run, two runs at a time."""
 ORDER = ("elastic", "0", "stiff")
 """Table 1's rows, softest first."""

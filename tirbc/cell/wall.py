@@ -9,7 +9,9 @@ wall normal with k_c (range - gap); nothing acts along the wall. The lattice can
 below one node, so without it a cell driven at a wall would cross the wall line.
 
 Bonds (adhesion, the seed's cell-wall connections): a bond joins a membrane particle to an anchor on
-the wall, a linear spring of rest length L0 and stiffness k_b, force -k_b (L - L0) along it. A bond
+the wall, a Kelvin-Voigt element of rest length L0, stiffness k_b and damping c_b (0 by default: a
+linear spring), tension k_b (L - L0) + c_b dL/dt along it, dL/dt = ê·v of the particle's velocity
+at the previous step (explicit). A bond
 longer than ``break_length_m`` breaks for good, at the start of the step that finds it so; the
 number of applies before that one (the coupled step's index) is kept as the bond's break step, so a
 break is dated to the step whatever the cadence at which it is read.
@@ -62,6 +64,7 @@ class Bond:
         rest_length_m: L0 [m].
         break_length_m: L_gr; the bond breaks when longer [m].
         stiffness_n_m: k_b [N/m].
+        damping_n_s_m: c_b, the damper beside the spring [N s/m] (0: a spring).
     """
 
     particle: int
@@ -69,6 +72,7 @@ class Bond:
     rest_length_m: float
     break_length_m: float
     stiffness_n_m: float
+    damping_n_s_m: float = 0.0
 
     def __post_init__(self):
         for name in ("rest_length_m", "break_length_m", "stiffness_n_m"):
@@ -79,6 +83,10 @@ class Bond:
             raise ValueError(
                 f"Bond.break_length_m={self.break_length_m!r}: must exceed rest_length_m="
                 f"{self.rest_length_m!r}"
+            )
+        if not (self.damping_n_s_m >= 0) or not math.isfinite(self.damping_n_s_m):
+            raise ValueError(
+                f"Bond.damping_n_s_m={self.damping_n_s_m!r}: must be a finite number >= 0"
             )
 
 
@@ -116,8 +124,10 @@ class WallForces:
         self.bond_rest = ti.field(real, shape=m)
         self.bond_break = ti.field(real, shape=m)
         self.bond_k = ti.field(real, shape=m)
+        self.bond_c = ti.field(real, shape=m)
         self.bond_intact = ti.field(ti.i32, shape=m)
         self.bond_length = ti.field(real, shape=m)
+        self.bond_tension = ti.field(real, shape=m)
         self.bond_broken_at = ti.field(ti.i32, shape=m)
         self.applies = ti.field(ti.i32, shape=())
         self.contact_force = ti.field(real, shape=())
@@ -137,6 +147,7 @@ class WallForces:
                 (self.bond_rest, "rest_length_m"),
                 (self.bond_break, "break_length_m"),
                 (self.bond_k, "stiffness_n_m"),
+                (self.bond_c, "damping_n_s_m"),
             ):
                 field.from_numpy(np.array([getattr(b, name) for b in bonds], runtime.numpy_real()))
             self.bond_intact.fill(1)
@@ -174,8 +185,11 @@ class WallForces:
                         self.bond_intact[b] = 0
                         self.bond_broken_at[b] = self.applies[None]
                     else:
+                        e = d / length
                         tension = self.bond_k[b] * (length - self.bond_rest[b])
-                        cells.external_force[p] -= tension * d / length
+                        tension += self.bond_c[b] * e.dot(cells.velocity[p])
+                        self.bond_tension[b] = tension
+                        cells.external_force[p] -= tension * e
         self.applies[None] += 1
 
     # --- state (numpy, SI) -------------------------------------------------------------------
@@ -216,9 +230,10 @@ class WallForces:
         return self.lengths_m() - np.array([b.rest_length_m for b in self.bonds], dtype=float)
 
     def tensions_n(self) -> np.ndarray:
-        """(n_bonds,) k_b (L − L0) at the last apply [N] (0 for a broken bond)."""
-        k = np.array([b.stiffness_n_m for b in self.bonds], dtype=float)
-        return np.where(self.intact(), k * self.stretches_m(), 0.0)
+        """(n_bonds,) k_b (L − L0) + c_b dL/dt at the last apply [N] (0 for a broken bond and
+        before the first apply)."""
+        tension = self.bond_tension.to_numpy()[: self.n_bonds].astype(float)
+        return np.where(self.intact(), tension, 0.0)
 
     def lengths_m(self) -> np.ndarray:
         """(n_bonds,) bond lengths at the last apply [m] (a broken bond keeps its last length;

@@ -175,6 +175,7 @@ def cell_params(values: dict, flow: FlowScaling) -> CellParams:
             cytosol=model["cytosol"],
             ring_law=RingLaw(model["ring_law"]),
             max_strain=model["fene_max_strain"] or math.inf,
+            cell_mass_kg=values["cell_mass_pg"] * 1e-15,
         )
     except ValueError as err:
         raise SceneInputError(f"--model={values['model']}: {err}") from None

@@ -16,12 +16,22 @@ body force is ramped linearly in time so that the mean velocity of the cell-free
 ``--ramp``, slowly enough that the flow is steady at each instant (the ramp takes many of the
 model's viscous times). The flow drags the cell downstream, which tilts and stretches every bond
 about alike, and its moment about the wall lifts the upstream edge: the upstream bond is stretched
-about 2.2 times the mean, and the patch peels from there. u_p,max is the mean velocity of the cell-free channel during the step at whose start
-the first bond was found broken (the seed's criterion: "the length of the connection exceeded
-L_gr"); the last rupture is reported too. A frictionless contact force keeps the membrane from
+about 2.2 times the mean, and the patch peels from there. u_p,max is the mean flow velocity
+reached at the step at whose start the first bond was found broken (the seed's criterion: "the
+length of the connection exceeded L_gr"): the flux per unit width of the channel, read every
+RAMP_EVERY steps on the fluid column half a channel away from the cell. It is about two thirds
+of the ramp's nominal velocity (the cell-free channel's under the same body force,
+``u_p_max_nominal_um_s``): the adhered cell's resistance in a periodic channel four diameters
+long, and the flow's lag behind the ramp. The last rupture is reported too. A frictionless contact force keeps the membrane from
 closing the last 5 nm (half a node once the cell is free). ``--contact-shape biconcave`` keeps the
 biconcave rest shape, bonded under its two rims (and ``--bond-reach-um`` adds the lower-side
 particles within that height of them).
+
+What a bond is (``--bond-law``): ``spring``, the default, a linear spring of the same k_b for
+every cell; ``membrane``, a membrane link to the wall, whose k_b follows the membrane's Ks
+(``--bond-stiffness`` is its value for Table 1's row "0"); ``kelvin-voigt``, that link with the
+membrane's damper, c_b = k_b Av/Ks. ``--integrator inertial`` gives the particles the cell's mass
+(``--cell-mass-pg``). docs/reproduction.md measures each against the seed's Table 1.
 
 A 10 nm gap is far below a lattice node (0.39 µm): the lattice sees the cell lying on the wall,
 sharing boundary links with it; the bonds live in the cell model, which resolves nanometres.
@@ -30,11 +40,12 @@ Dimensionless numbers kept (similarity scaling): capillary number, relaxation-ti
 bond stiffness relative to the links (k_b is scaled with the forces); the Reynolds number is raised
 to ``--reynolds`` at the reference velocity ``--velocity-ref``.
 
-The seed's stiffer cells need a higher velocity (its "elastic" row 38.5, "stiff" row 47.8 µm/s),
-and so do tirbc's (40.0 and 45.0 µm/s), with about half the seed's spread. Default: the seed's
-row "0" cell. ``--bond-stiffness`` is the one free constant: its default, 2.5e-5 N/m, lets row
-"0" go at 42.14 µm/s (the seed: 42.3); ``python scripts/reproduce.py --table1`` fits it on that
-row and predicts the others (docs/reproduction.md). Which bond takes the load, and why the stiffer
+Cell model: ``seed`` by default, the paper's pure network. The seed's stiffer cells need a higher
+velocity (its "elastic" row 38.5, "stiff" row 47.8 µm/s), and so do tirbc's (41.5 and 44.3
+µm/s), with about a third of the seed's spread. Default: the seed's row "0" cell.
+``--bond-stiffness`` is the one free constant: its default, 4.214e-5 N/m, the fit of
+``python scripts/reproduce.py --table1`` on row "0", lets it go at 42.25 µm/s (the seed: 42.3);
+the other rows are predictions (docs/reproduction.md). Which bond takes the load, and why the stiffer
 cell holds longer: docs/scenes.md.
 
 Numerical defaults: 20 nodes per cell diameter, tau = 1.0, Re = 0.2: u_p,max 1.7% from 40 nodes and
@@ -84,10 +95,16 @@ from tirbc.units import nu_from_tau
 
 UM, NM, PN = 1e-6, 1e-9, 1e-12
 
+REFERENCE_KS_MEMBRANE = next(p.default for p in COMMON if p.name == "ks_membrane")
+"""Ks of Table 1's row 0 [paper units], the membrane whose bond is --bond-stiffness under
+--bond-law membrane."""
+
 CONTACT_RELAXATION_STEPS = 8.0
 """The contact spring relaxes under a particle's drag in this many steps (stiffest stable)."""
 RAMP_EVERY = 20
 """Steps between two updates of the ramped body force (and of the scene's look at its bonds)."""
+BOND_LAWS = ("spring", "membrane", "kelvin-voigt")
+"""--bond-law: what a bond is (module docstring, docs/scenes.md)."""
 AFTER_DETACHMENT = 0.5
 """Keep running for this many cell diameters of travel after the last bond broke (frames)."""
 
@@ -100,25 +117,31 @@ class Detachment(Scene):
     TITLE = "detachment"
     OBSERVABLES = ("u_p_max_um_s", "u_last_break_um_s")
     SUMMARY_UNITS = {
-        "u_p_max_um_s": "µm/s (mean flow velocity at the first bond's break)",
+        "u_p_max_um_s": "µm/s (mean flow velocity reached at the first bond's break, far from the cell)",
+        "u_p_max_nominal_um_s": "µm/s (the ramp's nominal velocity at the first break)",
         "detached": "- (true: every bond broke)",
         "first_rupture_step": "lattice steps",
-        "u_last_break_um_s": "µm/s (mean flow velocity at the last bond's break)",
+        "u_last_break_um_s": "µm/s (mean flow velocity reached at the last bond's break)",
         "last_rupture_step": "lattice steps",
         "bonds": "- (count)",
         "patch_length_um": "µm",
         "patch_particles": "- (count)",
         "contact_shape": "- (name)",
         "bond_stiffness_n_m": "N/m",
+        "bond_law": "- (name)",
+        "bond_break": "- (name)",
+        "integrator": "- (name)",
         "ramp_um_s_per_ms": "µm/s per ms",
     }
     """Summary keys printed on the last line."""
-    PARAMS = with_defaults(COMMON, resolution=20.0, model="network") + (
+    PARAMS = with_defaults(COMMON, resolution=20.0, model="seed") + (
         PRESSURE_PUSH,
         Param("contact_shape", "adhered", "-", "rest shape on the wall: adhered (lower side flat along a contact patch, a bond on each patch particle) or biconcave (bonds under the two rims)", choices=("adhered", "biconcave")),
         positive("gap_nm", 10.0, "nm", "L0: gap between the contact and the wall, the bonds' rest length"),
         positive("break_nm", 20.0, "nm", "L_gr: a bond longer than this breaks"),
-        positive("bond_stiffness", 2.5e-5, "N/m", "k_b of each bond (physical, before similarity scaling)"),
+        positive("bond_stiffness", 4.214e-5, "N/m", "k_b of each bond (physical, before similarity scaling; under --bond-law membrane or kelvin-voigt, k_b of the reference membrane, Table 1's row 0 or the red cell's fit)"),
+        Param("bond_break", "length", "-", "when a bond breaks: length (longer than --break-nm, the seed's criterion) or energy (its spring's energy above that of a bond of --bond-stiffness at --break-nm: the breaking stretch scales as sqrt(k_ref / k_b); the same as length under --bond-law spring)", choices=("length", "energy")),
+        Param("bond_law", "spring", "-", "the bonds: spring (k_b the same for every cell), membrane (a membrane link to the wall: k_b scales with the membrane's Ks) or kelvin-voigt (the membrane law and a damper of the membrane's relaxation time, c_b = k_b Av/Ks)", choices=BOND_LAWS),
         Param("bond_reach_um", 0.0, "µm", "also bond every membrane particle this close in height to the lowest one", low=0.0, high=2.0),
         positive("ramp", 0.25, "µm/s per ms", "growth rate of the mean flow velocity"),
         positive("velocity_ref", 60.0, "µm/s", "velocity that sets the lattice time step (the end of the expected ramp)"),
@@ -130,6 +153,7 @@ class Detachment(Scene):
         "step",
         "time_s",
         "mean_velocity_um_s",
+        "flow_velocity_um_s",
         "bonds_intact",
         "bond_stretch_max_nm",
         "bond_upstream_nm",
@@ -193,7 +217,7 @@ class Detachment(Scene):
         drag = relaxation_drag(net.drag_n_s_m, membrane, float(ring.mean()), plan.flow.units,
                                coupling_config(v).depth_m or float(ring.mean()))  # fmt: skip
         limit = float(drag[membrane].min()) / (CONTACT_RELAXATION_STEPS * plan.dt_s)
-        k_b = plan.flow.similarity.stiffness(v["bond_stiffness"])
+        k_b = bond_constants(v, plan.flow, params)[0]
         if k_b > limit:
             raise SceneInputError(_too_stiff(v, k_b, limit, plan.dt_s))
 
@@ -229,8 +253,8 @@ class Detachment(Scene):
         reach = v["bond_reach_um"] * UM + 1e-3 * gap
         bonded = np.flatnonzero(ring[:, 1] - ring[:, 1].min() < reach) + s.membrane.start
         bonded = bonded[np.argsort(pos[bonded, 0])]  # upstream first
-        k_b = flow.similarity.stiffness(v["bond_stiffness"])
-        stretch = (v["break_nm"] - v["gap_nm"]) * NM
+        k_b, c_b = bond_constants(v, flow, params)
+        stretch = breaking_stretch(v, flow, k_b)
         bonds = [
             Bond(
                 particle=int(i),
@@ -238,6 +262,7 @@ class Detachment(Scene):
                 rest_length_m=float(pos[i, 1] - wall_y),
                 break_length_m=float(pos[i, 1] - wall_y) + stretch,
                 stiffness_n_m=k_b,
+                damping_n_s_m=c_b,
             )
             for i in bonded
         ]
@@ -248,6 +273,12 @@ class Detachment(Scene):
         limit = gamma / (CONTACT_RELAXATION_STEPS * dt)
         if k_b > limit:
             raise SceneInputError(_too_stiff(v, k_b, limit, dt))
+        if c_b > MAX_DAMPER_OVER_DRAG * gamma:
+            raise SceneInputError(
+                f"--bond-law={v['bond_law']}: the bond's damper {c_b:.3g} N s/m exceeds "
+                f"{MAX_DAMPER_OVER_DRAG} of the least membrane drag {gamma:.3g} N s/m, the most "
+                "an explicit damper takes; lower --bond-stiffness or --av-membrane"
+            )
         contact = Contact(range_m=0.5 * gap, stiffness_n_m=limit)
         self.wall = WallForces(cells, wall_y, contact, bonds)
         self.sim.add_force(self.wall)
@@ -261,6 +292,7 @@ class Detachment(Scene):
         self.sample_every = max(1, self.expected_steps // 500)
         self.after_s = AFTER_DETACHMENT * CELL_DIAMETER_M / ref
         self.detached_at_s = None
+        self.flow_samples = []  # (step, mean velocity far from the cell [m/s]), each RAMP_EVERY
         patch = pos[bonded, 0]
         self.patch_length_m = float(patch.max() - patch.min())
         self.view = walled_view(v, nx, ny, dx, "detachment")
@@ -270,6 +302,8 @@ class Detachment(Scene):
             "bond_particles": [int(i) for i in bonded],
             "patch_length_um": self.patch_length_m / UM,
             "bond_stiffness_model_n_m": k_b,
+            "bond_damping_model_n_s_m": c_b,
+            "bond_breaking_stretch_nm": stretch / NM,
             "bond_stiffness_limit_model_n_m": limit,
             "ramp_m_s2": self.ramp_m_s2,
             "viscous_time_model_s": (ny**2 / self.nu_lu) * dt,
@@ -287,8 +321,27 @@ class Detachment(Scene):
     def next_event_step(self):
         return (self.sim.steps // RAMP_EVERY + 1) * RAMP_EVERY
 
+    def flow_velocity(self) -> float:
+        """Mean x-velocity of the fluid column half a channel length from the cell's centroid
+        [m/s]: the flux per unit width the ramp has reached (in a steady periodic channel the
+        same through every column), lower than the cell-free channel's under the same body force
+        by the cell's resistance and the flow's lag behind the ramp."""
+        u = self.sim.fluid.velocity()
+        nx = u.shape[0]
+        x = self.sim.cells.observe(0).centroid_m[0] / self.units.dx_m
+        column = int(round(x + 0.5 * nx)) % nx
+        return self.units.velocity_to_si(float(u[column, :, 0].mean()))
+
+    def reached_velocity(self, step: int) -> float:
+        """The flow velocity reached at ``step`` [m/s], interpolated between the samples taken
+        every RAMP_EVERY steps (the last one held after them)."""
+        steps, u = zip(*self.flow_samples, strict=True) if self.flow_samples else ((0,), (0.0,))
+        return float(np.interp(step, steps, u))
+
     def before_chunk(self):
         if self.sim.steps % RAMP_EVERY == 0:
+            if not self.flow_samples or self.flow_samples[-1][0] < self.sim.steps:
+                self.flow_samples.append((self.sim.steps, self.flow_velocity()))
             if self.detached_at_s is None and not self.wall.intact().any():
                 # free now: keep the membrane half a node off the wall, as in the impact scene
                 self.detached_at_s = self.sim.time_s
@@ -322,6 +375,7 @@ class Detachment(Scene):
             "step": sim.steps,
             "time_s": sim.time_s,
             "mean_velocity_um_s": self.mean_velocity() / UM,
+            "flow_velocity_um_s": self.flow_velocity() / UM,
             "bonds_intact": int(intact.sum()),
             "bond_stretch_max_nm": float(stretch[intact].max()) if intact.any() else math.nan,
             "bond_upstream_nm": float(stretch[0]),
@@ -338,9 +392,9 @@ class Detachment(Scene):
         return row
 
     def breaks(self) -> dict:
-        """The first and the last rupture: the step at whose start it was found, and the mean
-        velocity of the ramp during that step [µm/s] (None while no bond, or not every bond,
-        has broken)."""
+        """The first and the last rupture: the step at whose start it was found, the mean flow
+        velocity reached then (:meth:`reached_velocity`) and the ramp's nominal one [µm/s] (None
+        while no bond, or not every bond, has broken)."""
         at = self.wall.broken_at()
         broken = at[at >= 0]
         out = {}
@@ -349,7 +403,8 @@ class Detachment(Scene):
             ("last", int(at.max()) if len(broken) == len(at) else None),
         ):
             out[f"{name}_step"] = step
-            out[f"{name}_um_s"] = None if step is None else self.mean_velocity(step) / UM
+            out[f"{name}_um_s"] = None if step is None else self.reached_velocity(step) / UM
+            out[f"{name}_nominal_um_s"] = None if step is None else self.mean_velocity(step) / UM
         return out
 
     def frame_state(self, label: str = ""):
@@ -366,12 +421,16 @@ class Detachment(Scene):
         )
 
     def label(self, row) -> str:
-        return f"u = {row['mean_velocity_um_s']:5.1f} µm/s  bonds {row['bonds_intact']}"
+        return (
+            f"u = {row['flow_velocity_um_s']:5.1f} µm/s (ramp {row['mean_velocity_um_s']:5.1f})"
+            f"  bonds {row['bonds_intact']}"
+        )
 
     def summary(self, log) -> dict:
         b = self.breaks()
         return {
             "u_p_max_um_s": b["first_um_s"],
+            "u_p_max_nominal_um_s": b["first_nominal_um_s"],
             "detached": b["last_step"] is not None,
             "first_rupture_step": b["first_step"],
             "u_last_break_um_s": b["last_um_s"],
@@ -381,9 +440,45 @@ class Detachment(Scene):
             "patch_particles": self.wall.n_bonds,
             "contact_shape": self.values["contact_shape"],
             "bond_stiffness_n_m": self.values["bond_stiffness"],
+            "bond_law": self.values["bond_law"],
+            "bond_break": self.values["bond_break"],
+            "integrator": self.values["integrator"],
             "ramp_um_s_per_ms": self.values["ramp"],
             **cell_summary(self.values),
         }
+
+
+MAX_DAMPER_OVER_DRAG = 0.5
+"""An explicit bond damper c_b on a particle of drag γ is stable for c_b / γ < 1; kept at half."""
+
+
+def bond_constants(v, flow, params) -> tuple[float, float]:
+    """(k_b [N/m], c_b [N s/m]) of each bond in the similarity-scaled model, by --bond-law:
+    spring, k_b = --bond-stiffness for every cell and no damper; membrane, k_b = --bond-stiffness
+    Ks / Ks_ref, the bond a membrane link to the wall (Ks the membrane link's stiffness, Ks_ref
+    that of the model's reference membrane: Table 1's row 0, or the red cell's fitted modulus);
+    kelvin-voigt, the membrane's k_b and c_b = k_b Av / Ks, a damper of the membrane's own
+    relaxation time."""
+    k_b = flow.similarity.stiffness(v["bond_stiffness"])
+    if v["bond_law"] == "spring":
+        return k_b, 0.0
+    reference = cell_params(
+        {**v, "ks_membrane": REFERENCE_KS_MEMBRANE, "membrane_modulus": None}, flow
+    )
+    k_b *= params.ks_membrane_paper / reference.ks_membrane_paper
+    if v["bond_law"] == "membrane":
+        return k_b, 0.0
+    return k_b, k_b * params.av_membrane_paper / params.ks_membrane_paper
+
+
+def breaking_stretch(v, flow, k_b: float) -> float:
+    """L_gr - L0 of each bond [m] by --bond-break: length, (--break-nm - --gap-nm); energy, the
+    stretch at which the spring holds the energy of a --bond-stiffness bond at that length,
+    (--break-nm - --gap-nm) sqrt(k_ref / k_b)."""
+    stretch = (v["break_nm"] - v["gap_nm"]) * NM
+    if v["bond_break"] == "length":
+        return stretch
+    return stretch * math.sqrt(flow.similarity.stiffness(v["bond_stiffness"]) / k_b)
 
 
 def _too_stiff(v, k_b: float, limit: float, dt: float) -> str:

@@ -20,16 +20,17 @@ viscous-dominated; its effect on E is a measured number in the accuracy study, n
 The seed's Fig. 6 cell (Ks = 2.5e5, Av = 10 for all links, paper units) is the default; Figs. 7 and
 8 sweep Av at Ks = 5e5 and Ks at Av = 100 (``scripts/scene_trends.py``).
 
-Cell model: ``network`` by default, the seed's 20 + 3 network at the seed's force scale
-(``SEED_FORCE_SCALE``) with the membrane's bending and enclosed-area penalty turned on.
-Why not the channel's calibrated ``membrane`` model: the impact drives each particle with its share
-of the drag at 1 mm/s (about 1e-11 N), and the calibrated ring's links (7e-13 N per unit strain at
-Ks = 2.5e5) cannot carry the mismatch between that drive and the fluid's force as the cell nears
-the wall. Measured: ``--model membrane`` stopped at step 200 (link 13, strain 1.02: the lower
-dimple drawn out into a spike), with ``--cytosol`` at step 208, and at the calibrated cell's own Ks
-(1.58e6, Av 52.6) at step 360. Why the area penalty: without it (``--model seed``) the network
-loses 4.9% of its area at rest on the wall (E_min 0.951), a cell whose interior is incompressible
-cannot; with it the area moves by 0.1% at most (E_min 0.99925, E_max 1.00100 at the defaults).
+Cell model: ``seed`` by default, the paper's pure 20 + 3 network at the seed's force scale, so the
+scene reports the seed's own observable: the network's area is free to change, E_min 0.951 and
+E_max 1.035 at the defaults (the cell loses 4.9% of its area at rest on the wall, which a cell with
+an incompressible interior could not). ``--model network`` adds the membrane's bending and the
+enclosed-area penalty (E_min 0.99925, E_max 1.00100: the penalty holds the area, so E says almost
+nothing); ``--model red-cell`` is the realistic cell, driven at 200 µm/s, whose impact is read by its
+shape instead: H_min/H0 (flattening), L_max/D0 (spreading), the largest perimeter ratio and the
+peak link strain. Why not the channel's former ``membrane`` model: the impact drives each particle
+with its share of the drag at 1 mm/s (about 1e-11 N), and that ring's links (7e-13 N per unit strain
+at Ks = 2.5e5) cannot carry the mismatch between that drive and the fluid's force as the cell nears
+the wall: ``--model membrane`` stopped at step 200 (link 13, strain 1.02).
 
 Numerical defaults, from ``python scripts/study.py --quick`` (docs/accuracy.md): 12 nodes per
 diameter, tau = 1.5, Re = 0.2. The cheapest settings measured with 1 - E_min within 20% of the
@@ -102,6 +103,14 @@ the cell comes to rest with E_min 0.9998; at 300 and 400 µm/s a ring link passe
 checked strain 0.54 at the wall (docs/scenes.md)."""
 
 
+def ring_shape(ring) -> tuple[float, float, float]:
+    """(height across the wall, extent along it, perimeter) of a membrane ring (n, 2) [m]."""
+    ring = np.asarray(ring, dtype=float)
+    extent = ring.max(axis=0) - ring.min(axis=0)
+    perimeter = float(np.linalg.norm(np.roll(ring, -1, axis=0) - ring, axis=1).sum())
+    return float(extent[1]), float(extent[0]), perimeter
+
+
 def impact_speed_um_s(v) -> float:
     """--velocity-um-s, or the model's default impact speed where it is not given [µm/s]."""
     if v["velocity_um_s"] is not None:
@@ -126,6 +135,10 @@ class Impact(Scene):
         "impact_speed_um_s": "µm/s",
         "drive_n": "N (per cell, after the release)",
         "contact_time_s": "s (simulated; null: no contact)",
+        "H_min_over_H0": "- (least height of the cell over its rest thickness: flattening)",
+        "L_max_over_D0": "- (largest extent along the wall over the rest diameter: spreading)",
+        "perimeter_ratio_max": "- (largest membrane perimeter over its rest perimeter)",
+        "peak_link_strain": "- (largest |strain| of any link over the run)",
     }
     """Summary keys printed on the last line."""
     PARAMS = with_defaults(
@@ -135,7 +148,7 @@ class Impact(Scene):
         av_membrane=10.0,
         ks_cytosol=2.5e5,
         av_cytosol=10.0,
-        model="network",
+        model="seed",
     ) + (
         positive("velocity_um_s", None, "µm/s", "impact speed U the cell is launched and driven at (default: 1000, the seed's, for the paper models; 200 for --model red-cell, whose ring cannot carry the drive at 1000)", kind=float, aliases=("speed_um_s",)),
         positive("gap_um", 2.0, "µm", "initial gap between the cell's lowest point and the wall"),
@@ -157,6 +170,9 @@ class Impact(Scene):
         "contact_force_n",
         "hydro_force_y_n",
         "max_strain",
+        "height_ratio",
+        "spread_ratio",
+        "perimeter_ratio",
     )
 
     @classmethod
@@ -247,6 +263,7 @@ class Impact(Scene):
         self.contact_at = None
         self.drive_n = 0.0
         self.rest_area = cells.observe(0).area_m2
+        self.rest_shape = ring_shape(cells.positions()[cells.slices[0].membrane])
         cells.hold(0, (0.0, -speed))
         self.average_steps = max(1, self.launch_steps // 4)
         self.derived = {
@@ -332,6 +349,15 @@ class Impact(Scene):
             "contact_force_n": contact,
             "hydro_force_y_n": float(hydro[1]),
             "max_strain": obs.max_abs_strain,
+            **{
+                f"{name}_ratio": value / rest
+                for name, value, rest in zip(
+                    ("height", "spread", "perimeter"),
+                    ring_shape(ring),
+                    self.rest_shape,
+                    strict=True,
+                )
+            },
         }
 
     def settled(self, log) -> bool:
@@ -374,6 +400,10 @@ class Impact(Scene):
             "impact_speed_um_s": impact_speed_um_s(self.values),
             "drive_n": self.drive_n,
             "contact_time_s": self.contact_at,
+            "H_min_over_H0": float(log.column("height_ratio").min()),
+            "L_max_over_D0": float(log.column("spread_ratio").max()),
+            "perimeter_ratio_max": float(log.column("perimeter_ratio").max()),
+            "peak_link_strain": float(log.column("max_strain").max()),
             **cell_summary(self.values),
         }
 
