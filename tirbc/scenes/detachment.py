@@ -49,10 +49,11 @@ the other rows are predictions (docs/reproduction.md). Which bond takes the load
 cell holds longer: docs/scenes.md.
 
 Numerical defaults: 20 nodes per cell diameter, tau = 1.0, Re = 0.2: u_p,max 1.7% from 40 nodes and
-0.3% from Re = 0.1; 31 nodes were 2.5% from 40, so 3% is the claim (docs/accuracy.md).
+0.3% from Re = 0.1; 31 nodes were 2.5% from 40, so 3% is the claim (docs/accuracy.md; measured
+with the ``network`` model and u_p,max read as the ramp's nominal velocity).
 
-Cost of the default run: an 80 x 24 lattice, 2.5e4 steps (273 ms of physical time), 27 s on
-2 CPU cores (f64) with 70 frames, of which 14 s of stepping.
+Cost of the default run: an 80 x 24 lattice, 3.3e4 steps (359 ms of physical time), 23 s on
+2 CPU cores (f64) with 90 frames.
 """
 
 import math

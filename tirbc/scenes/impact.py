@@ -39,8 +39,8 @@ reference itself is uncertain by about 16% (the next finest run, 16 nodes at Re 
 because the film under the cell is a node or two thick at every resolution tried. At tau = 1.0
 (the earlier default) E_min was 0.876, 2.4 times the reference's loss of area.
 
-Cost of the default run: a 36 x 26 lattice, 3.7e3 steps (13 ms of physical time), 11 s on 2 CPU
-cores (f64) with 65 frames, of which 3 s of stepping, plus 10-20 s of compilation on a first run.
+Cost of the default run: a 36 x 26 lattice, 3.7e3 steps (13 ms of physical time), 22 s on 2 CPU
+cores (f64) with 117 frames, of which 5 s of stepping, plus 10-20 s of compilation on a first run.
 The settle window (the approach time, 2 ms) is what the film under the cell needs to drain.
 """
 
