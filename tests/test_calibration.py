@@ -58,10 +58,10 @@ def test_the_red_cell_ships_the_constants_the_calibration_wrote():
     # the fit's constants are its multiplier times the constants its sweeps started from (each
     # written to 6 significant digits)
     assert fit["membrane_modulus_n_m"] == pytest.approx(
-        fit["multiplier"] * fit["base_membrane_modulus_n_m"], rel=1e-5
+        fit["multiplier"] * fit["base_membrane_modulus_n_m"], rel=1e-5, abs=0
     )
     assert fit["membrane_viscosity_n_s_m"] == pytest.approx(
-        fit["multiplier"] * fit["base_membrane_viscosity_n_s_m"], rel=1e-5
+        fit["multiplier"] * fit["base_membrane_viscosity_n_s_m"], rel=1e-5, abs=0
     )
 
 

@@ -181,5 +181,5 @@ def test_a_cell_pressed_onto_another_stops_apart_with_equal_and_opposite_forces(
     on_held = applied[held.particles].sum(axis=0)  # the held cell has no drive
     np.testing.assert_allclose(pushed, -on_held, atol=1e-10 * total)
     # near rest: the contact carries the drive but for the drag of the cell's last creep
-    assert pushed[0] == pytest.approx(-total, rel=0.05)
+    assert pushed[0] == pytest.approx(-total, rel=0.05, abs=0)
     assert np.linalg.norm(drag_free) < 0.05 * total

@@ -56,7 +56,7 @@ def test_analytic_shape_facts_of_the_model_brief():
 def test_rim_is_the_maximum_of_the_thickness():
     x = np.linspace(0, SHAPE.radius_m, 200001)
     h = SHAPE.thickness(x)
-    assert h.max() == pytest.approx(SHAPE.rim()[1], rel=1e-9)
+    assert h.max() == pytest.approx(SHAPE.rim()[1], rel=1e-9, abs=0)
     assert x[h.argmax()] / SHAPE.radius_m == pytest.approx(SHAPE.rim()[0], abs=1e-5)
 
 
@@ -73,7 +73,7 @@ def test_parametric_contour_is_the_evans_fung_profile_and_encloses_a0():
     dpoly = -(2 * SHAPE.c2 * c + 4 * SHAPE.c4 * c**3) * np.sin(th)
     dy = 0.5 * SHAPE.radius_m * (c * poly + np.sin(th) * dpoly)
     area = np.sum(x * dy) * 2 * math.pi / 2048
-    assert area == pytest.approx(SHAPE.area_m2, rel=1e-12)
+    assert area == pytest.approx(SHAPE.area_m2, rel=1e-12, abs=0)
 
 
 def test_membrane_particles_are_evenly_spaced_in_arc_length():
@@ -86,7 +86,7 @@ def test_membrane_particles_are_evenly_spaced_in_arc_length():
         sp = SHAPE.speed(t)
         arc = np.sum(0.5 * (sp[1:] + sp[:-1]) * np.diff(t))
         # trapezoid error on 20000 sub-intervals is ~1e-9 relative
-        assert arc == pytest.approx(total / n, rel=1e-7)
+        assert arc == pytest.approx(total / n, rel=1e-7, abs=0)
 
 
 def test_membrane_particles_keep_both_mirror_symmetries():
@@ -117,7 +117,7 @@ def test_cytosol_particles_sit_at_the_rim_centroids_and_the_centre():
     x = np.linspace(0, SHAPE.radius_m, 400001)
     h = SHAPE.thickness(x)
     numeric = _trapezoid(x * h, x) / _trapezoid(h, x)
-    assert SHAPE.rim_centroid_x_m == pytest.approx(numeric, rel=1e-6)
+    assert SHAPE.rim_centroid_x_m == pytest.approx(numeric, rel=1e-6, abs=0)
     assert SHAPE.rim_centroid_x_m / UM == pytest.approx(2.198, abs=5e-4)
     np.testing.assert_allclose(cyt[:, 1], 0.0)
     assert cyt[1, 0] == 0.0 and cyt[0, 0] == -cyt[2, 0]
@@ -135,7 +135,7 @@ def test_place_rotates_and_translates_rigidly():
     d0 = np.linalg.norm(rest[:, None] - rest[None], axis=-1)
     d1 = np.linalg.norm(moved[:, None] - moved[None], axis=-1)
     np.testing.assert_allclose(d1, d0, atol=1e-12 * UM)
-    assert moved[21] == pytest.approx([12 * UM, -3 * UM])  # the centre particle
+    assert moved[21] == pytest.approx([12 * UM, -3 * UM], rel=1e-6, abs=0)  # the centre particle
     tip = moved[0] - moved[21]
     assert math.atan2(tip[1], tip[0]) == pytest.approx(0.7)
 
@@ -201,7 +201,7 @@ def test_the_adhered_shape_lies_flat_on_its_patch_keeps_the_area_and_is_stress_f
     rims = np.flatnonzero(np.isclose(rest[:n_membrane, 1], rest[:n_membrane, 1].min()))
     assert set(rims.tolist()) == {int(patch[0]), int(patch[-1])}
     # every column keeps its thickness: the area is the biconcave polygon's to round-off
-    assert polygon_area(ring) == pytest.approx(polygon_area(rest[:n_membrane]), rel=1e-12)
+    assert polygon_area(ring) == pytest.approx(polygon_area(rest[:n_membrane]), rel=1e-12, abs=0)
     # outside the rims nothing moved
     outside = np.abs(rest[:, 0]) >= abs(rest[patch[0], 0])
     np.testing.assert_array_equal(adhered[outside], rest[outside])
@@ -209,7 +209,7 @@ def test_the_adhered_shape_lies_flat_on_its_patch_keeps_the_area_and_is_stress_f
     np.testing.assert_array_equal(net.links, cell_network(params).links)
     lengths = np.linalg.norm(adhered[net.links[:, 1]] - adhered[net.links[:, 0]], axis=1)
     np.testing.assert_allclose(net.rest_length_m, lengths, rtol=1e-14)  # no link strained
-    assert net.rest_area_m2 == pytest.approx(polygon_area(ring), rel=1e-14)
+    assert net.rest_area_m2 == pytest.approx(polygon_area(ring), rel=1e-14, abs=0)
     _assert_links_inside_and_rigid(net)
 
 
@@ -234,11 +234,13 @@ def test_particle_count_and_the_mass_and_drag_of_a_cell():
     params = CellParams(n_membrane=40, viscosity_pa_s=1.2e-3)
     net = cell_network(params, center_m=(5 * UM, 1 * UM), angle_rad=1.0)
     assert net.n_particles == 43
-    assert net.mass_kg.sum() == pytest.approx(27.2e-15)
+    assert net.mass_kg.sum() == pytest.approx(27.2e-15, rel=1e-6, abs=0)
     d_p = SHAPE.perimeter_m / 40
     np.testing.assert_allclose(net.drag_n_s_m[:40], 3 * math.pi * 1.2e-3 * d_p)
     np.testing.assert_array_equal(net.drag_n_s_m[40:], 0.0)
-    assert net.rest_area_m2 == pytest.approx(polygon_area(membrane_points(SHAPE, 40)))
+    assert net.rest_area_m2 == pytest.approx(
+        polygon_area(membrane_points(SHAPE, 40)), rel=1e-6, abs=0
+    )
 
 
 def test_topology_refuses_wrong_shapes():
@@ -250,10 +252,14 @@ def test_force_scale_is_documented_and_paper_values_stay_visible():
     params = CellParams()
     assert params.ks_membrane_paper == SEED_KS_MEMBRANE_PAPER
     # Ks_si = Ks_paper * scale; the scale was chosen so that Ks_mem = mu d_p with mu = 6 uN/m
-    assert params.ks_membrane_n == pytest.approx(6e-6 * particle_spacing(SHAPE, 20))
+    assert params.ks_membrane_n == pytest.approx(
+        6e-6 * particle_spacing(SHAPE, 20), rel=1e-6, abs=0
+    )
     assert params.ks_membrane_n == SHEAR_MODULUS_FORCE_SCALE.stiffness_to_si(1.58e6)
-    assert params.tau_membrane_s == pytest.approx(52.6 / 1.58e6)
-    assert params.av_membrane_n_s / params.ks_membrane_n == pytest.approx(params.tau_membrane_s)
+    assert params.tau_membrane_s == pytest.approx(52.6 / 1.58e6, rel=1e-6, abs=0)
+    assert params.av_membrane_n_s / params.ks_membrane_n == pytest.approx(
+        params.tau_membrane_s, rel=1e-6, abs=0
+    )
 
 
 @pytest.mark.parametrize(
@@ -343,10 +349,12 @@ def test_similarity_scaling_keeps_paper_numbers_and_divides_forces():
     base = CellParams()
     scaled = scaled_for_similarity(base, SimilarityScaling(50.0))
     assert scaled.ks_membrane_paper == base.ks_membrane_paper  # the seed's numbers stay visible
-    assert scaled.viscosity_pa_s == pytest.approx(base.viscosity_pa_s / 50)
-    assert scaled.ks_cytosol_n == pytest.approx(base.ks_cytosol_n / 50)
-    assert scaled.av_membrane_n_s == pytest.approx(base.av_membrane_n_s / 50)
+    assert scaled.viscosity_pa_s == pytest.approx(base.viscosity_pa_s / 50, rel=1e-6, abs=0)
+    assert scaled.ks_cytosol_n == pytest.approx(base.ks_cytosol_n / 50, rel=1e-6, abs=0)
+    assert scaled.av_membrane_n_s == pytest.approx(base.av_membrane_n_s / 50, rel=1e-6, abs=0)
     assert scaled.tau_membrane_s == base.tau_membrane_s
     # drag over stiffness (a capillary-number-like ratio) is unchanged
     ratio = base.drag_coefficient_n_s_m / base.ks_membrane_n
-    assert scaled.drag_coefficient_n_s_m / scaled.ks_membrane_n == pytest.approx(ratio)
+    assert scaled.drag_coefficient_n_s_m / scaled.ks_membrane_n == pytest.approx(
+        ratio, rel=1e-6, abs=0
+    )

@@ -186,7 +186,7 @@ def test_drag_adds_to_the_damping_of_a_pulled_link():
 
 
 def test_overdamped_limit_of_one_link_is_twice_its_relaxation_time(creep_model):
-    assert overdamped_limit(_link()) == pytest.approx(2 * TAU, rel=1e-10)
+    assert overdamped_limit(_link()) == pytest.approx(2 * TAU, rel=1e-10, abs=0)
     with pytest.raises(ValueError, match=r"dt_s=.* exceeds the stability limit"):
         creep_model.set_time_step(2.1 * TAU)
     # The same step forced through: the deviation from F0/Ks is multiplied by 1 − dt/τ = −1.1 each

@@ -204,7 +204,7 @@ def test_forces_turn_with_the_cell():
         rotate(forces(ring), angle),
         atol=1e-12 * np.abs(forces(ring)).max(),
     )
-    assert energy(rotate(ring, angle) + 5 * UM) == pytest.approx(energy(ring), rel=1e-10)
+    assert energy(rotate(ring, angle) + 5 * UM) == pytest.approx(energy(ring), rel=1e-10, abs=0)
 
 
 def test_kernel_matches_the_reference():
@@ -221,7 +221,9 @@ def test_kernel_matches_the_reference():
         want = forces(x[s.membrane] - ([20 * UM, 0] if c else 0))
         np.testing.assert_allclose(got[s.membrane], want, atol=1e-12 * np.abs(want).max())
         assert np.all(got[s.particles][NET.n_membrane :] == 0)  # cytosol: no shape force
-    assert model.shape_energy() == pytest.approx(energy(perturbed(4)) + energy(perturbed(5)))
+    assert model.shape_energy() == pytest.approx(
+        energy(perturbed(4)) + energy(perturbed(5)), rel=1e-6, abs=0
+    )
 
 
 def test_shape_terms_lower_the_stability_limit_and_the_limit_is_real():

@@ -62,8 +62,8 @@ def test_channel_walls_push_membrane_particles_off_both_walls():
     assert np.all(f[:, 0] == 0.0) and np.all(f[~membrane] == 0.0)  # frictionless; no cytosol
     assert f[:, 1].max() > 0 and f[:, 1].min() < 0
     bottom, top = walls.forces_n()
-    assert bottom == pytest.approx(f[f[:, 1] > 0, 1].sum(), rel=1e-12)
-    assert top == pytest.approx(-f[f[:, 1] < 0, 1].sum(), rel=1e-12)
+    assert bottom == pytest.approx(f[f[:, 1] > 0, 1].sum(), rel=1e-12, abs=0)
+    assert top == pytest.approx(-f[f[:, 1] < 0, 1].sum(), rel=1e-12, abs=0)
 
 
 def test_channel_walls_refuse_a_contact_too_stiff_for_the_step():

@@ -85,6 +85,7 @@ def test_kernel_forces_are_minus_the_gradient_of_the_model_energy(law, max_strai
             pos, lay.links, lay.rest_length_m, lay.ks_n, ring, law, max_strain
         ),
         rel=1e-12,
+        abs=0,
     )
     if law is not RingLaw.LINEAR:  # the law is not the linear one in this state
         linear = reference.link_forces(pos, lay.links, lay.rest_length_m, lay.ks_n,
@@ -101,7 +102,9 @@ def test_time_step_is_checked_at_the_hardened_stiffness():
         laws.tangent(RingLaw.FENE, laws.FENE_CHECKED_FRACTION * FENE_MAX, FENE_MAX)
     )
     np.testing.assert_allclose(stiff.ks_n, np.where(net.ring_links, factor, 1.0) * net.ks_n)
-    assert stability_limit(net, Integrator.OVERDAMPED) == pytest.approx(overdamped_limit(stiff))
+    assert stability_limit(net, Integrator.OVERDAMPED) == pytest.approx(
+        overdamped_limit(stiff), rel=1e-6, abs=0
+    )
     assert overdamped_limit(stiff) < overdamped_limit(net)
     linear = cell_network(CellParams(cytosol=True))
     assert at_checked_strain(linear) is linear

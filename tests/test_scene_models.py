@@ -40,10 +40,12 @@ def test_the_membrane_model_has_bending_and_area_and_no_cytosol():
     got = params_for(model="membrane")
     defaults = MODELS["membrane"]
     factor = flow_scaling(DEFAULTS, DEFAULTS["velocity_um_s"] * UM).similarity.factor
-    assert got.bending_modulus_j == pytest.approx(defaults.bending_modulus_j / factor)
-    assert got.area_modulus_pa == pytest.approx(defaults.area_modulus_pa / factor)
+    assert got.bending_modulus_j == pytest.approx(
+        defaults.bending_modulus_j / factor, rel=1e-6, abs=0
+    )
+    assert got.area_modulus_pa == pytest.approx(defaults.area_modulus_pa / factor, rel=1e-6, abs=0)
     assert got.paper_units.newton_per_paper_force == pytest.approx(
-        defaults.force_scale.newton_per_paper_force / factor
+        defaults.force_scale.newton_per_paper_force / factor, rel=1e-6, abs=0
     )
     net = cell_network(got)
     assert net.has_shape_terms and net.n_particles == net.n_links == 20

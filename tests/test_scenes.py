@@ -326,3 +326,31 @@ def test_how_often_the_detachment_writes_does_not_change_when_it_lets_go(tmp_pat
     for key in ("first_rupture_step", "last_rupture_step", "u_p_max_um_s", "u_last_break_um_s"):
         assert sa[key] == sb[key], key
     assert sa["steps"] == sb["steps"]
+
+
+def test_the_bond_laws_reach_the_bonds(tmp_path):
+    """--bond-law membrane scales k_b with the membrane's Ks, kelvin-voigt adds the membrane's
+    damper (c_b = k_b Av/Ks), --bond-break energy scales the breaking stretch as (k_ref/k_b)^½;
+    read from each run's config.json (derived, in the scaled model) after a few steps. The values
+    are of order 1e-9 to 1e-13: pytest.approx's absolute tolerance is turned off."""
+    derived = {}
+    for name, extra in (
+        ("spring", []),
+        (
+            "kv",
+            ["--bond-law", "kelvin-voigt", "--bond-break", "energy", "--integrator", "inertial"],
+        ),
+    ):
+        out = tmp_path / name
+        args = [*RUPTURE, "--ks-membrane", "1.74e6", "--max-steps", "20", "--frames", "0"]
+        run = run_scene("detachment", *args, *extra, "--out", str(out))
+        assert run.returncode != 2, run.stderr  # ends before its observable, not refused
+        derived[name] = json.loads((out / "config.json").read_text())["derived"]
+    spring, kv = derived["spring"], derived["kv"]
+    ratio = 1.74e6 / 1.58e6  # the membrane's Ks over the reference (row "0")
+    assert spring["bond_damping_model_n_s_m"] == 0.0
+    assert spring["bond_breaking_stretch_nm"] == pytest.approx(10.0, rel=1e-12, abs=0)
+    k = kv["bond_stiffness_model_n_m"]
+    assert k == pytest.approx(spring["bond_stiffness_model_n_m"] * ratio, rel=1e-12, abs=0)
+    assert kv["bond_damping_model_n_s_m"] == pytest.approx(k * 52.6 / 1.74e6, rel=1e-12, abs=0)
+    assert kv["bond_breaking_stretch_nm"] == pytest.approx(10.0 / ratio**0.5, rel=1e-12, abs=0)
