@@ -109,10 +109,9 @@ class Simulation:
         cells: the cells; their time step must be ``units.dt_s / coupling.cell_substeps``.
         units: lattice <-> SI conversion of the fluid.
         coupling: :class:`~tirbc.coupling.config.CouplingConfig`.
-        forces: force terms (:mod:`tirbc.cell.forces`: wall contact, bonds and drive, repulsion
-            between cells, ...) summed into the cells' external force before every cell step;
-            more may be added with :meth:`add_force` before the first step.
-        wall_forces: a :class:`~tirbc.cell.wall.WallForces`, or None: one more force term.
+        wall_forces: a :class:`~tirbc.cell.wall.WallForces`, or None: a force term
+            (:mod:`tirbc.cell.forces`) summed into the cells' external force before every cell
+            step; more may be added with :meth:`add_force` before the first step.
         check_stability: refuse to run (ValueError) while a membrane moves faster than
             :func:`membrane_speed_limit`, and stop a run when one does; switch off only to
             demonstrate the limit.
@@ -131,7 +130,6 @@ class Simulation:
         coupling: CouplingConfig | None = None,
         wall_forces=None,
         check_stability: bool = True,
-        forces=(),
     ):
         if not runtime.is_started():
             raise RuntimeError("Taichi is not started: call tirbc.runtime.init(...) first")
@@ -170,8 +168,8 @@ class Simulation:
             )
             cells.set_drag(relax)
             self.relaxation_drag_n_s_m = float(relax[membrane].max())
-        for term in (*forces, *(() if wall_forces is None else (wall_forces,))):
-            self.add_force(term)
+        if wall_forces is not None:
+            self.add_force(wall_forces)
         self.boundary = MembraneBoundary(fluid, cells, units.dx_m, units.dt_s, coupling)
         self.boundary.scales[FORCE_TO_SI] = self.force_scale
         self.boundary.update()
@@ -210,11 +208,6 @@ class Simulation:
         if check is not None and self.check_stability:
             check(self.units.dt_s)
         self.forces.add(term)
-
-    @property
-    def wall_forces(self):
-        """The :class:`~tirbc.cell.wall.WallForces` term, or None."""
-        return self.forces.named("wall_forces")
 
     def _ring_links(self) -> np.ndarray:
         lay = self.cells.layout

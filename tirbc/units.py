@@ -342,6 +342,3 @@ class PaperUnits:
 
     def stiffness_to_paper(self, ks_n):
         return ks_n / self.newton_per_paper_force
-
-    def damping_to_paper(self, av_n_s):
-        return av_n_s / self.newton_per_paper_force

@@ -240,12 +240,6 @@ class CellContact:
             raise RuntimeError(f"CellContact.pairs: {n} pairs, more than the list holds")
         return {(int(i), int(j)) for i, j in self.pair_list.to_numpy()[:n]}
 
-    def set_stiffness(self, stiffness_n_m: float) -> None:
-        """Change k [N/m] (> 0)."""
-        if not (stiffness_n_m > 0) or not math.isfinite(stiffness_n_m):
-            raise ValueError(f"stiffness_n_m={stiffness_n_m!r}: must be a finite number > 0")
-        self.stiffness[None] = float(stiffness_n_m)
-
     def check_time_step(self, dt_s: float) -> None:
         """ValueError when k is beyond :func:`stiffness_limit` for the membrane particles' least
         drag at the step ``dt_s`` (the lattice's: the force is held over the cell substeps)."""

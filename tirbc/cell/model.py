@@ -511,10 +511,6 @@ class CellModel:
         self._check_cell(cell)
         self.held[cell] = 0
 
-    def is_held(self, cell: int) -> bool:
-        self._check_cell(cell)
-        return bool(self.held[cell])
-
     def _check_cell(self, cell: int) -> None:
         if not 0 <= cell < self.n_cells:
             raise ValueError(f"cell={cell!r}: this model has {self.n_cells} cell(s)")

@@ -229,7 +229,8 @@ class MembraneBoundary:
 
     # ----------------------------------------------------------------- host side
     def errors(self) -> list[tuple[str, int, tuple[int, int, int]]]:
-        """Errors since the last :meth:`clear_errors`: (text, count, (cell, x, y) of one)."""
+        """Errors since the start (each is fatal: :meth:`Simulation.check_health` raises on the
+        first): (text, count, (cell, x, y) of one)."""
         counts = self.error_count.to_numpy()
         where = self.error_where.to_numpy()
         return [
@@ -237,9 +238,6 @@ class MembraneBoundary:
             for k in range(len(ERROR_TEXT))
             if counts[k]
         ]
-
-    def clear_errors(self) -> None:
-        self.error_count.fill(0)
 
     def tallies(self) -> dict:
         """Nodes covered and refilled, and the lattice mass they took and brought, since start."""

@@ -256,13 +256,6 @@ class FluidSolver:
             self._moments(self.cur)
             self.moments_time = self.time
 
-    def solid_mask(self) -> np.ndarray:
-        return self.raster.flag == SOLID
-
-    def set_inlet_scale(self, scale: float) -> None:
-        """Multiply every inlet velocity by ``scale`` from the next step on (flow ramps)."""
-        self.inlet_scale[None] = float(scale)
-
     def set_tau(self, tau: float) -> None:
         """Change the relaxation time tau (lattice units, > 1/2) from the next step on; the
         kernels read omega = 1/tau at run time, so nothing compiles again. The config is checked
