@@ -67,11 +67,16 @@ as printed, and once more with 2.62e5 as a variant outside the error statistics.
 PLUS10_CORRECTED = ("+10% (Ks_cyt 2.62e5)", 1.74e6, 2.62e5, 57.9, 12.4, 44.5)
 
 
-def default_bond_stiffness() -> float:
-    """The detachment scene's default k_b [N/m], the first guess of the fit."""
+def default_param(name: str):
+    """The detachment scene's default of parameter ``name``."""
     from tirbc.scenes.detachment import Detachment
 
-    return next(p.default for p in Detachment.PARAMS if p.name == "bond_stiffness")
+    return next(p.default for p in Detachment.PARAMS if p.name == name)
+
+
+def default_bond_stiffness() -> float:
+    """The detachment scene's default k_b [N/m], the first guess of the fit."""
+    return default_param("bond_stiffness")
 
 
 FIG7_AV = (5.0, 10.0, 25.0, 50.0, 75.0, 100.0)
@@ -90,9 +95,8 @@ def cell(ks_mem, ks_cyt, av_mem, av_cyt) -> dict:
 
 
 def towards_one(values) -> bool:
-    if None in values:
-        return False
-    return all(abs(b - 1) < abs(a - 1) for a, b in zip(values, values[1:], strict=False))
+    """True when every step of the sweep brings |E - 1| down (:func:`trend`)."""
+    return trend(values) == "towards 1"
 
 
 def _plot(path, draw):
@@ -331,12 +335,6 @@ def as_seed(d: dict) -> bool:
     return all(d.get(k) is not None and lo <= d[k] <= hi for k, (lo, hi) in AS_SEED.items())
 
 
-def default_param(name: str):
-    from tirbc.scenes.detachment import Detachment
-
-    return next(p.default for p in Detachment.PARAMS if p.name == name)
-
-
 def _u(rows, name):
     return next(r["u_p_max_tirbc_um_s"] or 0 for r in rows if r["case"] == name)
 
@@ -377,16 +375,9 @@ def impact_figure(out: Path, sweep, name: str, label: str, values, make) -> dict
     def draw(ax):
         ax.plot(values, [r["E_max"] for r in rows], "o-", label="E_max")
         ax.plot(values, [r["E_min"] for r in rows], "s-", label="E_min")
-        ax.plot(
-            values,
-            [r[f"E_max_{fine}"] for r in rows],
-            "o:",
-            color="C0",
-            mfc="none",
-            label=f"E_max, {fine} nodes",
-        )
-        ax.plot(values, [r[f"E_min_{fine}"] for r in rows], "s:", color="C1", mfc="none",
-                label=f"E_min, {fine} nodes")  # fmt: skip
+        for key, marker, color in (("E_max", "o", "C0"), ("E_min", "s", "C1")):
+            ax.plot(values, [r[f"{key}_{fine}"] for r in rows], f"{marker}:", color=color,
+                    mfc="none", label=f"{key}, {fine} nodes")  # fmt: skip
         ax.axhline(1.0, color="grey", lw=0.8)
         ax.set_xlabel(f"{label} [paper units]")
         ax.set_title(f"seed {name[:3].title()}. {name[3:]}: impact at 1000 µm/s, the seed's pure "

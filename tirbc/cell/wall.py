@@ -11,10 +11,10 @@ below one node, so without it a cell driven at a wall would cross the wall line.
 Bonds (adhesion, the seed's cell-wall connections): a bond joins a membrane particle to an anchor on
 the wall, a Kelvin-Voigt element of rest length L0, stiffness k_b and damping c_b (0 by default: a
 linear spring), tension k_b (L - L0) + c_b dL/dt along it, dL/dt = ê·v of the particle's velocity
-at the previous step (explicit). A bond
-longer than ``break_length_m`` breaks for good, at the start of the step that finds it so; the
-number of applies before that one (the coupled step's index) is kept as the bond's break step, so a
-break is dated to the step whatever the cadence at which it is read.
+at the previous step (explicit). A bond longer than ``break_length_m`` breaks for good, at the
+start of the step that finds it so; the number of applies before that one (the coupled step's
+index) is kept as the bond's break step, so a break is dated to the step whatever the cadence at
+which it is read.
 
 Drive: a constant force on each particle (n, 2) [N], e.g. a uniform push on the whole cell.
 

@@ -22,16 +22,18 @@ length of the connection exceeded L_gr"): the flux per unit width of the channel
 RAMP_EVERY steps on the fluid column half a channel away from the cell. It is about two thirds
 of the ramp's nominal velocity (the cell-free channel's under the same body force,
 ``u_p_max_nominal_um_s``): the adhered cell's resistance in a periodic channel four diameters
-long, and the flow's lag behind the ramp. The last rupture is reported too. A frictionless contact force keeps the membrane from
-closing the last 5 nm (half a node once the cell is free). ``--contact-shape biconcave`` keeps the
+long, and the flow's lag behind the ramp. The last rupture is reported too. A frictionless
+contact force keeps the membrane from closing the last 5 nm (half a node once the cell is free). ``--contact-shape biconcave`` keeps the
 biconcave rest shape, bonded under its two rims (and ``--bond-reach-um`` adds the lower-side
 particles within that height of them).
 
 What a bond is (``--bond-law``): ``spring``, the default, a linear spring of the same k_b for
 every cell; ``membrane``, a membrane link to the wall, whose k_b follows the membrane's Ks
 (``--bond-stiffness`` is its value for Table 1's row "0"); ``kelvin-voigt``, that link with the
-membrane's damper, c_b = k_b Av/Ks. ``--integrator inertial`` gives the particles the cell's mass
-(``--cell-mass-pg``). docs/reproduction.md measures each against the seed's Table 1.
+membrane's damper, c_b = k_b Av/Ks. ``--bond-break energy`` breaks a bond at the energy a
+``--bond-stiffness`` bond holds at L_gr instead of at L_gr itself. ``--integrator inertial`` gives
+the particles the cell's mass (``--cell-mass-pg``). docs/reproduction.md measures each against
+the seed's Table 1.
 
 A 10 nm gap is far below a lattice node (0.39 µm): the lattice sees the cell lying on the wall,
 sharing boundary links with it; the bonds live in the cell model, which resolves nanometres.
@@ -45,8 +47,8 @@ velocity (its "elastic" row 38.5, "stiff" row 47.8 µm/s), and so do tirbc's (41
 µm/s), with about a third of the seed's spread. Default: the seed's row "0" cell.
 ``--bond-stiffness`` is the one free constant: its default, 4.214e-5 N/m, the fit of
 ``python scripts/reproduce.py --table1`` on row "0", lets it go at 42.25 µm/s (the seed: 42.3);
-the other rows are predictions (docs/reproduction.md). Which bond takes the load, and why the stiffer
-cell holds longer: docs/scenes.md.
+the other rows are predictions (docs/reproduction.md). Which bond takes the load, and why the
+stiffer cell holds longer: docs/scenes.md.
 
 Numerical defaults: 20 nodes per cell diameter, tau = 1.0, Re = 0.2: u_p,max 1.7% from 40 nodes and
 0.3% from Re = 0.1; 31 nodes were 2.5% from 40, so 3% is the claim (docs/accuracy.md; measured
