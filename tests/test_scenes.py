@@ -314,10 +314,10 @@ quasi-static, which does not matter here) and bonds 8 times softer."""
 def test_how_often_the_detachment_writes_does_not_change_when_it_lets_go(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     first = run_scene(
-        "detachment", *RUPTURE, "--frames", "0", "--sample-every", "7", "--out", str(a)
+        "detachment", *RUPTURE, "--frames", "0", "--sample-every", "1", "--out", str(a)
     )
     second = run_scene(
-        "detachment", *RUPTURE, "--every", "3", "--sample-every", "5", "--out", str(b)
+        "detachment", *RUPTURE, "--every", "3", "--sample-every", "50", "--out", str(b)
     )
     assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
     sa, sb = (json.loads((d / "summary.json").read_text()) for d in (a, b))
@@ -326,6 +326,11 @@ def test_how_often_the_detachment_writes_does_not_change_when_it_lets_go(tmp_pat
     for key in ("first_rupture_step", "last_rupture_step", "u_p_max_um_s", "u_last_break_um_s"):
         assert sa[key] == sb[key], key
     assert sa["steps"] == sb["steps"]
+    # with a row every step, the first row with a bond gone is that of the step of the break
+    # (the break is dated by the number of steps done before the one that found it)
+    rows = list(csv.DictReader((a / "series.csv").open()))
+    gone = next(r for r in rows if int(r["bonds_intact"]) < int(rows[0]["bonds_intact"]))
+    assert int(gone["step"]) == sa["first_rupture_step"] + 1
 
 
 def test_the_bond_laws_reach_the_bonds(tmp_path):

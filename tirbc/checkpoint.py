@@ -1,9 +1,9 @@
 """Checkpoints: the whole state of a :class:`~tirbc.simulation.Simulation` in one file, and back.
 
-The state is every Taichi field of the simulation's parts (fluid, cells, moving boundary, wall
-forces) and their plain Python numbers (step counters, buffer parity, clock, mass target), plus any
-``extra`` state the caller adds (a scene's phase, its CSV rows). Nothing is chosen by hand, so a field
-added to a part is saved without changing this module. A simulation built from the same
+The state is every Taichi field of the simulation's parts (fluid, cells, moving boundary, force
+terms, observers) and their plain Python numbers (step counters, buffer parity, clock, mass
+target), plus any ``extra`` state the caller adds (a scene's phase, its CSV rows). Nothing is
+chosen by hand, so a field added to a part is saved without changing this module. A simulation built from the same
 parameters and loaded from a checkpoint continues exactly as the saved one would have, on the same
 backend and thread count (the membrane forces are summed with atomics, whose order varies between
 threads; with one thread every run repeats to the bit).
@@ -48,6 +48,8 @@ def parts(sim) -> dict[str, object]:
     }
     for term in sim.forces:
         named[term.NAME] = term
+    for observer in sim.observers:
+        named[observer.NAME] = observer
     return named
 
 

@@ -136,6 +136,7 @@ class Simulation:
         coupling = CouplingConfig() if coupling is None else coupling
         self.fluid, self.cells, self.units, self.coupling = fluid, cells, units, coupling
         self.forces, self.steps = ForceSet(cells), 0
+        self.observers = []
         self.check_stability = check_stability
         cell_dt = cells.dynamics.dt_s
         want = units.dt_s / coupling.cell_substeps
@@ -209,6 +210,17 @@ class Simulation:
             check(self.units.dt_s)
         self.forces.add(term)
 
+    def add_observer(self, observer) -> None:
+        """Run ``observer.observe_func()`` (a ``ti.func``) at the end of every step's cell pass,
+        e.g. a :class:`~tirbc.cell.extremes.ShapeExtremes`; only before the first step (the pass
+        compiles it in). Its Taichi fields are part of the checkpoints, under its ``NAME``, as a
+        force term's are."""
+        if self.steps > 0:
+            raise RuntimeError("add_observer: only before the first step")
+        if any(o.NAME == observer.NAME for o in self.observers):
+            raise ValueError(f"observer {observer.NAME!r}: added twice")
+        self.observers.append(observer)
+
     def _ring_links(self) -> np.ndarray:
         lay = self.cells.layout
         i, j = lay.links.T
@@ -244,6 +256,8 @@ class Simulation:
                 cells.advance_cell(c)
             boundary.prepare_cell(c, p, update, False)
         boundary.classify(src, p, update, False)
+        for observer in ti.static(self.observers):
+            observer.observe_func()
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` coupled steps."""

@@ -6,7 +6,8 @@ All in SI (m, N), like the cell model. The wall is the line y = ``wall_y_m`` wit
 
 Contact: a membrane particle closer to the wall than ``contact_range_m`` is pushed away along the
 wall normal with k_c (range - gap); nothing acts along the wall. The lattice cannot resolve a gap
-below one node, so without it a cell driven at a wall would cross the wall line.
+below one node, so without it a cell driven at a wall would cross the wall line. The first apply
+that finds a contact force is kept, as the breaks are (``first_contact_apply``).
 
 Bonds (adhesion, the seed's cell-wall connections): a bond joins a membrane particle to an anchor on
 the wall, a Kelvin-Voigt element of rest length L0, stiffness k_b and damping c_b (0 by default: a
@@ -130,6 +131,7 @@ class WallForces:
         self.bond_tension = ti.field(real, shape=m)
         self.bond_broken_at = ti.field(ti.i32, shape=m)
         self.applies = ti.field(ti.i32, shape=())
+        self.first_contact_at = ti.field(ti.i32, shape=())
         self.contact_force = ti.field(real, shape=())
         self.contact_k = ti.field(real, shape=())
         self.contact_range = ti.field(real, shape=())
@@ -155,6 +157,7 @@ class WallForces:
                 np.array([b.rest_length_m for b in bonds], runtime.numpy_real())
             )
         self.bond_broken_at.fill(-1)
+        self.first_contact_at[None] = -1
         self.contact_range[None] = self.contact.range_m if self.contact is not None else 0.0
         self.contact_k[None] = self.contact.stiffness_n_m if self.contact is not None else 0.0
         self.wall_y[None] = self.wall_y_m
@@ -174,6 +177,9 @@ class WallForces:
                         force[1] += push
                         self.contact_force[None] += push
             cells.external_force[i] += force
+        if ti.static(self.has_contact):
+            if self.contact_force[None] > 0.0 and self.first_contact_at[None] < 0:
+                self.first_contact_at[None] = self.applies[None]
         if ti.static(self.n_bonds > 0):
             for b in range(self.n_bonds):
                 if self.bond_intact[b]:
@@ -246,6 +252,12 @@ class WallForces:
 
     def particles(self) -> np.ndarray:
         return np.array([b.particle for b in self.bonds], dtype=int)
+
+    def first_contact_apply(self) -> int | None:
+        """The number of applies before the first one that found a contact force > 0 (the step
+        at whose start the cell was first found touching the wall), or None while none has."""
+        at = int(self.first_contact_at[None])
+        return at if at >= 0 else None
 
     def total_contact_force_n(self) -> float:
         """Sum of the wall-normal contact forces at the last apply [N]."""

@@ -49,6 +49,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from tirbc.cell.extremes import ShapeExtremes
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement
 from tirbc.cell.params import MODELS
@@ -254,16 +255,17 @@ class Impact(Scene):
             self.max_steps,
             self.launch_steps + int((3 * approach + 4 * tau_cell) / units.dt_s),
         )
-        # the CSV: 400 rows over about twice the expected run (E_max and E_min are read from
-        # the rows, so this cadence sets them too)
+        # the CSV: 400 rows over about twice the expected run (the extremes in the summary are
+        # taken at every step, whatever this cadence)
         long_run = self.launch_steps + int((6 * approach + 4 * tau_cell) / units.dt_s)
         self.sample_every = max(1, min(self.max_steps, long_run) // 400)
         self.view = walled_view(v, nx, ny, dx, "impact")
         self.released_at = None
-        self.contact_at = None
         self.drive_n = 0.0
         self.rest_area = cells.observe(0).area_m2
         self.rest_shape = ring_shape(cells.positions()[cells.slices[0].membrane])
+        self.extremes = ShapeExtremes(cells, 0)
+        self.sim.add_observer(self.extremes)
         cells.hold(0, (0.0, -speed))
         self.average_steps = max(1, self.launch_steps // 4)
         self.derived = {
@@ -334,8 +336,6 @@ class Impact(Scene):
         gap = float(ring[:, 1].min() - self.wall_y)
         hydro = sim.hydrodynamic_force(0)
         contact = self.wall.total_contact_force_n()
-        if self.released_at is not None and self.contact_at is None and contact > 0:
-            self.contact_at = sim.time_s
         return {
             "step": sim.steps,
             "time_s": sim.time_s,
@@ -385,25 +385,33 @@ class Impact(Scene):
     def label(self, row) -> str:
         return f"E = {row['area_ratio']:.4f}  gap = {row['gap_um']:5.2f} µm"
 
+    @property
+    def contact_at(self) -> float | None:
+        """Time of the step at whose start the cell was first found touching the wall [s], or
+        None before it has (taken at every step by the wall's contact term)."""
+        apply = self.wall.first_contact_apply()
+        return None if apply is None else apply * self.sim.units.dt_s
+
     def summary(self, log) -> dict:
-        e = log.column("area_ratio")
-        t = log.column("time_s")
-        i_max, i_min = int(np.argmax(e)), int(np.argmin(e))
+        ext = self.extremes.extremes()
+        area_lo, area_lo_at, area_hi, area_hi_at = ext["area_m2"]
+        dt = self.sim.units.dt_s
+        rest_h, rest_l, rest_p = self.rest_shape
         last = log.rows[-1]
         return {
-            "E_max": float(e[i_max]),
-            "E_min": float(e[i_min]),
-            "t_E_max_s": float(t[i_max]),
-            "t_E_min_s": float(t[i_min]),
+            "E_max": area_hi / self.rest_area,
+            "E_min": area_lo / self.rest_area,
+            "t_E_max_s": area_hi_at * dt,
+            "t_E_min_s": area_lo_at * dt,
             "E_final": last["area_ratio"],
             "deformation_index_final": last["deformation_index"],
             "impact_speed_um_s": impact_speed_um_s(self.values),
             "drive_n": self.drive_n,
             "contact_time_s": self.contact_at,
-            "H_min_over_H0": float(log.column("height_ratio").min()),
-            "L_max_over_D0": float(log.column("spread_ratio").max()),
-            "perimeter_ratio_max": float(log.column("perimeter_ratio").max()),
-            "peak_link_strain": float(log.column("max_strain").max()),
+            "H_min_over_H0": ext["height_m"][0] / rest_h,
+            "L_max_over_D0": ext["spread_m"][2] / rest_l,
+            "perimeter_ratio_max": ext["perimeter_m"][2] / rest_p,
+            "peak_link_strain": ext["max_abs_strain"][2],
             **cell_summary(self.values),
         }
 
