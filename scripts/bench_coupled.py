@@ -70,7 +70,7 @@ def build(serial: bool | None, large: bool = False, n_cells: int = 1):
     from tirbc.cell.model import CellModel
     from tirbc.cell.network import Placement
     from tirbc.fluid.solver import FluidSolver
-    from tirbc.scenes.base import build_simulation, cell_dynamics, cell_params, coupling_config
+    from tirbc.scenes.building import build_simulation, cell_dynamics, cell_params, coupling_config
     from tirbc.scenes.channel import Channel
 
     values = channel_values(large)

@@ -35,7 +35,7 @@ from tirbc.calibration import (  # noqa: E402
     read_hochmuth,
 )
 from tirbc.io_utils import atomic_save_figure, atomic_write_text, ensure_writable_dir  # noqa: E402
-from tirbc.scenes.base import cell_model  # noqa: E402
+from tirbc.scenes.building import cell_model
 from tirbc.scenes.channel import Channel  # noqa: E402
 
 CHANNEL_DEFAULTS = {p.name: p.default for p in Channel.PARAMS}

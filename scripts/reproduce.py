@@ -503,7 +503,7 @@ def rest_deformation_index(values: dict) -> float:
     (:func:`tirbc.cell.observables.deformation_index`)."""
     from tirbc.cell.network import cell_network
     from tirbc.cell.observables import deformation_index
-    from tirbc.scenes.base import cell_params
+    from tirbc.scenes.building import cell_params
     from tirbc.scenes.channel import Channel
 
     v = {**{p.name: p.default for p in Channel.PARAMS}, **values}

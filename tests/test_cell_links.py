@@ -9,7 +9,8 @@ import taichi as ti
 
 from tirbc import runtime
 from tirbc.cell import reference
-from tirbc.cell.model import CellModel, kelvin_voigt_force
+from tirbc.cell.laws import kelvin_voigt_force
+from tirbc.cell.model import CellModel
 from tirbc.cell.network import Network, Placement, cell_network
 from tirbc.cell.params import CellParams, Dynamics, Integrator, StrainRate
 from tirbc.cell.stability import overdamped_limit

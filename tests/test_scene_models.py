@@ -14,7 +14,8 @@ from tirbc.cell.params import (
     CellParams,
     scaled_for_similarity,
 )
-from tirbc.scenes.base import cell_model, cell_params, flow_scaling
+from tirbc.scenes.base import flow_scaling
+from tirbc.scenes.building import cell_model, cell_params
 from tirbc.scenes.channel import Channel
 from tirbc.scenes.params import SceneInputError
 

@@ -16,8 +16,8 @@ import pytest
 
 from tirbc.cell.contact import MIN_GAP_NODES
 from tirbc.cell.network import cell_network
-from tirbc.scenes import suspension
-from tirbc.scenes.base import cell_params
+from tirbc.scenes import suspension, suspension_geometry
+from tirbc.scenes.building import cell_params
 from tirbc.scenes.params import SceneInputError
 from tirbc.scenes.suspension import Suspension
 
@@ -97,7 +97,7 @@ def sampling_slack(ring):
     segment, where the gap is perpendicular to the segment; the nearest sample lies within half a
     sample spacing h along it, so the sampled distance is at most sqrt(d^2 + (h/2)^2)."""
     segment = np.linalg.norm(np.roll(ring, -1, axis=0) - ring, axis=1).max()
-    return (0.5 * segment / suspension.SUBSAMPLE) ** 2
+    return (0.5 * segment / suspension_geometry.SUBSAMPLE) ** 2
 
 
 def rest_ring(v, plan):
@@ -121,7 +121,7 @@ def test_polygon_gap_against_the_exact_distance():
         )
         exact = exact_gap(a, b)
         assert exact > 0
-        sampled = suspension.polygon_gap(a, b)
+        sampled = suspension_geometry.polygon_gap(a, b)
         assert exact * (1 - 1e-12) <= sampled <= np.sqrt(exact**2 + slack) * (1 + 1e-12)
 
 
@@ -136,7 +136,7 @@ def test_cells_start_apart_from_each_other_their_images_and_the_walls(haematocri
     ring = rest_ring(v, plan)
     gap = suspension.START_GAP_NODES * dx
     length, width = plan.nx * dx, plan.ny * dx
-    placements = suspension.place_cells(
+    placements = suspension_geometry.place_cells(
         cells, length, width, ring, gap, np.random.default_rng(v["seed"])
     )
     assert placements is not None and len(placements) == cells
@@ -174,7 +174,7 @@ def test_the_cell_free_layer_is_the_distance_from_the_walls_to_the_membranes():
     top one: those are its layers, exactly (every column holds membrane points at those heights;
     the rest of it is farther from the walls)."""
     ring = band(0.0, (NX - 1) * DX, BOTTOM_WALL + 1.3 * UM, TOP_WALL - 2.1 * UM, 0.5 * DX)
-    bottom, top = suspension.cell_free_layers([ring], NX, NY, DX)
+    bottom, top = suspension_geometry.cell_free_layers([ring], NX, NY, DX)
     assert bottom == pytest.approx(1.3 * UM, rel=1e-12)
     assert top == pytest.approx(2.1 * UM, rel=1e-12)
 
@@ -188,10 +188,14 @@ def test_the_cell_free_layer_averages_the_columns_a_membrane_crosses():
     a = band(4 * DX, 13 * DX, BOTTOM_WALL + 1.0 * UM, TOP_WALL - 4.0 * UM, 0.5 * DX)
     b = band(20 * DX, 39 * DX, BOTTOM_WALL + 3.0 * UM, TOP_WALL - 1.0 * UM, 0.5 * DX)
     want = ((10 * 1.0 + 20 * 3.0) / 30 * UM, (10 * 4.0 + 20 * 1.0) / 30 * UM)
-    assert suspension.cell_free_layers([a, b], NX, NY, DX) == pytest.approx(want, rel=1e-12)
+    assert suspension_geometry.cell_free_layers([a, b], NX, NY, DX) == pytest.approx(
+        want, rel=1e-12
+    )
     shifted = b + np.array([NX * DX, 0.0])
-    assert suspension.cell_free_layers([a, shifted], NX, NY, DX) == pytest.approx(want, rel=1e-12)
-    assert all(math.isnan(x) for x in suspension.cell_free_layers([], NX, NY, DX))
+    assert suspension_geometry.cell_free_layers([a, shifted], NX, NY, DX) == pytest.approx(
+        want, rel=1e-12
+    )
+    assert all(math.isnan(x) for x in suspension_geometry.cell_free_layers([], NX, NY, DX))
 
 
 def poiseuille_nodes(ny, mean_u):

@@ -125,3 +125,18 @@ def law_tension(code: ti.template(), eps, max_strain):
             s = eps / max_strain
             f = eps / (1.0 - s * s)
     return f
+
+
+@ti.func
+def kelvin_voigt_force(ks, av, strain, rate):
+    """Tension of a Kelvin–Voigt link, F = Ks ε + Av dε/dt (seed eq. 15; ``strain`` is f(ε) for a
+    hardening ring link, :mod:`tirbc.cell.laws`); > 0 pulls the ends together."""
+    return ks * strain + av * rate
+
+
+@ti.func
+def link_frame(xi, xj, rest_length):
+    """Unit vector from particle i to j and the strain (|x_j − x_i| − L0)/L0."""
+    d = xj - xi
+    length = d.norm()
+    return d / length, (length - rest_length) / rest_length

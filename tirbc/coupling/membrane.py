@@ -29,51 +29,28 @@ import taichi as ti
 from tirbc import runtime
 from tirbc.coupling.config import CouplingConfig, Refill
 from tirbc.coupling.geometry import (
-    NO_SEGMENT,
-    first_crossing,
     following,
-    nearest_point,
-    segment_hit,
 )
+from tirbc.coupling.membrane_errors import (
+    ERROR_TEXT,
+    FAST,
+    LOST,
+    WALL,
+    WINDOW,
+)
+from tirbc.coupling.membrane_links import MembraneLinks
+from tirbc.coupling.membrane_nodes import BIN_CAPACITY, BIN_NODES, MembraneNodes
 from tirbc.fieldcopy import write_fields
 from tirbc.fluid.boundaries import Interpolation
-from tirbc.fluid.kernels import EX, EY, OP, WT, bouzidi_linear, bouzidi_quadratic, density, feq
-from tirbc.fluid.kernels import momentum as node_momentum
+from tirbc.fluid.kernels import EX, EY, OP, WT
 from tirbc.fluid.rasterize import (
-    BOUNCE,
-    BOUNDARY,
-    FLUID,
-    LINEAR,
     MOVING_BOUNDARY,
-    PRESCRIBED,
-    QUADRATIC,
     SOLID,
 )
 from tirbc.fluid.solver import RHO0, FluidSolver
 
-NOT_A_CELL_LINK = -1
-"""Link-list code of a direction whose upstream node is not inside a cell."""
-
-# error kinds counted by the geometry kernel
-WINDOW, OPEN_BOUNDARY, OBSTACLE, CELLS_OVERLAP, WALL, LIST_FULL, FAST, LOST = range(8)
-ERROR_TEXT = (
-    "the cell outgrew the region sized for it (raise CouplingConfig.window_growth)",
-    "the cell reached an inlet or outlet column (keep cells two nodes away from open sides)",
-    "the cell overlaps an obstacle",
-    "two cells overlap",
-    "the membrane crossed a wall line (add a repulsive force or a larger gap)",
-    "the moving-boundary list is full",
-    "a membrane point moved more than one node in one step (lower the velocity or the time step)",
-    "a membrane position is not finite or lies beyond 1e7 nodes (the cell model diverged)",
-)
-
 INV_DX, TO_LATTICE, TO_SI, FORCE_TO_SI = 0, 1, 2, 3
 """Entries of ``MembraneBoundary.scales``."""
-BIN_NODES = 4
-"""Side of the square bins [nodes] into which each cell's membrane segments are sorted, so that a
-link's crossing is sought among the few segments near it, not the whole membrane."""
-BIN_CAPACITY = 16
-"""Segments a bin holds; a cell whose bin overflows is searched whole, with the same result."""
 
 LOST_NODES = 1e7
 """A membrane coordinate beyond this many nodes (or not finite) means the cell model diverged: the
@@ -81,7 +58,7 @@ cell is left out of the classification (its integer region would overflow)."""
 
 
 @ti.data_oriented
-class MembraneBoundary:
+class MembraneBoundary(MembraneNodes, MembraneLinks):
     """Moving-boundary state of the cells of a :class:`~tirbc.cell.model.CellModel` in a
     :class:`~tirbc.fluid.solver.FluidSolver`.
 
@@ -111,17 +88,24 @@ class MembraneBoundary:
         self.extrapolate = config.refill is Refill.EXTRAPOLATION
         self.n_cells, self.n_particles = cells.n_cells, cells.n_particles
 
-        lay = cells.layout
+        self.window = self._window_of(cells, config)
+        perimeter = sum(2 * w for w in self.window)
+        self.capacity = self.n_cells * 3 * perimeter
+        self._allocate()
+        self._write_initial(cells.layout, fluid)
+        self.first = True
+
+    def _window_of(self, cells, config) -> tuple[int, int]:
+        """The nodes (along x, y) of each cell's region: its bounding box grown by one node on
+        each side, rounded outwards. A cell may turn or fold, so along either axis it may reach
+        its largest rest extent, but along a periodic axis never more than the domain (each node
+        once); a cell that outgrows the window is stopped by the per-step check."""
         sizes = []
         for c, net in enumerate(cells.networks):
             if net.n_membrane == 0:
                 raise ValueError(f"body {c} has no membrane ring: it cannot bound the fluid")
             ring = net.positions_m[: net.n_membrane] * self.inv_dx
             sizes.append(np.ptp(ring, axis=0))
-        # the region is the bounding box grown by one node on each side, rounded outwards; a cell
-        # may turn or fold, so along either axis it may reach its largest rest extent, but along a
-        # periodic axis never more than the domain (each node once); a cell that outgrows the
-        # window is stopped by the per-step check
         own = np.max(sizes, axis=0) * config.window_growth
         largest = float(np.max(sizes)) * config.window_growth
         window = []
@@ -136,10 +120,10 @@ class MembraneBoundary:
                 )
             w = int(math.ceil(largest)) + 4
             window.append(min(w, n) if periodic else w)
-        self.window = tuple(window)
-        perimeter = sum(2 * w for w in self.window)
-        self.capacity = self.n_cells * 3 * perimeter
+        return tuple(window)
 
+    def _allocate(self) -> None:
+        """Declare every Taichi field (the class docstring names the main ones)."""
         real = runtime.real()
         n, cells_n, shape = self.n_particles, self.n_cells, (self.nx, self.ny)
         self.poly = ti.Vector.field(2, real, shape=n)
@@ -194,6 +178,11 @@ class MembraneBoundary:
         # nothing): 1/dx [1/m], dt/dx [s/m] (velocity to lattice), dx/dt [m/s] (back to SI),
         # and the newtons of a lattice force on a membrane particle (set by the Simulation)
         self.scales = ti.field(real, shape=4)
+
+    def _write_initial(self, lay, fluid) -> None:
+        """Fill the fields that start with values: each cell's particles, the raster's flags,
+        the lattice's directions and weights, the reference densities and the unit scales."""
+        shape, cells_n = (self.nx, self.ny), self.n_cells
         # written only now that every field is declared (one SNode tree, see FluidSolver), with
         # one copy kernel per element type (tirbc.fieldcopy)
         reals = runtime.numpy_real()
@@ -216,7 +205,6 @@ class MembraneBoundary:
                 ),
             ]
         )
-        self.first = True
 
     @property
     def serial(self) -> bool:
@@ -461,283 +449,12 @@ class MembraneBoundary:
         if not lost:
             self._sort_segments(c)
 
-    @ti.func
-    def _bin_of(self, c, v, axis: ti.template()):
-        """Bin index along ``axis`` of lattice coordinate v in cell c's region (clamped)."""
-        b = ti.cast(ti.floor((v - self.reg_lo[c][axis]) / BIN_NODES), ti.i32)
-        return ti.min(ti.max(b, 0), self.bins[axis] - 1)
-
-    @ti.func
-    def _sort_segments(self, c):
-        """Sort cell c's membrane segments into the bins their bounding boxes overlap."""
-        for bx, by in ti.ndrange(self.bins[0], self.bins[1]):
-            self.bin_count[c, bx, by] = 0
-        self.bin_full[c] = 0
-        p0, m = self.start[c], self.count[c]
-        for k in range(m):
-            a = self.poly[p0 + k]
-            b = self.poly[p0 + following(k, m)]
-            for bx in range(self._bin_of(c, ti.min(a[0], b[0]), 0),
-                            self._bin_of(c, ti.max(a[0], b[0]), 0) + 1):  # fmt: skip
-                for by in range(self._bin_of(c, ti.min(a[1], b[1]), 1),
-                                self._bin_of(c, ti.max(a[1], b[1]), 1) + 1):  # fmt: skip
-                    n = self.bin_count[c, bx, by]
-                    if n < BIN_CAPACITY:
-                        self.bin_segment[c, bx, by, n] = k
-                        self.bin_count[c, bx, by] = n + 1
-                    else:
-                        self.bin_full[c] = 1
-
-    @ti.func
-    def _crossing(self, c, px, py, dx, dy):
-        """:func:`~tirbc.coupling.geometry.first_crossing` of the link p + s d with cell c's
-        membrane, among the segments of the bins the link's bounding box overlaps: every segment
-        whose box meets the link's is in one of them, so the result is the same."""
-        p0, m = self.start[c], self.count[c]
-        best_s = 2.0
-        best_k = NO_SEGMENT
-        best_t = 0.0
-        if self.bin_full[c]:
-            best_s, best_k, best_t = first_crossing(px, py, dx, dy, self.poly, p0, m)
-        else:
-            for bx in range(self._bin_of(c, ti.min(px, px + dx), 0),
-                            self._bin_of(c, ti.max(px, px + dx), 0) + 1):  # fmt: skip
-                for by in range(self._bin_of(c, ti.min(py, py + dy), 1),
-                                self._bin_of(c, ti.max(py, py + dy), 1) + 1):  # fmt: skip
-                    for n in range(self.bin_count[c, bx, by]):
-                        k = self.bin_segment[c, bx, by, n]
-                        hit, s, t = segment_hit(
-                            px, py, dx, dy, self.poly[p0 + k], self.poly[p0 + following(k, m)]
-                        )
-                        # the lowest k of equal s, as the whole search finds it
-                        if hit and (s < best_s or (s == best_s and k < best_k)):
-                            best_s, best_k, best_t = s, k, t
-            if best_k == NO_SEGMENT:
-                best_s = 0.5
-        return best_s, best_k, best_t
-
-    @ti.func
-    def _scan_inside(self, c, p, u, r_lo, r_hi):
-        """Mark the nodes of the region inside cell c: a node is inside if an odd number of the
-        polygon's crossings of its row lie to its right (the rule of inside_polygon)."""
-        width = r_hi[0] - r_lo[0] + 1
-        p0, m = self.start[c], self.count[c]
-        for gy in range(r_lo[1], r_hi[1] + 1):
-            row_y = ti.cast(gy, self.poly.dtype)
-            for k in range(width + 1):
-                self.scan[c, k] = 0
-            for e in range(m):
-                a = self.poly[p0 + e]
-                b = self.poly[p0 + following(e, m)]
-                if (a[1] > row_y) != (b[1] > row_y):
-                    x_cross = a[0] + (row_y - a[1]) * (b[0] - a[0]) / (b[1] - a[1])
-                    n = ti.cast(ti.ceil(x_cross - r_lo[0]), ti.i32)
-                    self.scan[c, ti.min(ti.max(n, 0), width)] += 1
-            crossings = 0
-            for r in range(width):
-                i = width - 1 - r
-                crossings += self.scan[c, i + 1]
-                if crossings % 2 == 1:
-                    x, y, ok = self._lattice_node(r_lo[0] + i, gy)
-                    mark = ti.cast(u, ti.i64) * self.n_cells + c
-                    if ok:
-                        if ti.atomic_max(self.ids[1 - p, x, y], mark) // self.n_cells == u:
-                            self._error(CELLS_OVERLAP, c, x, y)
-
-    @ti.func
-    def _mark(self, src: ti.template(), p, u, first: ti.template()):
-        """Classify every node of every cell's region once (a node in two regions is stamped by
-        the first to reach it), in the same order either way: by cell, then x, then y."""
-        if ti.static(self.serial):  # the regions themselves, not the windows that bound them
-            ti.loop_config(serialize=True)
-            for c in range(self.n_cells):
-                o, top = self.reg_lo[c], self.reg_hi[c]
-                for gx in range(o[0], top[0] + 1):
-                    for gy in range(o[1], top[1] + 1):
-                        x, y, ok = self._lattice_node(gx, gy)
-                        if ok:
-                            if self.stamp[x, y] < u:
-                                self.stamp[x, y] = u
-                                self._mark_node(src, p, u, x, y, first)
-        else:
-            for c, i, j in ti.ndrange(self.n_cells, self.window[0], self.window[1]):
-                o, top = self.reg_lo[c], self.reg_hi[c]
-                if o[0] + i <= top[0] and o[1] + j <= top[1]:
-                    x, y, ok = self._lattice_node(o[0] + i, o[1] + j)
-                    if ok:
-                        if ti.atomic_max(self.stamp[x, y], u) < u:
-                            self._mark_node(src, p, u, x, y, first)
-
-    @ti.func
-    def _mark_node(self, src: ti.template(), p, u, x, y, first: ti.template()):
-        s = self.static_flag[x, y]
-        new = self._new(p, u, x, y)
-        old = self._old(p, u, x, y)
-        if new >= 0:
-            if s == PRESCRIBED:
-                self._error(OPEN_BOUNDARY, new, x, y)
-            elif s == SOLID:
-                self._error(OBSTACLE, new, x, y)
-            else:
-                self.fluid.flag[x, y] = SOLID
-                if ti.static(not first):
-                    if old < 0:
-                        self._cover(src, new, x, y)
-        else:
-            inward = 0  # bit d: the upstream node x - e_d is inside a cell
-            for d in range(1, 9):
-                e = self.dirs[d]
-                lx, ly, inside = self._lattice_node(x - e[0], y - e[1])
-                if inside:
-                    if self._new(p, u, lx, ly) >= 0:
-                        inward |= 1 << d
-            near = inward != 0
-            if near and s == PRESCRIBED:
-                self._error(OPEN_BOUNDARY, 0, x, y)
-            elif s == FLUID or s == BOUNDARY:
-                if old >= 0:
-                    self._refill(src, p, u, old, x, y)
-                if near:
-                    row = ti.atomic_add(self.n_rows[None], 1)
-                    if row < self.capacity:
-                        self._fill_row(p, u, row, x, y, inward)
-                        self.fluid.flag[x, y] = MOVING_BOUNDARY
-                    else:
-                        self._error(LIST_FULL, 0, x, y)
-
-    @ti.func
-    def _cover(self, src: ti.template(), c, x, y):
-        """Node (x, y) has just been covered by cell c: its momentum passes to the membrane."""
-        gx, gy = self._image(c, x, y)
-        k, t, _nx, _ny = nearest_point(gx, gy, self.poly, self.start[c], self.count[c])
-        a, b, _uw = self._segment_point(c, k, t)
-        f = src[x, y]
-        self._give(self.transfer_force, a, b, t, node_momentum(f))
-        self.tally[0] += 1.0
-        self.tally[2] += ti.cast(density(f), ti.f64)
-
-    @ti.func
-    def _fill_row(self, p, u, row, x, y, inward):
-        """The link-list row of node (x, y); ``inward``: bit d set where x - e_d is inside a
-        cell."""
-        self.row_of[x, y] = row
-        self.row_xy[row] = ti.Vector([x, y])
-        self.row_code[row, 0] = NOT_A_CELL_LINK
-        # a run-time loop over the directions: unrolled, this function is most of the kernel's
-        # compile time
-        for d in range(1, 9):
-            e = self.dirs[d]
-            self.row_code[row, d] = NOT_A_CELL_LINK
-            if (inward >> d) & 1:
-                lx, ly, _ = self._lattice_node(x - e[0], y - e[1])
-                c = self._new(p, u, lx, ly)
-                gx, gy = self._image(c, x, y)
-                q, k, t = self._crossing(c, gx, gy, -e[0], -e[1])
-                if k == NO_SEGMENT:
-                    k, t, _nx, _ny = nearest_point(
-                        gx - 0.5 * e[0], gy - 0.5 * e[1], self.poly, self.start[c], self.count[c]
-                    )
-                a, b, uw = self._segment_point(c, k, t)
-                code = BOUNCE
-                if ti.static(not self.halfway):
-                    if self._open(p, u, x + e[0], y + e[1]):
-                        code = LINEAR
-                        if ti.static(self.quadratic):
-                            if self._open(p, u, x + 2 * e[0], y + 2 * e[1]):
-                                code = QUADRATIC
-                self.row_code[row, d] = code
-                self.row_q[row, d] = q
-                self.row_t[row, d] = t
-                self.row_uw[row, d] = uw
-                self.row_ends[row, d] = ti.Vector([a, b])
-
-    @ti.func
-    def _refill(self, src: ti.template(), p, u, c, x, y):
-        gx, gy = self._image(c, x, y)
-        k, t, nx, ny = nearest_point(gx, gy, self.poly, self.start[c], self.count[c])
-        a, b, uw = self._segment_point(c, k, t)
-        f = ti.Vector([0.0] * 9)
-        done = False
-        if ti.static(self.extrapolate):
-            best = -2.0
-            ex, ey = 0, 0
-            for d in range(1, 9):
-                e = self.dirs[d]
-                score = (e[0] * nx + e[1] * ny) / ti.sqrt(ti.cast(e.dot(e), self.poly.dtype))
-                if score > best:
-                    best, ex, ey = score, e[0], e[1]
-            if self._was_fluid(p, u, x + ex, y + ey):
-                x1, y1, _ = self._lattice_node(x + ex, y + ey)
-                f1 = src[x1, y1]
-                if self._was_fluid(p, u, x + 2 * ex, y + 2 * ey):
-                    x2, y2, _ = self._lattice_node(x + 2 * ex, y + 2 * ey)
-                    f2 = src[x2, y2]
-                    if self._was_fluid(p, u, x + 3 * ex, y + 3 * ey):
-                        x3, y3, _ = self._lattice_node(x + 3 * ex, y + 3 * ey)
-                        f = 3.0 * f1 - 3.0 * f2 + src[x3, y3]
-                    else:
-                        f = 2.0 * f1 - f2
-                else:
-                    f = f1
-                done = density(f) > 0.0
-        if not done:
-            rho_sum = 0.0
-            n_sum = 0
-            for d in range(1, 9):
-                e = self.dirs[d]
-                if self._was_fluid(p, u, x + e[0], y + e[1]):
-                    lx, ly, _ = self._lattice_node(x + e[0], y + e[1])
-                    rho_sum += density(src[lx, ly])
-                    n_sum += 1
-            rho_mean = rho_sum / n_sum if n_sum > 0 else RHO0
-            f = feq(rho_mean, uw[0], uw[1])
-        src[x, y] = f
-        rho = density(f)
-        m = node_momentum(f)
-        # the fluid gains the refilled node's momentum; the membrane gives it
-        self._give(self.transfer_force, a, b, t, -m)
-        self.tally[1] += 1.0
-        self.tally[3] += ti.cast(rho, ti.f64)
-
-    @ti.func
-    def classify(self, src: ti.template(), p, u, first: ti.template()):
-        """Rebuild the flags and the link list and refill (after :meth:`prepare_cell` ran for
-        every cell)."""
-        self._mark(src, p, u, first)
-
     @ti.kernel
     def _update(self, s: ti.i32, p: ti.i32, u: ti.i32, first: ti.template()):
         src, _next = ti.static(self.fluid.buffers.pair(s))
         for c in range(self.n_cells):
             self.prepare_cell(c, p, u, first)
         self.classify(src, p, u, first)
-
-    # ----------------------------------------------------------------- fluid stage
-    @ti.func
-    def _moving_node(self, src: ti.template(), dst: ti.template(), x, y):
-        """Stream and collide a node next to a membrane: membrane links by interpolated
-        bounce-back, the node's fixed links (if any) by their own rule, the rest by pulling.
-        The membrane links are a run-time loop over the directions: unrolled, with the
-        interpolation inlined eight times, they were two thirds of the fluid pass's compile
-        time (4 of 6.4 s), for the few nodes along the membranes."""
-        fluid = self.fluid
-        r = self.row_of[x, y]
-        fixed = fluid.b_index[x, y]
-        f = src[x, y]
-        for d in range(1, 9):
-            e = self.dirs[d]
-            code = self.row_code[r, d]
-            if code != NOT_A_CELL_LINK:
-                f[d] = self._membrane_link(src, r, x, y, d, e, code)
-            else:
-                sx, sy = fluid.wrap_node(x - e[0], y - e[1])
-                f[d] = src[sx, sy][d]
-        if ti.static(fluid.n_boundary > 0):
-            if fixed >= 0:
-                for d in ti.static(range(1, 9)):
-                    if self.row_code[r, d] == NOT_A_CELL_LINK:
-                        f[d] = fluid.incoming(src, fixed, x, y, d)
-        fluid.collide_store(dst, x, y, f)
 
     @ti.kernel
     def fluid_step(self, s: ti.i32):
@@ -758,77 +475,3 @@ class MembraneBoundary:
             fluid.boundary_nodes(src, dst, True)
         if ti.static(fluid.n_prescribed > 0):
             fluid.prescribed_nodes(src, dst)
-
-    @ti.func
-    def _membrane_link(self, src: ti.template(), r, x, y, d, e, code):
-        """Population d (a run-time index; ``e`` its lattice velocity) arriving at node (x, y)
-        across the membrane, by link-list row r, and the momentum it gives the membrane."""
-        o = self.opposite[d]
-        w = self.weight[d]
-        ex, ey = ti.cast(e[0], src.dtype), ti.cast(e[1], src.dtype)
-        here = src[x, y]
-        uw = self.row_uw[r, d]
-        q = self.row_q[r, d]
-        wall = 6.0 * w * RHO0 * (ex * uw[0] + ey * uw[1])
-        value = here[o] + wall
-        if ti.static(not self.halfway):
-            if code != BOUNCE:
-                x1, y1 = self.fluid.wrap_node(x + e[0], y + e[1])
-                behind = src[x1, y1]
-                if ti.static(self.quadratic):
-                    if code == QUADRATIC:
-                        x2, y2 = self.fluid.wrap_node(x + 2 * e[0], y + 2 * e[1])
-                        value = bouzidi_quadratic(
-                            q, here[o], behind[o], src[x2, y2][o], here[d], behind[d], wall
-                        )
-                    else:
-                        value = bouzidi_linear(q, here[o], behind[o], here[d], wall)
-                else:
-                    value = bouzidi_linear(q, here[o], behind[o], here[d], wall)
-        # momentum given to the membrane (Wen et al. 2014), less that of the fluid at rest at the
-        # cell's reference density. The solid interior cannot push back, so a uniform pressure
-        # would squeeze or inflate every membrane segment (its sum over a closed membrane is 0);
-        # the reference is the mean density at the cell's links, so only the pressure
-        # differences around the cell act, whatever the lattice's mean density (docs/coupling.md)
-        ends = self.row_ends[r, d]
-        c = self.cells.cell_of[ends[0]]
-        rho_here = here.sum()
-        ti.atomic_add(self.ref_sum[c], ti.cast(rho_here, ti.f64))
-        ti.atomic_add(self.ref_links[c], 1.0)
-        rest = w * self.ref_rho[c]
-        fx = (-ex - uw[0]) * (here[o] - rest) - (ex - uw[0]) * (value - rest)
-        fy = (-ey - uw[1]) * (here[o] - rest) - (ey - uw[1]) * (value - rest)
-        self._give(self.link_force, ends[0], ends[1], self.row_t[r, d], ti.Vector([fx, fy]))
-        return value
-
-    # ----------------------------------------------------------------- sampling
-    @ti.func
-    def sample_velocity(self, src: ti.template(), p):
-        """Fluid velocity at lattice point p, from the populations ``src``: bilinear over the
-        four nodes around it, leaving out solid nodes (cell or obstacle) and renormalising;
-        non-periodic axes are clamped to the domain. Returns (u, found)."""
-        x0 = ti.cast(ti.floor(p[0]), ti.i32)
-        y0 = ti.cast(ti.floor(p[1]), ti.i32)
-        fx = p[0] - x0
-        fy = p[1] - y0
-        acc = ti.Vector([0.0, 0.0])
-        wsum = 0.0
-        for a, b in ti.static(ti.ndrange(2, 2)):
-            w = (fx if a else 1.0 - fx) * (fy if b else 1.0 - fy)
-            x, y = x0 + a, y0 + b
-            if ti.static(self.per_x):
-                x = (x % self.nx + self.nx) % self.nx
-            else:
-                x = ti.min(ti.max(x, 0), self.nx - 1)
-            if ti.static(self.per_y):
-                y = (y % self.ny + self.ny) % self.ny
-            else:
-                y = ti.min(ti.max(y, 0), self.ny - 1)
-            if self.fluid.flag[x, y] != SOLID and w > 0.0:
-                _, ux, uy = self.fluid.node_moments(src, x, y)
-                acc += w * ti.Vector([ux, uy])
-                wsum += w
-        u = ti.Vector([0.0, 0.0])
-        if wsum > 0.0:
-            u = acc / wsum
-        return u, wsum > 0.0

@@ -85,111 +85,26 @@ def side_owner(config: FluidConfig, side: Side) -> int:
 def rasterize(config: FluidConfig) -> Raster:
     nx, ny = config.nx, config.ny
     sides = config.side_boundaries()
-    periodic = config.periodic_axes()
     obstacles = config.obstacles()
     gx, gy = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
-
-    solid_owner = np.full((nx, ny), -1, dtype=np.int64)
-    for k, obstacle in enumerate(obstacles):
-        _check_obstacle_in_domain(k, obstacle, nx, ny, periodic)
-        inside = obstacle.shape.inside(gx.astype(float), gy.astype(float)) & (solid_owner < 0)
-        if not inside.any():
-            raise ValueError(
-                f"Obstacle {k} ({obstacle.name or type(obstacle.shape).__name__}): covers no lattice "
-                f"node; it is smaller than the node spacing or lies between nodes"
-            )
-        solid_owner[inside] = k
+    solid_owner = _solid_owner(config, gx, gy)
     solid = solid_owner >= 0
-
-    prescribed = np.zeros((nx, ny), dtype=bool)
-    p_rows = []
-    for side, b in sides.items():
-        if isinstance(b, Wall | MovingWall) or _is_zero_gradient(b):
-            continue
-        idx = _side_nodes(side, nx, ny)
-        for x, y in idx:
-            if prescribed[x, y]:
-                continue
-            if solid[x, y]:
-                raise ValueError(
-                    f"{type(b).__name__}({side.value}): node ({x}, {y}) of the open boundary is "
-                    f"inside an obstacle; keep obstacles off the inlet and outlet columns"
-                )
-            prescribed[x, y] = True
-            p_rows.append(_prescribed_row(b, side, x, y, nx, ny))
+    prescribed, p_rows = _prescribed_nodes(sides, solid, nx, ny)
     if solid.all() or (solid | prescribed).all():
         raise ValueError("obstacles: leave no fluid node in the domain")
 
     flag = np.full((nx, ny), FLUID, dtype=np.int64)
     flag[solid] = SOLID
     flag[prescribed] = PRESCRIBED
-    fluid = flag == FLUID
-
     code = np.zeros((nx, ny, Q), dtype=np.int64)
     qf = np.full((nx, ny, Q), 0.5)
     uw = np.zeros((nx, ny, Q, 2))
     owner = np.full((nx, ny, Q), -1, dtype=np.int64)
+    links = (code, qf, uw, owner)
     for i in range(1, Q):
-        ex, ey = E[i]
-        sx, sy = gx - ex, gy - ey  # source node of incoming population i (unwrapped)
-        crossings = (
-            (Side.LEFT, sx < 0),
-            (Side.RIGHT, sx >= nx),
-            (Side.BOTTOM, sy < 0),
-            (Side.TOP, sy >= ny),
-        )
-        crossed_wall = np.zeros((nx, ny), dtype=bool)
-        for side, crossing in crossings:
-            b = sides.get(side)
-            hit = crossing & fluid & ~crossed_wall
-            if isinstance(b, Wall | MovingWall) and hit.any():
-                code[hit, i] = BOUNCE
-                owner[hit, i] = side_owner(config, side)
-                if isinstance(b, MovingWall):
-                    tangent = (1.0, 0.0) if side.axis == 1 else (0.0, 1.0)
-                    uw[hit, i] = np.multiply(tangent, b.velocity)
-                crossed_wall |= hit
-        for (
-            side,
-            crossing,
-        ) in crossings:  # walls first: a corner link that also crosses a wall bounces
-            hit = crossing & fluid & ~crossed_wall
-            if _is_zero_gradient(sides.get(side)) and hit.any():
-                code[hit, i] = EXTRAPOLATE
-                crossed_wall |= hit
-        wx, wy = sx % nx, sy % ny
-        into_solid = fluid & ~crossed_wall & solid[wx, wy]
-        if not into_solid.any():
-            continue
-        xs, ys = np.nonzero(into_solid)
-        owners = solid_owner[wx[xs, ys], wy[xs, ys]]
-        for k in np.unique(owners):
-            sel = owners == k
-            x, y = xs[sel], ys[sel]
-            obstacle = obstacles[k]
-            q = obstacle.shape.link_fraction(
-                x.astype(float),
-                y.astype(float),
-                -float(ex) * np.ones(len(x)),
-                -float(ey) * np.ones(len(x)),
-            )
-            q = np.clip(q, 1e-6, 1.0)
-            rule = {
-                Interpolation.HALFWAY: BOUNCE,
-                Interpolation.LINEAR: LINEAR,
-                Interpolation.QUADRATIC: QUADRATIC,
-            }[obstacle.interpolation]
-            rules = np.full(len(x), rule)
-            ok1 = _usable(x + ex, y + ey, flag, periodic)
-            ok2 = _usable(x + 2 * ex, y + 2 * ey, flag, periodic)
-            quad_ok = np.where(q < 0.5, ok1 & ok2, ok1)
-            rules = np.where((rules == QUADRATIC) & ~quad_ok, LINEAR, rules)
-            lin_ok = np.where(q < 0.5, ok1, True)
-            rules = np.where((rules == LINEAR) & ~lin_ok, BOUNCE, rules)
-            code[x, y, i] = rules
-            qf[x, y, i] = np.where(rules == BOUNCE, 0.5, q)
-            owner[x, y, i] = k
-    is_boundary = fluid & (code != PULL).any(axis=2)
+        crossed_wall = _side_links(config, sides, flag, gx, gy, i, links)
+        _obstacle_links(config, solid_owner, flag, gx, gy, i, crossed_wall, links)
+    is_boundary = (flag == FLUID) & (code != PULL).any(axis=2)
     flag[is_boundary] = BOUNDARY
     bx, by = np.nonzero(is_boundary)
 
@@ -205,6 +120,121 @@ def rasterize(config: FluidConfig) -> Raster:
         n_owners=len(obstacles) + len(SIDES),
         **p,
     )
+
+
+def _solid_owner(config: FluidConfig, gx, gy) -> np.ndarray:
+    """(nx, ny) the obstacle covering each node, or -1 (the first obstacle listed wins)."""
+    nx, ny = config.nx, config.ny
+    periodic = config.periodic_axes()
+    solid_owner = np.full((nx, ny), -1, dtype=np.int64)
+    for k, obstacle in enumerate(config.obstacles()):
+        _check_obstacle_in_domain(k, obstacle, nx, ny, periodic)
+        inside = obstacle.shape.inside(gx.astype(float), gy.astype(float)) & (solid_owner < 0)
+        if not inside.any():
+            raise ValueError(
+                f"Obstacle {k} ({obstacle.name or type(obstacle.shape).__name__}): covers no lattice "
+                f"node; it is smaller than the node spacing or lies between nodes"
+            )
+        solid_owner[inside] = k
+    return solid_owner
+
+
+def _prescribed_nodes(sides: dict, solid: np.ndarray, nx: int, ny: int):
+    """(mask (nx, ny), rows) of the nodes of the open sides (inlets and outlets), each side's
+    nodes once; an open node inside an obstacle is refused."""
+    prescribed = np.zeros((nx, ny), dtype=bool)
+    p_rows = []
+    for side, b in sides.items():
+        if isinstance(b, Wall | MovingWall) or _is_zero_gradient(b):
+            continue
+        for x, y in _side_nodes(side, nx, ny):
+            if prescribed[x, y]:
+                continue
+            if solid[x, y]:
+                raise ValueError(
+                    f"{type(b).__name__}({side.value}): node ({x}, {y}) of the open boundary is "
+                    f"inside an obstacle; keep obstacles off the inlet and outlet columns"
+                )
+            prescribed[x, y] = True
+            p_rows.append(_prescribed_row(b, side, x, y, nx, ny))
+    return prescribed, p_rows
+
+
+def _side_links(config: FluidConfig, sides: dict, flag, gx, gy, i: int, links) -> np.ndarray:
+    """Set the rule of direction ``i``'s links that leave the domain through a side (walls
+    first: a corner link that also crosses a wall bounces; then zero-gradient sides) in
+    ``links`` = (code, q, u_w, owner); returns the (nx, ny) mask of the nodes so set."""
+    code, _, uw, owner = links
+    nx, ny = config.nx, config.ny
+    fluid = flag == FLUID
+    ex, ey = E[i]
+    sx, sy = gx - ex, gy - ey  # source node of incoming population i (unwrapped)
+    crossings = (
+        (Side.LEFT, sx < 0),
+        (Side.RIGHT, sx >= nx),
+        (Side.BOTTOM, sy < 0),
+        (Side.TOP, sy >= ny),
+    )
+    crossed_wall = np.zeros((nx, ny), dtype=bool)
+    for side, crossing in crossings:
+        b = sides.get(side)
+        hit = crossing & fluid & ~crossed_wall
+        if isinstance(b, Wall | MovingWall) and hit.any():
+            code[hit, i] = BOUNCE
+            owner[hit, i] = side_owner(config, side)
+            if isinstance(b, MovingWall):
+                tangent = (1.0, 0.0) if side.axis == 1 else (0.0, 1.0)
+                uw[hit, i] = np.multiply(tangent, b.velocity)
+            crossed_wall |= hit
+    for side, crossing in crossings:
+        hit = crossing & fluid & ~crossed_wall
+        if _is_zero_gradient(sides.get(side)) and hit.any():
+            code[hit, i] = EXTRAPOLATE
+            crossed_wall |= hit
+    return crossed_wall
+
+
+def _obstacle_links(config, solid_owner, flag, gx, gy, i: int, crossed_wall, links) -> None:
+    """Set the rule and wall fraction q of direction ``i``'s links whose source node is inside an
+    obstacle, in ``links`` = (code, q, u_w, owner): the obstacle's interpolation where the nodes
+    it needs are fluid, else the next simpler rule (quadratic, linear, half-way)."""
+    code, qf, _, owner = links
+    nx, ny = config.nx, config.ny
+    periodic = config.periodic_axes()
+    obstacles = config.obstacles()
+    ex, ey = E[i]
+    wx, wy = (gx - ex) % nx, (gy - ey) % ny
+    into_solid = (flag == FLUID) & ~crossed_wall & (solid_owner[wx, wy] >= 0)
+    if not into_solid.any():
+        return
+    xs, ys = np.nonzero(into_solid)
+    owners = solid_owner[wx[xs, ys], wy[xs, ys]]
+    for k in np.unique(owners):
+        sel = owners == k
+        x, y = xs[sel], ys[sel]
+        obstacle = obstacles[k]
+        q = obstacle.shape.link_fraction(
+            x.astype(float),
+            y.astype(float),
+            -float(ex) * np.ones(len(x)),
+            -float(ey) * np.ones(len(x)),
+        )
+        q = np.clip(q, 1e-6, 1.0)
+        rule = {
+            Interpolation.HALFWAY: BOUNCE,
+            Interpolation.LINEAR: LINEAR,
+            Interpolation.QUADRATIC: QUADRATIC,
+        }[obstacle.interpolation]
+        rules = np.full(len(x), rule)
+        ok1 = _usable(x + ex, y + ey, flag, periodic)
+        ok2 = _usable(x + 2 * ex, y + 2 * ey, flag, periodic)
+        quad_ok = np.where(q < 0.5, ok1 & ok2, ok1)
+        rules = np.where((rules == QUADRATIC) & ~quad_ok, LINEAR, rules)
+        lin_ok = np.where(q < 0.5, ok1, True)
+        rules = np.where((rules == LINEAR) & ~lin_ok, BOUNCE, rules)
+        code[x, y, i] = rules
+        qf[x, y, i] = np.where(rules == BOUNCE, 0.5, q)
+        owner[x, y, i] = k
 
 
 def _is_zero_gradient(b) -> bool:

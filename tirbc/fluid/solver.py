@@ -30,7 +30,6 @@ import taichi as ti
 
 from tirbc import runtime
 from tirbc.fieldcopy import write_fields
-from tirbc.fluid.boundaries import Side
 from tirbc.fluid.buffers import Populations
 from tirbc.fluid.config import FluidConfig
 from tirbc.fluid.diagnostics import DivergenceError, run_checked
@@ -47,6 +46,7 @@ from tirbc.fluid.kernels import (
     momentum,
     pulled,
 )
+from tirbc.fluid.measures import FluidMeasures
 from tirbc.fluid.rasterize import (
     BOUNCE,
     BOUNDARY,
@@ -60,23 +60,19 @@ from tirbc.fluid.rasterize import (
     PRESCRIBED,
     PULL,
     QUADRATIC,
-    SOLID,
     rasterize,
-    side_owner,
 )
-from tirbc.fluid.stability import ALWAYS_STABLE_SPEED, max_stable_speed
-from tirbc.units import CS
+from tirbc.fluid.staged import StagedStep
+from tirbc.fluid.state import FluidState
 
 RHO0 = 1.0
 """Reference density of the moving-wall term 2 w_i rho0 (e_i . u_w)/cs^2 (Ladd 1994). A constant rho0,
 not the local density, keeps a closed moving lid exactly mass-neutral (the corner links' terms cancel).
 """
-HUGE_DENSITY = 1e30
-"""A density above this counts as diverged (it overflows f32 soon after)."""
 
 
 @ti.data_oriented
-class FluidSolver:
+class FluidSolver(FluidState, StagedStep, FluidMeasures):
     """A D2Q9 BGK fluid on an nx x ny lattice (lattice units throughout).
 
     Args:
@@ -114,8 +110,27 @@ class FluidSolver:
         # with every node FLUID (and no moving body to change that) the bulk loop skips the flag
         # test: 8% of the step at 2048^2 in f32
         self.all_fluid = bool((self.raster.flag == FLUID).all())
+        self.with_force = config.force_field or any(v != 0 for v in config.body_force)
+        self.has_field = bool(config.force_field)
+        # the link rules this raster uses: kernels compile only those
+        self.rules = frozenset(int(c) for c in np.unique(r.b_code)) if r.n_boundary else frozenset()
+        self.n_boundary, self.n_prescribed = r.n_boundary, r.n_prescribed
+        self.n_owners = r.n_owners
+        self._allocate()
+        self.relaxation[None] = 1.0 / config.tau
+        self.body_force[None] = config.body_force
+        self.inlet_scale[None] = 1.0
+        self._write_raster(r, config)
+        self.cur = 0
+        self.time = 0
+        self.moments_time = 0  # the step at which rho and vel were last brought up to date
+        self.initialize()
+
+    def _allocate(self) -> None:
+        """Declare every Taichi field (before any is written)."""
         real = runtime.real()
         shape = (self.nx, self.ny)
+        r = self.raster
         # Every field is declared before any is written: a write launches a kernel, and fields
         # declared after it go into a new SNode tree, of which Taichi's LLVM backends allow 512
         # per process.
@@ -128,16 +143,10 @@ class FluidSolver:
         self.rho = ti.field(real, shape=shape, order="ji")
         self.vel = ti.Vector.field(2, real, shape=shape, **soa)
         self.flag = ti.field(ti.i32, shape=shape, order="ji")
-
-        self.with_force = config.force_field or any(v != 0 for v in config.body_force)
-        self.has_field = bool(config.force_field)
         self.body_force = ti.Vector.field(2, real, shape=())
         self.force_density = ti.Vector.field(2, real, shape=shape if self.has_field else (1, 1))
 
-        # the link rules this raster uses: kernels compile only those
-        self.rules = frozenset(int(c) for c in np.unique(r.b_code)) if r.n_boundary else frozenset()
         nb, npres = max(r.n_boundary, 1), max(r.n_prescribed, 1)
-        self.n_boundary, self.n_prescribed = r.n_boundary, r.n_prescribed
         self.b_xy = ti.Vector.field(2, ti.i32, shape=nb)
         self.b_code = ti.field(ti.i32, shape=(nb, 9))
         self.b_q = ti.field(real, shape=(nb, 9))
@@ -151,7 +160,6 @@ class FluidSolver:
         self.p_u = ti.Vector.field(2, real, shape=npres)
         self.p_rho = ti.field(real, shape=npres)
         self.inlet_scale = ti.field(real, shape=())
-        self.n_owners = r.n_owners
         self.owner_force = ti.Vector.field(2, real, shape=self.n_owners)
         self.owner_torque = ti.field(real, shape=self.n_owners)
         self.owner_ref = ti.Vector.field(2, real, shape=self.n_owners)
@@ -159,10 +167,11 @@ class FluidSolver:
         self._health_speed2 = ti.field(ti.f64, shape=())  # largest |u|^2 at the check
         self._sums = ti.field(ti.f64, shape=5)  # mass, momentum x, y, max |u|^2, nodes
 
+    def _write_raster(self, r, config: FluidConfig) -> None:
+        """Write the raster ``r`` (flags, boundary and prescribed lists, obstacles' reference
+        points) into the fields."""
         reals = runtime.numpy_real()
-        self.relaxation[None] = 1.0 / config.tau
-        self.body_force[None] = config.body_force
-        self.inlet_scale[None] = 1.0
+        shape = (self.nx, self.ny)
         # the raster, written once: one copy kernel per element type (tirbc.fieldcopy)
         index = np.full(shape, -1, dtype=np.int32)
         once = [(self.flag, r.flag.astype(np.int32))]
@@ -190,71 +199,6 @@ class FluidSolver:
             refs[k] = obstacle.shape.reference_point()
         once.append((self.owner_ref, refs.astype(reals)))
         write_fields(once)
-        self.cur = 0
-        self.time = 0
-        self.moments_time = 0  # the step at which rho and vel were last brought up to date
-        self.initialize()
-
-    # ------------------------------------------------------------------ state
-    def initialize(self, rho: np.ndarray | None = None, u: np.ndarray | None = None) -> None:
-        """Set populations to equilibrium.
-
-        Args:
-            rho: density, shape (nx, ny); default ``config.initial_density``.
-            u: velocity, shape (nx, ny, 2); default ``config.initial_velocity``. Solid nodes get 0.
-        """
-        shape = (self.nx, self.ny)
-        rho = np.full(shape, self.config.initial_density) if rho is None else np.asarray(rho, float)
-        if u is None:
-            u = np.broadcast_to(np.asarray(self.config.initial_velocity, float), shape + (2,))
-        u = np.array(u, dtype=float)
-        if rho.shape != shape or u.shape != shape + (2,):
-            raise ValueError(
-                f"initialize: rho of shape {rho.shape} and u of shape {u.shape}; "
-                f"expected {shape} and {shape + (2,)}"
-            )
-        if not (np.all(np.isfinite(rho)) and np.all(rho > 0) and np.all(np.isfinite(u))):
-            raise ValueError("initialize: rho must be finite and > 0, u finite")
-        solid = self.raster.flag == SOLID
-        u[solid] = 0.0
-        dt = runtime.numpy_real()
-        self.rho.from_numpy(rho.astype(dt))
-        self.vel.from_numpy(u.astype(dt))
-        self._init_equilibrium()
-        self.time = 0
-        self.moments_time = 0
-
-    def set_populations(self, f: np.ndarray) -> None:
-        """Load populations of shape (nx, ny, 9) into the current buffer (and update rho, u)."""
-        f = np.asarray(f)
-        if f.shape != (self.nx, self.ny, 9):
-            raise ValueError(f"f of shape {f.shape}: expected {(self.nx, self.ny, 9)}")
-        both = self.f.to_numpy()
-        both[self.cur] = f
-        self.f.from_numpy(both)
-        self.refresh_moments(force=True)
-
-    def populations(self) -> np.ndarray:
-        """Current (post-collision) populations, shape (nx, ny, 9)."""
-        return self.f.to_numpy()[self.cur]
-
-    def density(self) -> np.ndarray:
-        """Density, shape (nx, ny)."""
-        self.refresh_moments()
-        return self.rho.to_numpy()
-
-    def velocity(self) -> np.ndarray:
-        """Velocity, shape (nx, ny, 2); zero in solid nodes (of the geometry or covered by a
-        cell)."""
-        self.refresh_moments()
-        return self.vel.to_numpy()
-
-    def refresh_moments(self, force: bool = False) -> None:
-        """Bring ``rho`` and ``vel`` up to date with the current populations (if a step ran since
-        they were last computed, or ``force``)."""
-        if force or self.moments_time != self.time:
-            self._moments(self.cur)
-            self.moments_time = self.time
 
     def set_tau(self, tau: float) -> None:
         """Change the relaxation time tau (lattice units, > 1/2) from the next step on; the
@@ -287,18 +231,6 @@ class FluidSolver:
         self.cur = 1 - self.cur
         self.time += 1
 
-    def step_reference(self, n: int = 1) -> None:
-        """Advance ``n`` steps with separate stream, boundary, collide and prescribed stages."""
-        for _ in range(n):
-            self._stream(self.cur)
-            if self.n_boundary:
-                self._boundary_rules(self.cur)
-            self._collide(self.cur)
-            if self.n_prescribed:
-                self._apply_prescribed(self.cur)
-            self.cur = 1 - self.cur
-            self.time += 1
-
     def run(self, steps: int, check_every: int = 100, callback=None) -> None:
         """Advance ``steps`` steps, checking health every ``check_every`` steps.
 
@@ -309,82 +241,6 @@ class FluidSolver:
             DivergenceError: populations became NaN or a density non-positive.
         """
         run_checked(self, steps, check_every, callback)
-
-    # ------------------------------------------------------------------ diagnostics
-    def check_health(self) -> None:
-        """Raise :class:`DivergenceError` naming the step, node and reason if the state is broken:
-        a NaN or infinite population, a density <= 0, or (with ``config.check_stability``) a
-        speed beyond the BGK linear stability bound at tau (:mod:`tirbc.fluid.stability`)."""
-        self._check(self.cur)
-        count, first = self._health.to_numpy()
-        if count:
-            x, y = divmod(int(first), self.ny)
-            f = self.f[self.cur, x, y].to_numpy()
-            finite = np.all(np.isfinite(f))
-            what = "density is <= 0" if finite else "a population is NaN or infinite"
-            raise DivergenceError(
-                step=self.time,
-                location=(x, y),
-                reason=f"{what} at {count} node(s)",
-                hint=(
-                    f"tau={self.config.tau}, max Mach before the failure {self.max_mach():.3g}; "
-                    "raise tau, lower the lattice velocity or the forcing"
-                ),
-            )
-        speed = float(np.sqrt(self._health_speed2[None]))  # measured by _check in the same pass
-        if speed > ALWAYS_STABLE_SPEED and self.config.check_stability:
-            bound = max_stable_speed(float(self.config.tau))
-            if speed > bound:
-                u = np.linalg.norm(self.velocity(), axis=2)
-                x, y = np.unravel_index(int(np.argmax(u)), u.shape)
-                raise DivergenceError(
-                    step=self.time,
-                    location=(int(x), int(y)),
-                    reason=(
-                        f"the speed {speed:.3g} (Mach {speed / CS:.3g}) is beyond the BGK linear "
-                        f"stability bound {bound:.3g} at tau={self.config.tau}"
-                    ),
-                    hint="lower the lattice velocity or the forcing, or raise tau",
-                )
-
-    def totals(self) -> dict:
-        """Mass sum(f), momentum sum(rho u) and max Mach over non-solid nodes (float64 sums)."""
-        self._reduce(self.cur)
-        mass, mx, my, umax2, nodes = self._sums.to_numpy()
-        return {
-            "mass": mass,
-            "momentum": (mx, my),
-            "max_mach": float(np.sqrt(umax2)) / CS,
-            "nodes": int(nodes),
-        }
-
-    def total_mass(self) -> float:
-        return self.totals()["mass"]
-
-    def total_momentum(self) -> tuple[float, float]:
-        return self.totals()["momentum"]
-
-    def max_mach(self) -> float:
-        return self.totals()["max_mach"]
-
-    def obstacle_force(self, index: int = 0) -> np.ndarray:
-        """Force (fx, fy) on obstacle ``index`` in the last step, by momentum exchange [lattice]."""
-        return self.owner_force.to_numpy()[self._owner(index)]
-
-    def obstacle_torque(self, index: int = 0) -> float:
-        """Torque on obstacle ``index`` about its shape's reference point in the last step."""
-        return float(self.owner_torque.to_numpy()[self._owner(index)])
-
-    def wall_force(self, side) -> np.ndarray:
-        """Force (fx, fy) on a wall side in the last step."""
-        side = side if isinstance(side, Side) else Side(side)
-        return self.owner_force.to_numpy()[side_owner(self.config, side)]
-
-    def _owner(self, index: int) -> int:
-        n = len(self.config.obstacles())
-        if not 0 <= index < n:
-            raise ValueError(f"index={index!r}: this fluid has {n} obstacle(s)")
-        return index
 
     # ------------------------------------------------------------------ kernels
     # The step's parts without a leading underscore (wrap_node, clear_owner_forces,
@@ -582,38 +438,6 @@ class FluidSolver:
                 f[i] = self.incoming(src, k, x, y, i)
             self.collide_store(dst, x, y, f)
 
-    @ti.kernel
-    def _stream(self, s: ti.i32):
-        """Plain periodic pull, f_i(x) = f*_i(x - e_i), at every fluid and boundary node."""
-        src, dst = ti.static(self.buffers.pair(s))
-        self.clear_owner_forces()
-        for x, y in self.flag:
-            if self.flag[x, y] == FLUID or self.flag[x, y] == BOUNDARY:
-                for i in ti.static(range(9)):
-                    sx, sy = self.wrap_node(x - EX[i], y - EY[i])
-                    dst[x, y][i] = src[sx, sy][i]
-
-    @ti.kernel
-    def _boundary_rules(self, s: ti.i32):
-        src, dst = ti.static(self.buffers.pair(s))
-        for k in range(self.n_boundary):
-            x, y = self.b_xy[k][0], self.b_xy[k][1]
-            for i in ti.static(range(9)):
-                if self.b_code[k, i] != PULL:
-                    dst[x, y][i] = self.incoming(src, k, x, y, i)
-
-    @ti.kernel
-    def _collide(self, s: ti.i32):
-        _src, dst = ti.static(self.buffers.pair(s))
-        for x, y in self.flag:
-            if self.flag[x, y] == FLUID or self.flag[x, y] == BOUNDARY:
-                self.collide_store(dst, x, y, dst[x, y])
-
-    @ti.kernel
-    def _apply_prescribed(self, s: ti.i32):
-        src, dst = ti.static(self.buffers.pair(s))
-        self.prescribed_nodes(src, dst)
-
     @ti.func
     def prescribed_nodes(self, src: ti.template(), dst: ti.template()):
         ti.loop_config(serialize=self.serial)
@@ -638,98 +462,6 @@ class FluidSolver:
                 speed = ti.max(-(u_n[0] * normal[0] + u_n[1] * normal[1]), 0.0)
                 out = (src[x, y] + speed * fn) / (1.0 + speed)
             dst[x, y] = out
-
-    @ti.kernel
-    def _init_equilibrium(self):
-        for x, y in self.rho:
-            e = feq(self.rho[x, y], self.vel[x, y][0], self.vel[x, y][1])
-            self.f[0, x, y] = e
-            self.f[1, x, y] = e
-
-    @ti.kernel
-    def _moments(self, s: ti.i32):
-        src, _next = ti.static(self.buffers.pair(s))
-        for x, y in self.flag:
-            if self.flag[x, y] != SOLID:
-                rho, ux, uy = self.node_moments(src, x, y)
-                self.rho[x, y] = rho
-                self.vel[x, y] = ti.Vector([ux, uy])
-            else:  # at rest; the density of the populations it holds (or held when covered)
-                self.rho[x, y] = density(src[x, y])
-                self.vel[x, y] = ti.Vector([0.0, 0.0])
-
-    @ti.kernel
-    def _check(self, s: ti.i32):
-        src, _next = ti.static(self.buffers.pair(s))
-        self._health[0] = 0
-        self._health[1] = self.nx * self.ny
-        self._health_speed2[None] = 0.0
-        for x, y in self.flag:
-            if self.flag[x, y] != SOLID:
-                rho = src[x, y].sum()
-                # rho > 0 is false for NaN; the bound catches infinities
-                if not (rho > 0 and rho < HUGE_DENSITY):
-                    ti.atomic_add(self._health[0], 1)
-                    ti.atomic_min(self._health[1], x * self.ny + y)
-                _, ux, uy = self.node_moments(src, x, y)
-                ti.atomic_max(self._health_speed2[None], ti.cast(ux * ux + uy * uy, ti.f64))
-
-    @ti.func
-    def _node_sums(self, src: ti.template(), x, y):
-        """(mass, x momentum, y momentum, speed², 1) of a non-solid node, zeros for a solid one."""
-        sums = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0], dt=ti.f64)
-        if self.flag[x, y] != SOLID:
-            rho, ux, uy = self.node_moments(src, x, y)
-            sums = ti.Vector(
-                [src[x, y].sum(), rho * ux, rho * uy, ux * ux + uy * uy, 1.0], dt=ti.f64
-            )
-        return sums
-
-    @ti.kernel
-    def _reduce(self, s: ti.i32):
-        src, _next = ti.static(self.buffers.pair(s))
-        for j in range(5):
-            self._sums[j] = 0.0
-        if ti.static(self.row_loops):
-            # a row per iteration, summed locally: one atomic per row and sum, not per node (the
-            # node-wise atomics took 5 ms at 512 x 128 on 2 threads)
-            for y in range(self.ny):
-                row = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0], dt=ti.f64)
-                for x in range(self.nx):
-                    n = self._node_sums(src, x, y)
-                    row[0] += n[0]
-                    row[1] += n[1]
-                    row[2] += n[2]
-                    row[3] = ti.max(row[3], n[3])
-                    row[4] += n[4]
-                for j in ti.static((0, 1, 2, 4)):
-                    ti.atomic_add(self._sums[j], row[j])
-                ti.atomic_max(self._sums[3], row[3])
-        else:
-            for x, y in self.flag:
-                n = self._node_sums(src, x, y)
-                for j in ti.static((0, 1, 2, 4)):
-                    ti.atomic_add(self._sums[j], n[j])
-                ti.atomic_max(self._sums[3], n[3])
-
-    @ti.kernel
-    def _shift_density(self, s: ti.i32, delta: ti.f64):
-        src, _next = ti.static(self.buffers.pair(s))
-        # plain stores, not `+=`: each node is its own, and Taichi makes `+=` on another field
-        # than the one looped over an atomic add
-        shift = ti.Vector([WT[i] * delta for i in range(9)], dt=src.dtype)  # rounded as before
-        for x, y in self.flag:
-            if self.flag[x, y] != SOLID:
-                src[x, y] = src[x, y] + shift
-
-    def add_mass(self, mass: float, nodes: int | None = None) -> None:
-        """Spread ``mass`` (lattice units) evenly over the non-solid nodes, as a density change
-        at rest (w_i delta on each population): momentum is unchanged. ``nodes``: their number,
-        if known from :meth:`totals`."""
-        if nodes is None:
-            nodes = self.totals()["nodes"]
-        if nodes:
-            self._shift_density(self.cur, float(mass) / nodes)
 
 
 __all__ = ["FluidSolver", "DivergenceError"]

@@ -64,19 +64,22 @@ import numpy as np
 
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement, adhered_rest_positions
-from tirbc.cell.wall import Bond, Contact, WallForces
+from tirbc.cell.wall import Contact, WallForces
+from tirbc.scenes.adhesion import adhesion_patch, bond_constants, breaking_stretch, check_damper
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
     CELL_THICKNESS_M,
     Plan,
     Scene,
+    checked_drive_scale,
+    flow_scaling,
+)
+from tirbc.scenes.building import (
     build_simulation,
     cell_dynamics,
     cell_params,
     cell_summary,
-    checked_drive_scale,
     coupling_config,
-    flow_scaling,
     lattice_summary,
     poiseuille_body_force,
     pressure_gradient_pa_m,
@@ -97,10 +100,6 @@ from tirbc.simulation import relaxation_drag
 from tirbc.units import nu_from_tau
 
 UM, NM, PN = 1e-6, 1e-9, 1e-12
-
-REFERENCE_KS_MEMBRANE = next(p.default for p in COMMON if p.name == "ks_membrane")
-"""Ks of Table 1's row 0 [paper units], the membrane whose bond is --bond-stiffness under
---bond-law membrane."""
 
 CONTACT_RELAXATION_STEPS = 8.0
 """The contact spring relaxes under a particle's drag in this many steps (stiffest stable)."""
@@ -245,30 +244,12 @@ class Detachment(Scene):
             cell_dynamics(v, dt),
             rest_positions_m=rest,
         )
-        s = cells.slices[0]
-        pos = cells.positions()
-        ring = pos[s.membrane]
-        lowest = ring[:, 1].min()
         gap = v["gap_nm"] * NM
-        pos += np.array([0.0, wall_y + gap - lowest])
-        cells.set_positions(pos)
-        ring = pos[s.membrane]
-        reach = v["bond_reach_um"] * UM + 1e-3 * gap
-        bonded = np.flatnonzero(ring[:, 1] - ring[:, 1].min() < reach) + s.membrane.start
-        bonded = bonded[np.argsort(pos[bonded, 0])]  # upstream first
+        bonds = adhesion_patch(v, flow, params, cells, wall_y)
+        bonded = [b.particle for b in bonds]
         k_b, c_b = bond_constants(v, flow, params)
         stretch = breaking_stretch(v, flow, k_b)
-        bonds = [
-            Bond(
-                particle=int(i),
-                anchor_m=(float(pos[i, 0]), wall_y),
-                rest_length_m=float(pos[i, 1] - wall_y),
-                break_length_m=float(pos[i, 1] - wall_y) + stretch,
-                stiffness_n_m=k_b,
-                damping_n_s_m=c_b,
-            )
-            for i in bonded
-        ]
+        pos = cells.positions()
         # the drag a membrane particle has in the coupling (set by Simulation) bounds the
         # stiffness an explicit step can take: the wall forces come after the simulation
         self.sim = build_simulation(v, fluid, cells, units, coupling_config(v))
@@ -276,12 +257,7 @@ class Detachment(Scene):
         limit = gamma / (CONTACT_RELAXATION_STEPS * dt)
         if k_b > limit:
             raise SceneInputError(_too_stiff(v, k_b, limit, dt))
-        if c_b > MAX_DAMPER_OVER_DRAG * gamma:
-            raise SceneInputError(
-                f"--bond-law={v['bond_law']}: the bond's damper {c_b:.3g} N s/m exceeds "
-                f"{MAX_DAMPER_OVER_DRAG} of the least membrane drag {gamma:.3g} N s/m, the most "
-                "an explicit damper takes; lower --bond-stiffness or --av-membrane"
-            )
+        check_damper(v, c_b, gamma)
         contact = Contact(range_m=0.5 * gap, stiffness_n_m=limit)
         self.wall = WallForces(cells, wall_y, contact, bonds)
         self.sim.add_force(self.wall)
@@ -449,39 +425,6 @@ class Detachment(Scene):
             "ramp_um_s_per_ms": self.values["ramp"],
             **cell_summary(self.values),
         }
-
-
-MAX_DAMPER_OVER_DRAG = 0.5
-"""An explicit bond damper c_b on a particle of drag γ is stable for c_b / γ < 1; kept at half."""
-
-
-def bond_constants(v, flow, params) -> tuple[float, float]:
-    """(k_b [N/m], c_b [N s/m]) of each bond in the similarity-scaled model, by --bond-law:
-    spring, k_b = --bond-stiffness for every cell and no damper; membrane, k_b = --bond-stiffness
-    Ks / Ks_ref, the bond a membrane link to the wall (Ks the membrane link's stiffness, Ks_ref
-    that of the model's reference membrane: Table 1's row 0, or the red cell's fitted modulus);
-    kelvin-voigt, the membrane's k_b and c_b = k_b Av / Ks, a damper of the membrane's own
-    relaxation time."""
-    k_b = flow.similarity.stiffness(v["bond_stiffness"])
-    if v["bond_law"] == "spring":
-        return k_b, 0.0
-    reference = cell_params(
-        {**v, "ks_membrane": REFERENCE_KS_MEMBRANE, "membrane_modulus": None}, flow
-    )
-    k_b *= params.ks_membrane_paper / reference.ks_membrane_paper
-    if v["bond_law"] == "membrane":
-        return k_b, 0.0
-    return k_b, k_b * params.av_membrane_paper / params.ks_membrane_paper
-
-
-def breaking_stretch(v, flow, k_b: float) -> float:
-    """L_gr - L0 of each bond [m] by --bond-break: length, (--break-nm - --gap-nm); energy, the
-    stretch at which the spring holds the energy of a --bond-stiffness bond at that length,
-    (--break-nm - --gap-nm) sqrt(k_ref / k_b)."""
-    stretch = (v["break_nm"] - v["gap_nm"]) * NM
-    if v["bond_break"] == "length":
-        return stretch
-    return stretch * math.sqrt(flow.similarity.stiffness(v["bond_stiffness"]) / k_b)
 
 
 def _too_stiff(v, k_b: float, limit: float, dt: float) -> str:

@@ -146,6 +146,17 @@ class Renderer:
         ax.set_ylim(self.extent[2], self.extent[3])
         ax.set_xticks([])
         ax.set_yticks([])
+        self._draw_walls(ax, scene)
+        self.links = LineCollection([], colors="#303030", linewidths=0.6, zorder=6)
+        ax.add_collection(self.links)
+        self.cell_patches: list = []
+        self._polygon = Polygon
+        self._add_markers(ax)
+        self.header = fig.text(left / w, 1 - 8 / h, "", fontsize=9, va="top", family="monospace")
+        self.ax = ax
+
+    def _draw_walls(self, ax, scene: Scene2D) -> None:
+        """The walls as thick grey lines along their sides, and the obstacles' nodes in grey."""
         x0, x1, y0, y1 = self.extent
         edges = {
             "bottom": ((x0, y0), (x1, y0)),
@@ -161,10 +172,13 @@ class Renderer:
             ax.imshow(
                 solid, origin="lower", extent=self.extent, cmap="gray", vmin=0, vmax=2, zorder=2
             )
-        self.links = LineCollection([], colors="#303030", linewidths=0.6, zorder=6)
-        ax.add_collection(self.links)
-        self.cell_patches: list = []
-        self._polygon = Polygon
+
+    def _add_markers(self, ax) -> None:
+        """The particles' dots, the bonds' marks and their key, and a scale bar (empty until a
+        frame fills them)."""
+        from matplotlib import patheffects
+
+        x0, x1, y0, y1 = self.extent
         self.membrane_dots = ax.scatter([], [], s=9, c="#b2182b", zorder=8)
         self.cytosol_dots = ax.scatter([], [], s=9, c="#2166ac", zorder=8)
         self.bonds_intact = ax.scatter(
@@ -174,8 +188,6 @@ class Renderer:
         self.bonds_broken = ax.scatter(
             [], [], s=36, marker="x", c="#d9d9d9", zorder=9, clip_on=False
         )
-        from matplotlib import patheffects
-
         outline = [patheffects.withStroke(linewidth=2.5, foreground="black")]  # reads on any field
         self.bond_key = ax.text(
             x1 - 0.01 * (x1 - x0), y1 - 0.04 * (y1 - y0), "", color="white", fontsize=7,
@@ -189,8 +201,6 @@ class Renderer:
                 path_effects=[patheffects.withStroke(linewidth=5, foreground="black")])  # fmt: skip
         ax.text(bx + bar / 2, by + 0.02 * (y1 - y0), f"{bar:g} µm", color="white", fontsize=8,
                 ha="center", va="bottom", zorder=10, path_effects=outline)  # fmt: skip
-        self.header = fig.text(left / w, 1 - 8 / h, "", fontsize=9, va="top", family="monospace")
-        self.ax = ax
 
     def _field(self, state: FrameState) -> np.ndarray:
         u = state.velocity_m_s

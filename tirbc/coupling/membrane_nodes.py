@@ -1,0 +1,285 @@
+"""How the membranes classify the lattice's nodes each step, the part of
+:class:`~tirbc.coupling.membrane.MembraneBoundary` that marks nodes (a mixin): each cell's
+segments sorted into bins, the nodes inside a polygon found by a scan along x, each boundary
+node's link-list row with its crossings, and the refill of the nodes a membrane has left."""
+
+import taichi as ti
+
+from tirbc.coupling.geometry import (
+    NO_SEGMENT,
+    first_crossing,
+    following,
+    nearest_point,
+    segment_hit,
+)
+from tirbc.coupling.membrane_errors import CELLS_OVERLAP, LIST_FULL, OBSTACLE, OPEN_BOUNDARY
+from tirbc.fluid.kernels import density, feq
+from tirbc.fluid.kernels import momentum as node_momentum
+from tirbc.fluid.rasterize import (
+    BOUNCE,
+    BOUNDARY,
+    FLUID,
+    LINEAR,
+    MOVING_BOUNDARY,
+    PRESCRIBED,
+    QUADRATIC,
+    SOLID,
+)
+from tirbc.fluid.solver import RHO0
+
+NOT_A_CELL_LINK = -1
+"""Link-list code of a direction whose upstream node is not inside a cell."""
+BIN_NODES = 4
+"""Side of the square bins [nodes] into which each cell's membrane segments are sorted, so that a
+link's crossing is sought among the few segments near it, not the whole membrane."""
+BIN_CAPACITY = 16
+"""Segments a bin holds; a cell whose bin overflows is searched whole, with the same result."""
+
+
+@ti.data_oriented
+class MembraneNodes:
+    """The node-marking rules of the moving boundary (module docstring)."""
+
+    @ti.func
+    def _bin_of(self, c, v, axis: ti.template()):
+        """Bin index along ``axis`` of lattice coordinate v in cell c's region (clamped)."""
+        b = ti.cast(ti.floor((v - self.reg_lo[c][axis]) / BIN_NODES), ti.i32)
+        return ti.min(ti.max(b, 0), self.bins[axis] - 1)
+
+    @ti.func
+    def _sort_segments(self, c):
+        """Sort cell c's membrane segments into the bins their bounding boxes overlap."""
+        for bx, by in ti.ndrange(self.bins[0], self.bins[1]):
+            self.bin_count[c, bx, by] = 0
+        self.bin_full[c] = 0
+        p0, m = self.start[c], self.count[c]
+        for k in range(m):
+            a = self.poly[p0 + k]
+            b = self.poly[p0 + following(k, m)]
+            for bx in range(self._bin_of(c, ti.min(a[0], b[0]), 0),
+                            self._bin_of(c, ti.max(a[0], b[0]), 0) + 1):  # fmt: skip
+                for by in range(self._bin_of(c, ti.min(a[1], b[1]), 1),
+                                self._bin_of(c, ti.max(a[1], b[1]), 1) + 1):  # fmt: skip
+                    n = self.bin_count[c, bx, by]
+                    if n < BIN_CAPACITY:
+                        self.bin_segment[c, bx, by, n] = k
+                        self.bin_count[c, bx, by] = n + 1
+                    else:
+                        self.bin_full[c] = 1
+
+    @ti.func
+    def _crossing(self, c, px, py, dx, dy):
+        """:func:`~tirbc.coupling.geometry.first_crossing` of the link p + s d with cell c's
+        membrane, among the segments of the bins the link's bounding box overlaps: every segment
+        whose box meets the link's is in one of them, so the result is the same."""
+        p0, m = self.start[c], self.count[c]
+        best_s = 2.0
+        best_k = NO_SEGMENT
+        best_t = 0.0
+        if self.bin_full[c]:
+            best_s, best_k, best_t = first_crossing(px, py, dx, dy, self.poly, p0, m)
+        else:
+            for bx in range(self._bin_of(c, ti.min(px, px + dx), 0),
+                            self._bin_of(c, ti.max(px, px + dx), 0) + 1):  # fmt: skip
+                for by in range(self._bin_of(c, ti.min(py, py + dy), 1),
+                                self._bin_of(c, ti.max(py, py + dy), 1) + 1):  # fmt: skip
+                    for n in range(self.bin_count[c, bx, by]):
+                        k = self.bin_segment[c, bx, by, n]
+                        hit, s, t = segment_hit(
+                            px, py, dx, dy, self.poly[p0 + k], self.poly[p0 + following(k, m)]
+                        )
+                        # the lowest k of equal s, as the whole search finds it
+                        if hit and (s < best_s or (s == best_s and k < best_k)):
+                            best_s, best_k, best_t = s, k, t
+            if best_k == NO_SEGMENT:
+                best_s = 0.5
+        return best_s, best_k, best_t
+
+    @ti.func
+    def _scan_inside(self, c, p, u, r_lo, r_hi):
+        """Mark the nodes of the region inside cell c: a node is inside if an odd number of the
+        polygon's crossings of its row lie to its right (the rule of inside_polygon)."""
+        width = r_hi[0] - r_lo[0] + 1
+        p0, m = self.start[c], self.count[c]
+        for gy in range(r_lo[1], r_hi[1] + 1):
+            row_y = ti.cast(gy, self.poly.dtype)
+            for k in range(width + 1):
+                self.scan[c, k] = 0
+            for e in range(m):
+                a = self.poly[p0 + e]
+                b = self.poly[p0 + following(e, m)]
+                if (a[1] > row_y) != (b[1] > row_y):
+                    x_cross = a[0] + (row_y - a[1]) * (b[0] - a[0]) / (b[1] - a[1])
+                    n = ti.cast(ti.ceil(x_cross - r_lo[0]), ti.i32)
+                    self.scan[c, ti.min(ti.max(n, 0), width)] += 1
+            crossings = 0
+            for r in range(width):
+                i = width - 1 - r
+                crossings += self.scan[c, i + 1]
+                if crossings % 2 == 1:
+                    x, y, ok = self._lattice_node(r_lo[0] + i, gy)
+                    mark = ti.cast(u, ti.i64) * self.n_cells + c
+                    if ok:
+                        if ti.atomic_max(self.ids[1 - p, x, y], mark) // self.n_cells == u:
+                            self._error(CELLS_OVERLAP, c, x, y)
+
+    @ti.func
+    def _mark(self, src: ti.template(), p, u, first: ti.template()):
+        """Classify every node of every cell's region once (a node in two regions is stamped by
+        the first to reach it), in the same order either way: by cell, then x, then y."""
+        if ti.static(self.serial):  # the regions themselves, not the windows that bound them
+            ti.loop_config(serialize=True)
+            for c in range(self.n_cells):
+                o, top = self.reg_lo[c], self.reg_hi[c]
+                for gx in range(o[0], top[0] + 1):
+                    for gy in range(o[1], top[1] + 1):
+                        x, y, ok = self._lattice_node(gx, gy)
+                        if ok:
+                            if self.stamp[x, y] < u:
+                                self.stamp[x, y] = u
+                                self._mark_node(src, p, u, x, y, first)
+        else:
+            for c, i, j in ti.ndrange(self.n_cells, self.window[0], self.window[1]):
+                o, top = self.reg_lo[c], self.reg_hi[c]
+                if o[0] + i <= top[0] and o[1] + j <= top[1]:
+                    x, y, ok = self._lattice_node(o[0] + i, o[1] + j)
+                    if ok:
+                        if ti.atomic_max(self.stamp[x, y], u) < u:
+                            self._mark_node(src, p, u, x, y, first)
+
+    @ti.func
+    def _mark_node(self, src: ti.template(), p, u, x, y, first: ti.template()):
+        s = self.static_flag[x, y]
+        new = self._new(p, u, x, y)
+        old = self._old(p, u, x, y)
+        if new >= 0:
+            if s == PRESCRIBED:
+                self._error(OPEN_BOUNDARY, new, x, y)
+            elif s == SOLID:
+                self._error(OBSTACLE, new, x, y)
+            else:
+                self.fluid.flag[x, y] = SOLID
+                if ti.static(not first):
+                    if old < 0:
+                        self._cover(src, new, x, y)
+        else:
+            inward = 0  # bit d: the upstream node x - e_d is inside a cell
+            for d in range(1, 9):
+                e = self.dirs[d]
+                lx, ly, inside = self._lattice_node(x - e[0], y - e[1])
+                if inside:
+                    if self._new(p, u, lx, ly) >= 0:
+                        inward |= 1 << d
+            near = inward != 0
+            if near and s == PRESCRIBED:
+                self._error(OPEN_BOUNDARY, 0, x, y)
+            elif s == FLUID or s == BOUNDARY:
+                if old >= 0:
+                    self._refill(src, p, u, old, x, y)
+                if near:
+                    row = ti.atomic_add(self.n_rows[None], 1)
+                    if row < self.capacity:
+                        self._fill_row(p, u, row, x, y, inward)
+                        self.fluid.flag[x, y] = MOVING_BOUNDARY
+                    else:
+                        self._error(LIST_FULL, 0, x, y)
+
+    @ti.func
+    def _cover(self, src: ti.template(), c, x, y):
+        """Node (x, y) has just been covered by cell c: its momentum passes to the membrane."""
+        gx, gy = self._image(c, x, y)
+        k, t, _nx, _ny = nearest_point(gx, gy, self.poly, self.start[c], self.count[c])
+        a, b, _uw = self._segment_point(c, k, t)
+        f = src[x, y]
+        self._give(self.transfer_force, a, b, t, node_momentum(f))
+        self.tally[0] += 1.0
+        self.tally[2] += ti.cast(density(f), ti.f64)
+
+    @ti.func
+    def _fill_row(self, p, u, row, x, y, inward):
+        """The link-list row of node (x, y); ``inward``: bit d set where x - e_d is inside a
+        cell."""
+        self.row_of[x, y] = row
+        self.row_xy[row] = ti.Vector([x, y])
+        self.row_code[row, 0] = NOT_A_CELL_LINK
+        # a run-time loop over the directions: unrolled, this function is most of the kernel's
+        # compile time
+        for d in range(1, 9):
+            e = self.dirs[d]
+            self.row_code[row, d] = NOT_A_CELL_LINK
+            if (inward >> d) & 1:
+                lx, ly, _ = self._lattice_node(x - e[0], y - e[1])
+                c = self._new(p, u, lx, ly)
+                gx, gy = self._image(c, x, y)
+                q, k, t = self._crossing(c, gx, gy, -e[0], -e[1])
+                if k == NO_SEGMENT:
+                    k, t, _nx, _ny = nearest_point(
+                        gx - 0.5 * e[0], gy - 0.5 * e[1], self.poly, self.start[c], self.count[c]
+                    )
+                a, b, uw = self._segment_point(c, k, t)
+                code = BOUNCE
+                if ti.static(not self.halfway):
+                    if self._open(p, u, x + e[0], y + e[1]):
+                        code = LINEAR
+                        if ti.static(self.quadratic):
+                            if self._open(p, u, x + 2 * e[0], y + 2 * e[1]):
+                                code = QUADRATIC
+                self.row_code[row, d] = code
+                self.row_q[row, d] = q
+                self.row_t[row, d] = t
+                self.row_uw[row, d] = uw
+                self.row_ends[row, d] = ti.Vector([a, b])
+
+    @ti.func
+    def _refill(self, src: ti.template(), p, u, c, x, y):
+        gx, gy = self._image(c, x, y)
+        k, t, nx, ny = nearest_point(gx, gy, self.poly, self.start[c], self.count[c])
+        a, b, uw = self._segment_point(c, k, t)
+        f = ti.Vector([0.0] * 9)
+        done = False
+        if ti.static(self.extrapolate):
+            best = -2.0
+            ex, ey = 0, 0
+            for d in range(1, 9):
+                e = self.dirs[d]
+                score = (e[0] * nx + e[1] * ny) / ti.sqrt(ti.cast(e.dot(e), self.poly.dtype))
+                if score > best:
+                    best, ex, ey = score, e[0], e[1]
+            if self._was_fluid(p, u, x + ex, y + ey):
+                x1, y1, _ = self._lattice_node(x + ex, y + ey)
+                f1 = src[x1, y1]
+                if self._was_fluid(p, u, x + 2 * ex, y + 2 * ey):
+                    x2, y2, _ = self._lattice_node(x + 2 * ex, y + 2 * ey)
+                    f2 = src[x2, y2]
+                    if self._was_fluid(p, u, x + 3 * ex, y + 3 * ey):
+                        x3, y3, _ = self._lattice_node(x + 3 * ex, y + 3 * ey)
+                        f = 3.0 * f1 - 3.0 * f2 + src[x3, y3]
+                    else:
+                        f = 2.0 * f1 - f2
+                else:
+                    f = f1
+                done = density(f) > 0.0
+        if not done:
+            rho_sum = 0.0
+            n_sum = 0
+            for d in range(1, 9):
+                e = self.dirs[d]
+                if self._was_fluid(p, u, x + e[0], y + e[1]):
+                    lx, ly, _ = self._lattice_node(x + e[0], y + e[1])
+                    rho_sum += density(src[lx, ly])
+                    n_sum += 1
+            rho_mean = rho_sum / n_sum if n_sum > 0 else RHO0
+            f = feq(rho_mean, uw[0], uw[1])
+        src[x, y] = f
+        rho = density(f)
+        m = node_momentum(f)
+        # the fluid gains the refilled node's momentum; the membrane gives it
+        self._give(self.transfer_force, a, b, t, -m)
+        self.tally[1] += 1.0
+        self.tally[3] += ti.cast(rho, ti.f64)
+
+    @ti.func
+    def classify(self, src: ti.template(), p, u, first: ti.template()):
+        """Rebuild the flags and the link list and refill (after :meth:`prepare_cell` ran for
+        every cell)."""
+        self._mark(src, p, u, first)
