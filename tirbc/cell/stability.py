@@ -27,8 +27,6 @@ may go (:func:`tirbc.cell.laws.stiffening`), not at rest.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from tirbc.cell import laws
@@ -98,13 +96,25 @@ def inertial_limit(network) -> float:
     return lo
 
 
+class _Stiffened:
+    """A network as the analysis reads it, with other link stiffnesses ``ks_n`` (m,) [N]: a view,
+    not a new network (no copy of the rest, no second validation)."""
+
+    def __init__(self, network, ks_n: np.ndarray):
+        self._network, self.ks_n = network, ks_n
+
+    def __getattr__(self, name):
+        return getattr(self._network, name)
+
+
 def at_checked_strain(network):
     """``network`` with each ring link's Ks raised to its law's tangent stiffness at the
-    strain the run may reach (:func:`tirbc.cell.laws.stiffening`; the network itself when 1)."""
+    strain the run may reach (:func:`tirbc.cell.laws.stiffening`; the network itself when 1),
+    as a read-only view for the analysis."""
     factor = laws.stiffening(network.ring_law, network.max_strain)
     if factor == 1.0:
         return network
-    return replace(network, ks_n=np.where(network.ring_links, factor, 1.0) * network.ks_n)
+    return _Stiffened(network, np.where(network.ring_links, factor, 1.0) * network.ks_n)
 
 
 def stability_limit(network, integrator: Integrator) -> float:

@@ -198,17 +198,29 @@ class Scene:
         raise NotImplementedError
 
     @classmethod
+    def placements(cls, values: dict, plan: Plan, params: CellParams) -> list:
+        """Where each cell starts on the plan's lattice: one
+        :class:`~tirbc.cell.network.Placement` per cell (SceneInputError when they do not fit)."""
+        raise NotImplementedError
+
+    @classmethod
     def rest_positions(cls, values: dict, params: CellParams):
         """The cell's stress-free shape if not the biconcave one ((n, 2) [m], body frame)."""
         return None
 
     @classmethod
-    def preflight(cls, values: dict, plan: Plan) -> None:
-        """Checks that need the cell's numbers (pure numpy, before Taichi starts): the links'
-        stability at the cell's time step, then the scene's own :meth:`check_cell`. Raise
-        SceneInputError naming the flags."""
+    def preflight(cls, values: dict, plan: Plan) -> tuple:
+        """Build the cells' networks, one per placement and only here, and check what needs
+        their numbers (pure numpy, before Taichi starts): the links' stability at the cell's time
+        step, then the scene's own :meth:`check_cell`. Raise SceneInputError naming the flags.
+        Returns the networks, for the scene's constructor (:meth:`prepared`)."""
         params = cell_params(values, plan.flow)
-        net = cell_network(params, rest_positions_m=cls.rest_positions(values, params))
+        rest = cls.rest_positions(values, params)
+        networks = tuple(
+            cell_network(params, p.center_m, p.angle_rad, p.velocity_m_s, rest)
+            for p in cls.placements(values, plan, params)
+        )
+        net = networks[0]  # the cells are of one kind: the checks hold for all
         limit = stability_limit(net, Integrator(values["integrator"]))  # independent of dt
         if values["cell_substeps"] is None:  # the fewest stable substeps, when not given
             need = max(1, math.ceil(plan.dt_s / limit)) if limit > 0 else 65
@@ -237,6 +249,13 @@ class Scene:
                 f"below {limit:.3g} s); {fix}"
             )
         cls.check_cell(values, plan, params, net)
+        return networks
+
+    def prepared(self, values: dict, plan: Plan | None, networks) -> tuple:
+        """(plan, networks) for the constructor: those the runner made once and handed over, or
+        made now for a scene built directly."""
+        plan = self.plan(values) if plan is None else plan
+        return plan, self.preflight(values, plan) if networks is None else tuple(networks)
 
     @classmethod
     def check_cell(cls, values: dict, plan: Plan, params: CellParams, net) -> None:

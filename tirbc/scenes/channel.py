@@ -141,10 +141,16 @@ class Channel(Scene):
             too_short=shorter_than_a_step(v, units.dt_s, "--velocity-um-s"),
         )
 
-    def __init__(self, v):
+    @classmethod
+    def placements(cls, v, plan, params) -> list:
+        dx = plan.flow.units.dx_m
+        center = (0.3 * plan.nx * dx, (0.5 * plan.ny - 0.5) * dx)
+        return [Placement(center_m=center, angle_rad=0.5 * math.pi)]
+
+    def __init__(self, v, plan=None, networks=None):
         self.values = v
         speed = v["velocity_um_s"] * UM
-        plan = self.plan(v)
+        plan, networks = self.prepared(v, plan, networks)
         flow = plan.flow
         units = flow.units
         dx = units.dx_m
@@ -161,12 +167,7 @@ class Channel(Scene):
         y = np.arange(ny) + 0.5
         u[:, :, 0] = 6.0 * mean_lu * y * (ny - y) / ny**2
         fluid.initialize(u=u)
-        center = (0.3 * nx * dx, (0.5 * ny - 0.5) * dx)
-        cells = CellModel.from_cells(
-            params,
-            [Placement(center_m=center, angle_rad=0.5 * math.pi)],
-            cell_dynamics(v, units.dt_s),
-        )
+        cells = CellModel(networks, cell_dynamics(v, units.dt_s))
         self.sim = build_simulation(v, fluid, cells, units, coupling_config(v))
         self.pressure = pressure_push(v, self.sim, g)
         self.rest_area = cells.observe(0).area_m2

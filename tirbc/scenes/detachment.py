@@ -223,10 +223,15 @@ class Detachment(Scene):
         if k_b > limit:
             raise SceneInputError(_too_stiff(v, k_b, limit, plan.dt_s))
 
-    def __init__(self, v):
+    @classmethod
+    def placements(cls, v, plan, params) -> list:
+        dx = plan.flow.units.dx_m
+        return [Placement(center_m=(0.35 * plan.nx * dx, 0.5 * plan.ny * dx))]
+
+    def __init__(self, v, plan=None, networks=None):
         self.values = v
         ref = v["velocity_ref"] * UM
-        plan = self.plan(v)
+        plan, networks = self.prepared(v, plan, networks)
         flow = plan.flow
         units = flow.units
         dx, dt = units.dx_m, units.dt_s
@@ -237,13 +242,7 @@ class Detachment(Scene):
         self.ny = ny
         fluid = walled_channel(v, nx, ny, body_force=(1e-30, 0.0))  # ramped before each chunk
         wall_y = -0.5 * dx
-        rest = self.rest_positions(v, params)
-        cells = CellModel.from_cells(
-            params,
-            [Placement(center_m=(0.35 * nx * dx, 0.5 * ny * dx))],
-            cell_dynamics(v, dt),
-            rest_positions_m=rest,
-        )
+        cells = CellModel(networks, cell_dynamics(v, dt))
         gap = v["gap_nm"] * NM
         bonds = adhesion_patch(v, flow, params, cells, wall_y)
         bonded = [b.particle for b in bonds]

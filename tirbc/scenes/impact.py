@@ -221,12 +221,18 @@ class Impact(Scene):
         nu_lu = (v["tau"] - 0.5) / 3
         return max(1, int(round(v["launch_time"] * v["resolution"] ** 2 / nu_lu)))
 
-    def __init__(self, v):
+    @classmethod
+    def placements(cls, v, plan, params) -> list:
+        dx = plan.flow.units.dx_m
+        center = (0.5 * (plan.nx - 1) * dx, -0.5 * dx + v["gap_um"] * UM + 0.5 * CELL_THICKNESS_M)
+        return [Placement(center_m=center)]
+
+    def __init__(self, v, plan=None, networks=None):
         self.values = v
         self.drive_scale = 1.0
         self.release_drive_n = None  # (n, 2) drive per particle from the release on [N]
         speed = impact_speed_um_s(v) * UM
-        plan = self.plan(v)
+        plan, networks = self.prepared(v, plan, networks)
         flow = plan.flow
         units = flow.units
         dx = units.dx_m
@@ -234,10 +240,7 @@ class Impact(Scene):
         nx, ny = plan.nx, plan.ny
         wall_y = -0.5 * dx
         fluid = walled_channel(v, nx, ny)
-        center = (0.5 * (nx - 1) * dx, wall_y + v["gap_um"] * UM + 0.5 * CELL_THICKNESS_M)
-        cells = CellModel.from_cells(
-            params, [Placement(center_m=center)], cell_dynamics(v, units.dt_s)
-        )
+        cells = CellModel(networks, cell_dynamics(v, units.dt_s))
         lowest = cells.positions()[cells.slices[0].membrane][:, 1].min()
         cells.set_positions(cells.positions() + np.array([0.0, wall_y + v["gap_um"] * UM - lowest]))
         # drive and contact stiffness are set when the launch ends

@@ -96,7 +96,7 @@ def main(scene_cls, argv=None, controls=None) -> int:
         scene_cls.check(values)
         plan = scene_cls.plan(values)
         plan.check(values)
-        scene_cls.preflight(values, plan)
+        networks = scene_cls.preflight(values, plan)
         resumed = read_resume(values, scene_cls) if values["resume"] else None
         lock = OutputLock(out)
     except (SceneInputError, ValueError) as err:
@@ -109,7 +109,7 @@ def main(scene_cls, argv=None, controls=None) -> int:
             )
             started = time.perf_counter()
             try:
-                scene = scene_cls(values)
+                scene = scene_cls(values, plan, networks)
             except (SceneInputError, ValueError) as err:
                 return _error(prog, str(err))
             if resumed is not None:

@@ -56,7 +56,7 @@ import numpy as np
 from tirbc.cell.contact import MIN_GAP_NODES, CellContact, stiffness_limit
 from tirbc.cell.geometry import polygon_area
 from tirbc.cell.model import CellModel
-from tirbc.cell.network import cell_network
+from tirbc.cell.network import rbc_rest_positions
 from tirbc.cell.wall import ChannelWalls, Contact
 from tirbc.scenes.base import Plan, Scene, checked_drive_scale, flow_scaling, shorter_than_a_step
 from tirbc.scenes.building import (
@@ -113,11 +113,14 @@ PLASMA_COLUMNS = 3
 x)."""
 
 
+def rest_ring_m(params) -> np.ndarray:
+    """(n_membrane, 2) the rest cell's membrane polygon in its body frame [m]."""
+    return rbc_rest_positions(params)[: params.n_membrane]
+
+
 def cell_area_m2(values: dict, flow) -> float:
     """The area of the rest cell's membrane polygon [m²]."""
-    net = cell_network(cell_params(values, flow))
-    ring = net.positions_m[: net.n_membrane]
-    return abs(polygon_area(ring))
+    return abs(polygon_area(rest_ring_m(cell_params(values, flow))))
 
 
 def channel_length_m(values: dict, area_m2: float) -> float:
@@ -189,11 +192,10 @@ class Suspension(Scene):
         )
 
     @classmethod
-    def _layout(cls, v, plan, params):
+    def placements(cls, v, plan, params):
         """The placements, or SceneInputError naming the flags when the cells do not fit."""
         dx = plan.flow.units.dx_m
-        net = cell_network(params)
-        ring = net.positions_m[: net.n_membrane]
+        ring = rest_ring_m(params)
         ring = ring - ring.mean(axis=0)
         placements = place_cells(
             v["cells"],
@@ -213,17 +215,12 @@ class Suspension(Scene):
             )
         return placements
 
-    @classmethod
-    def check_cell(cls, values, plan, params, net):
-        cls._layout(values, plan, params)
-
-    def __init__(self, v):
+    def __init__(self, v, plan=None, networks=None):
         self.values = v
-        plan = self.plan(v)
+        plan, networks = self.prepared(v, plan, networks)
         flow = plan.flow
         units = flow.units
         dx = units.dx_m
-        params = cell_params(v, flow)
         nx, ny = plan.nx, plan.ny
         nu = nu_from_tau(v["tau"])
         self.u0_target_lu = units.velocity_to_lattice(v["velocity_um_s"] * UM)
@@ -237,8 +234,7 @@ class Suspension(Scene):
         y = np.arange(ny) + 0.5
         u[:, :, 0] = 6.0 * self.u0_target_lu * y * (ny - y) / ny**2
         fluid.initialize(u=u)
-        placements = self._layout(v, plan, params)
-        cells = CellModel.from_cells(params, placements, cell_dynamics(v, units.dt_s))
+        cells = CellModel(networks, cell_dynamics(v, units.dt_s))
         self.sim = sim = build_simulation(v, fluid, cells, units, coupling_config(v))
         gamma = cells.least_membrane_drag()  # the coupling's drag, as set
         k = gamma / (CONTACT_RELAXATION_STEPS * units.dt_s)
@@ -256,7 +252,9 @@ class Suspension(Scene):
         self.units, self.nx, self.ny = units, nx, ny
         self.max_steps = plan.max_steps
         travel_s = v["width_um"] * UM / (v["velocity_um_s"] * UM)  # one channel width at U_0
-        self.start_layout = "rows" if abs(placements[0].angle_rad) < 0.25 * math.pi else "columns"
+        # lying along the flow (rows) or standing across it (columns), tilted by at most TILT_RAD
+        ring = networks[0].positions_m[: networks[0].n_membrane]
+        self.start_layout = "rows" if np.ptp(ring[:, 0]) > np.ptp(ring[:, 1]) else "columns"
         develop = v["develop"] if v["develop"] is not None else DEVELOP_WIDTHS[self.start_layout]
         self.develop_s = develop * travel_s
         self.window_s = v["window"] * travel_s
