@@ -38,11 +38,13 @@ cores (f64) with 56 frames, of which 8 s of stepping.
 """
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement
+from tirbc.fluid.rasterize import SOLID
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
     Plan,
@@ -147,6 +149,11 @@ class Channel(Scene):
         center = (0.3 * plan.nx * dx, (0.5 * plan.ny - 0.5) * dx)
         return [Placement(center_m=center, angle_rad=0.5 * math.pi)]
 
+    def obstacles(self, v, plan) -> tuple:
+        """:class:`~tirbc.fluid.boundaries.Obstacle` s inside the channel (none here; a scene that
+        narrows it adds them)."""
+        return ()
+
     def __init__(self, v, plan=None, networks=None):
         self.values = v
         speed = v["velocity_um_s"] * UM
@@ -162,7 +169,7 @@ class Channel(Scene):
         g = poiseuille_body_force(nu, mean_lu, ny)
         self.drive_scale = 1.0
         self.body_force_lu = g
-        fluid = walled_channel(v, nx, ny, body_force=(g, 0.0))
+        fluid = walled_channel(v, nx, ny, body_force=(g, 0.0), obstacles=self.obstacles(v, plan))
         u = np.zeros((nx, ny, 2))
         y = np.arange(ny) + 0.5
         u[:, :, 0] = 6.0 * mean_lu * y * (ny - y) / ny**2
@@ -179,7 +186,10 @@ class Channel(Scene):
             self.max_steps, int(development + 2 * self.settle_window_s / units.dt_s)
         )
         self.sample_every = max(1, self.expected_steps // 400)
-        self.view = walled_view(v, nx, ny, dx, "channel")
+        solid = fluid.raster.flag == SOLID
+        self.view = replace(
+            walled_view(v, nx, ny, dx, self.NAME), solid=solid if solid.any() else None
+        )
         self.derived = {
             **lattice_summary(flow, nx, ny),
             "body_force_lu": g,

@@ -49,6 +49,13 @@ SCENES = {
             smoke_status=("no_observable", 3),  # 40 steps break no bond
         ),
         Entry(
+            "stenosis",
+            ("deformation_index_max", "transit_time_ms", "deformation_index", "max_area_change")
+            + ("model",),
+            smoke_options=("--width-um", "12"),
+            smoke_status=("not_developed", 3),  # 40 steps do not reach the narrowing
+        ),
+        Entry(
             "suspension",
             ("relative_apparent_viscosity", "tube_over_discharge_haematocrit")
             + ("cell_free_layer_um", "min_membrane_gap_nodes", "max_area_change", "model"),
