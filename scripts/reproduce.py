@@ -51,6 +51,7 @@ from tirbc.io_utils import (  # noqa: E402
     atomic_write_text,
     ensure_writable_dir,
 )
+from tirbc.study import towards_one, trend  # noqa: E402
 
 TABLE1 = (
     # case, Ks_mem, Ks_cyt, Av_mem, Av_cyt, u_p_max [µm/s] (the seed's Table 1)
@@ -92,11 +93,6 @@ def cell(ks_mem, ks_cyt, av_mem, av_cyt) -> dict:
         "av_membrane": av_mem,
         "av_cytosol": av_cyt,
     }
-
-
-def towards_one(values) -> bool:
-    """True when every step of the sweep brings |E - 1| down (:func:`trend`)."""
-    return trend(values) == "towards 1"
 
 
 def _plot(path, draw):
@@ -343,16 +339,6 @@ FIG_MODEL = "seed"
 """Figs. 7 and 8 run the paper's pure network: with the area penalty E stays within 1e-3 of 1."""
 FIG_RESOLUTIONS = (12, 20)
 """Nodes per cell diameter of Figs. 7 and 8: the impact's default, and a finer check."""
-
-
-def trend(values) -> str | None:
-    """'towards 1', 'away from 1' or 'mixed': how |E - 1| moves along the sweep."""
-    if None in values:
-        return None
-    steps = [abs(b - 1) - abs(a - 1) for a, b in zip(values, values[1:], strict=False)]
-    if all(d < 0 for d in steps):
-        return "towards 1"
-    return "away from 1" if all(d > 0 for d in steps) else "mixed"
 
 
 def impact_figure(out: Path, sweep, name: str, label: str, values, make) -> dict:

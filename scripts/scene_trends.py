@@ -24,6 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from tirbc.io_utils import atomic_save_figure, atomic_write_text, ensure_writable_dir  # noqa: E402
+from tirbc.study import grows, increasing, towards_one  # noqa: E402
 
 IMPACT_KS = (5e5, 1e6, 2e6)
 IMPACT_AV = (10.0, 50.0, 100.0)
@@ -67,28 +68,6 @@ def write_csv(rows, path) -> None:
     keys = sorted({k for r in rows for k in r})
     lines = [",".join(keys)] + [",".join(str(r.get(k, "")) for k in keys) for r in rows]
     atomic_write_text(path, "\n".join(lines) + "\n")
-
-
-def increasing(values) -> bool:
-    if None in values:
-        return False
-    return all(b > a for a, b in zip(values, values[1:], strict=False))
-
-
-def grows(values, tolerance) -> bool:
-    """Never falls by more than ``tolerance`` (relative) from one value to the next, and ends
-    higher than it starts by more than that."""
-    if None in values:
-        return False
-    steps_ok = all(b > a * (1 - tolerance) for a, b in zip(values, values[1:], strict=False))
-    return steps_ok and values[-1] > values[0] * (1 + tolerance)
-
-
-def towards_one(values) -> bool:
-    """|v - 1| falls strictly along the sweep."""
-    if None in values:
-        return False
-    return all(abs(b - 1) < abs(a - 1) for a, b in zip(values, values[1:], strict=False))
 
 
 def main(argv=None) -> int:

@@ -55,6 +55,7 @@ from tirbc.io_utils import (  # noqa: E402
     atomic_write_text,
     ensure_writable_dir,
 )
+from tirbc.study import choose, combined_candidate, pareto  # noqa: E402
 
 TARGETS = {
     "impact_E_min": 0.2,
@@ -68,9 +69,6 @@ TARGETS = {
 The impact's is wide because its own reference is uncertain: 1 - E_min of the two finest runs
 differ by 16% (docs/accuracy.md)."""
 
-WORK_AXES = ("resolution", "reynolds", "tau")
-"""The axes that change the work of a run (nodes x steps); the combined candidate is built from
-these, the others stay at their defaults."""
 
 CYLINDER_CD = 5.58
 """Schaefer & Turek (1996) 2D-1: c_D lies in 5.57-5.59 (shared/reference/schafer_turek_2d1.csv)."""
@@ -353,49 +351,6 @@ def scene_row(name: str, settings: dict, case: Case, out: Path, di_rest: float) 
         "status": status,
         "message": message[:300],
     }
-
-
-def pareto(rows: list[dict]) -> list[dict]:
-    """The rows no other row beats in both error and wall time."""
-    ok = sorted(
-        (r for r in rows if r["error"] is not None), key=lambda r: (r["wall_s"], r["error"])
-    )
-    front, best = [], math.inf
-    for r in ok:
-        if r["error"] < best:
-            front.append(r)
-            best = r["error"]
-    return front
-
-
-def cost(row: dict) -> tuple:
-    """Node updates first (the work, which repeats exactly), wall time second (two runs share
-    the two cores, so it carries their noise)."""
-    return (row["node_updates"] or math.inf, row["wall_s"] or math.inf)
-
-
-def choose(rows: list[dict], target: float) -> dict | None:
-    within = [
-        r
-        for r in rows
-        if r["error"] is not None and r["error"] <= target and not r.get("reference")
-    ]
-    return min(within, key=cost) if within else None
-
-
-def combined_candidate(rows: list[dict], target: float, defaults: dict) -> dict:
-    """Per work axis, the cheapest value within half the target (the default where none is)."""
-    settings = dict(defaults)
-    for axis in WORK_AXES:
-        mine = [
-            r for r in rows
-            if r["error"] is not None and not r.get("reference")
-            and set(k for k, v in r["params"].items() if defaults.get(k) != v) <= {axis}
-            and r["error"] <= 0.5 * target
-        ]  # fmt: skip
-        if mine:
-            settings[axis] = min(mine, key=cost)["params"][axis]
-    return settings
 
 
 def chart(rows: list[dict], chosen: dict, out: Path) -> None:

@@ -46,6 +46,29 @@ def test_a_checkpoint_of_another_lattice_is_refused(tmp_path):
         raise AssertionError("a checkpoint of a 48 x 24 lattice loaded into a 52 x 24 one")
 
 
+def test_a_checkpoint_holds_the_declared_run_state_and_no_switch(tmp_path, monkeypatch):
+    """Each part's plain attributes in the file are its RUN_STATE, not the switches its kernels
+    compile with (fluid.all_fluid, boundary.quadratic, cells.overdamped); a part whose state
+    version changed is refused by name."""
+    sim = coupled(48, 24, 10, (24.3, 12.2), channel=True)
+    sim.run(5)
+    path = checkpoint.save(tmp_path / "state.npz", sim)
+    meta = checkpoint._meta(checkpoint.read(path))
+    for label, part in checkpoint.parts(sim).items():
+        assert set(meta["numbers"][label]) == set(type(part).RUN_STATE), label
+        assert meta["versions"][label] == type(part).STATE_VERSION
+    assert "all_fluid" not in meta["numbers"]["fluid"]
+    assert "quadratic" not in meta["numbers"]["boundary"]
+    assert "overdamped" not in meta["numbers"]["cells"]
+    monkeypatch.setattr(type(sim.boundary), "STATE_VERSION", 2)
+    with pytest.raises(ValueError, match="boundary state is version 1"):
+        checkpoint.load(path, sim)
+    monkeypatch.setattr(type(sim.boundary), "STATE_VERSION", 1)
+    monkeypatch.setattr(type(sim.fluid), "RUN_STATE", ("cur", "time"))
+    with pytest.raises(ValueError, match="fluid holds"):
+        checkpoint.load(path, sim)
+
+
 def ended_as_it_says(result, out) -> str:
     """The status of the run in ``out``, after checking that its exit code is that status's (a
     short impact run ends not_developed, exit 3: the cell has not met the wall)."""

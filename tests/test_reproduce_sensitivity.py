@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from tirbc import study
+
 ROOT = Path(__file__).resolve().parents[1]
 spec = importlib.util.spec_from_file_location("reproduce", ROOT / "scripts" / "reproduce.py")
 reproduce = importlib.util.module_from_spec(spec)
@@ -59,4 +61,4 @@ def test_a_run_without_u_p_max_gives_no_slope():
      ((0.99, 1.0, 0.98), "mixed"), ((0.99, None), None)],
 )  # fmt: skip
 def test_trend(values, want):
-    assert reproduce.trend(values) == want
+    assert study.trend(values) == want

@@ -1,14 +1,12 @@
-"""The study's bookkeeping: the Pareto front, the choice within a target, the combined candidate."""
+"""The study's bookkeeping (tirbc.study): the Pareto front, the choice within a target, the
+combined candidate, and the trends along a sweep."""
 
-import importlib.util
-from pathlib import Path
+import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-spec = importlib.util.spec_from_file_location("study", ROOT / "scripts" / "study.py")
-study = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(study)
+from tirbc import study
 
-BASE = {**study.DEFAULTS, "resolution": 12.0}
+BASE = {"reynolds": 0.2, "tau": 1.0, "precision": "f64", "resolution": 12.0}
+"""A base the rows vary about (scripts/study.py uses the scenes' former defaults)."""
 
 
 def row(setting, error, wall, updates, reference=False, **params):
@@ -49,3 +47,14 @@ def test_the_combined_candidate_takes_each_work_axis_within_half_the_target():
     # tau=1.5 (0.04) and reynolds=0.4 (0.08) are within 0.1; resolution=8 (0.3) is not;
     # precision is not a work axis
     assert settings == {**BASE, "tau": 1.5, "reynolds": 0.4}
+
+
+@pytest.mark.parametrize(
+    "values, towards, growing",
+    [((1.03, 1.02, 1.01), True, False), ((0.99, 0.995, 0.999), True, True),
+     ((1.0, 1.2, 1.5), False, True), ((1.0, None), False, False)],
+)  # fmt: skip
+def test_the_trend_helpers(values, towards, growing):
+    assert study.towards_one(values) is towards
+    assert study.increasing(values) is growing
+    assert study.grows(values, 0.001) is growing

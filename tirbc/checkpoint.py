@@ -1,9 +1,11 @@
 """Checkpoints: the whole state of a :class:`~tirbc.simulation.Simulation` in one file, and back.
 
 The state is every Taichi field of the simulation's parts (fluid, cells, moving boundary, force
-terms, observers) and their plain Python numbers (step counters, buffer parity, clock, mass
-target), plus any ``extra`` state the caller adds (a scene's phase, its CSV rows). Nothing is
-chosen by hand, so a field added to a part is saved without changing this module. A simulation built from the same
+terms, observers) and the plain attributes each part declares as its run state (``RUN_STATE``:
+step counters, buffer parity, clock, mass target; never a switch its kernels compile with), plus
+any ``extra`` state the caller adds (a scene's declared state, its CSV rows). Each part's
+``STATE_VERSION`` is saved with it, and a checkpoint whose parts, versions or declared attributes
+differ from the simulation's is refused, naming the part. A simulation built from the same
 parameters and loaded from a checkpoint continues exactly as the saved one would have, on the same
 backend and thread count (the membrane forces are summed with atomics, whose order varies between
 threads; with one thread every run repeats to the bit).
@@ -29,9 +31,10 @@ import taichi as ti
 from tirbc.fieldcopy import FieldCopier
 from tirbc.io_utils import atomic_write_bytes
 
-FORMAT = 3
+FORMAT = 4
 """Version of the file layout; a file of another version is refused (format 1 pickled its
-metadata; format 2 held the fluid's two population buffers as two arrays, ``f.0`` and ``f.1``)."""
+metadata; format 2 held the fluid's two population buffers as two arrays, ``f.0`` and ``f.1``;
+format 3 saved every plain attribute of a part, its compile-time switches included)."""
 _EXTRA = "extra/"
 """Prefix of the arrays that ``extra`` holds."""
 
@@ -85,13 +88,27 @@ def _copier(obj, fields: dict) -> FieldCopier:
     return held[1]
 
 
-def _numbers(obj) -> dict:
-    """Each attribute of ``obj`` that is a plain number, string, bool or None."""
-    return {
-        name: value.item() if isinstance(value, np.generic) else value
-        for name, value in vars(obj).items()
-        if isinstance(value, _PLAIN)
-    }
+def _declared(obj, label: str) -> tuple[str, ...]:
+    """The run state ``obj`` declares (its class's ``RUN_STATE``)."""
+    names = getattr(type(obj), "RUN_STATE", None)
+    if names is None:
+        raise TypeError(f"checkpoint: {label} ({type(obj).__name__}) declares no RUN_STATE")
+    return tuple(names)
+
+
+def _numbers(obj, label: str) -> dict:
+    """The declared run state of ``obj``: plain numbers, strings, bools or None."""
+    out = {}
+    for name in _declared(obj, label):
+        value = getattr(obj, name)
+        if not isinstance(value, _PLAIN):
+            raise TypeError(f"checkpoint: {label}.{name} is a {type(value).__name__}, not plain")
+        out[name] = value.item() if isinstance(value, np.generic) else value
+    return out
+
+
+def _version(obj) -> int:
+    return int(getattr(type(obj), "STATE_VERSION", 1))
 
 
 def _all_fields(sim) -> dict:
@@ -141,6 +158,12 @@ def _checked_fields(obj, arrays: dict[str, np.ndarray], label: str) -> dict:
 
 
 def _restore_numbers(obj, numbers: dict, label: str) -> None:
+    declared = _declared(obj, label)
+    if set(numbers) != set(declared):
+        raise ValueError(
+            f"checkpoint: {label} holds {sorted(numbers)}, this simulation's {label} declares "
+            f"{sorted(declared)} as its run state"
+        )
     for name, value in numbers.items():
         now = getattr(obj, name, _MISSING)
         if now is _MISSING or not (
@@ -176,8 +199,10 @@ def state(sim, extra=None) -> dict[str, np.ndarray]:
     sim.fluid.refresh_moments()  # rho and vel, computed on demand, made to match the populations
     # all the parts' fields with one copier: a handful of copy kernels for the whole simulation
     out.update(_copier(sim, _all_fields(sim)).to_numpy())
-    numbers = {label: _numbers(obj) for label, obj in parts(sim).items()}
-    text = json.dumps({"numbers": numbers, "extra": _encode(extra, out)})
+    named = parts(sim)
+    numbers = {label: _numbers(obj, label) for label, obj in named.items()}
+    versions = {label: _version(obj) for label, obj in named.items()}
+    text = json.dumps({"numbers": numbers, "versions": versions, "extra": _encode(extra, out)})
     out["meta"] = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
     return out
 
@@ -261,8 +286,8 @@ def _meta(arrays: dict[str, np.ndarray], path="checkpoint") -> dict:
         if meta is None or meta.dtype != np.uint8 or meta.ndim != 1:
             raise ValueError("no metadata")
         value = json.loads(meta.tobytes().decode("utf-8"))
-        if not isinstance(value, dict) or not {"numbers", "extra"} <= set(value):
-            raise ValueError("metadata without numbers and extra")
+        if not isinstance(value, dict) or not {"numbers", "versions", "extra"} <= set(value):
+            raise ValueError("metadata without numbers, versions and extra")
         value["extra"] = _decode(value["extra"], arrays)
     except (ValueError, KeyError, TypeError, UnicodeDecodeError) as err:
         raise ValueError(
@@ -290,9 +315,20 @@ def load(path, sim):
         )
     own = {}
     for label, obj in named.items():
+        saved = meta["versions"].get(label)
+        if saved != _version(obj):
+            raise ValueError(
+                f"checkpoint {str(path)!r}: its {label} state is version {saved}, this "
+                f"simulation's {label} reads version {_version(obj)}"
+            )
         prefix = f"{label}/"
         if not isinstance(meta["numbers"].get(label), dict):
             raise ValueError(f"checkpoint {str(path)!r}: no numbers of {label}")
+        if set(meta["numbers"][label]) != set(_declared(obj, label)):
+            raise ValueError(
+                f"checkpoint {str(path)!r}: its {label} holds {sorted(meta['numbers'][label])}, "
+                f"this simulation's declares {sorted(_declared(obj, label))}"
+            )
         own[label] = {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
         _checked_fields(obj, own[label], label)  # every array fits, before anything is loaded
     fields = _all_fields(sim)

@@ -122,6 +122,11 @@ class Simulation:
             or momentum-exchange coupling of membrane particles without drag.
     """
 
+    RUN_STATE = ("steps", "mass_target", "mass_restored")
+    """The plain attributes a checkpoint holds beside the Taichi fields (the run's counters and
+    what changes as it runs; never a switch the kernels compile with)."""
+    STATE_VERSION = 1
+
     def __init__(
         self,
         fluid: FluidSolver,

@@ -78,6 +78,9 @@ class CellContact:
     """
 
     NAME = "cell_contact"
+    RUN_STATE = ()
+    """Plain attributes a checkpoint holds beside the fields."""
+    STATE_VERSION = 1
 
     def __init__(self, cells, range_m, stiffness_n_m, origin_m, size_m, periodic=(True, False)):
         for name, value in (("range_m", range_m), ("stiffness_n_m", stiffness_n_m)):

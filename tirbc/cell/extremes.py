@@ -30,6 +30,9 @@ class ShapeExtremes:
     """
 
     NAME = "shape_extremes"
+    RUN_STATE = ()
+    """Plain attributes a checkpoint holds beside the fields."""
+    STATE_VERSION = 1
 
     def __init__(self, cells, cell: int = 0, step: int = 0):
         cells._check_cell(cell)

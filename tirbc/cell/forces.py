@@ -83,6 +83,9 @@ class Drive:
     Does no harm to stability: it does not depend on the positions."""
 
     NAME = "drive"
+    RUN_STATE = ()
+    """Plain attributes a checkpoint holds beside the fields."""
+    STATE_VERSION = 1
 
     def __init__(self, cells, force_n):
         self.cells = cells
@@ -131,6 +134,9 @@ class PressureGradient:
     """
 
     NAME = "pressure_gradient"
+    RUN_STATE = ("gradient_pa_m",)
+    """Plain attributes a checkpoint holds beside the fields."""
+    STATE_VERSION = 1
 
     def __init__(self, cells, gradient_pa_m: float, depth_m: float, direction=(1.0, 0.0)):
         direction = np.asarray(direction, dtype=float)

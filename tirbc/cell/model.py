@@ -86,6 +86,11 @@ class CellModel(CellHostSide):
             has them, ``has_shape_terms``)
     """
 
+    RUN_STATE = ("steps", "time_s", "stiffness_scale")
+    """The plain attributes a checkpoint holds beside the Taichi fields (the run's counters and
+    what changes as it runs; never a switch the kernels compile with)."""
+    STATE_VERSION = 1
+
     def __init__(
         self,
         networks: Sequence[Network],

@@ -104,6 +104,9 @@ class WallForces:
     """
 
     NAME = "wall_forces"
+    RUN_STATE = ()
+    """Plain attributes a checkpoint holds beside the fields."""
+    STATE_VERSION = 1
 
     def __init__(self, cells, wall_y_m: float, contact=None, bonds=(), drive_n=None):
         self.cells = cells
@@ -279,6 +282,9 @@ class ChannelWalls:
     """
 
     NAME = "channel_walls"
+    RUN_STATE = ()
+    """Plain attributes a checkpoint holds beside the fields."""
+    STATE_VERSION = 1
 
     def __init__(self, cells, bottom_m: float, top_m: float, contact: Contact):
         if not (math.isfinite(bottom_m) and math.isfinite(top_m) and bottom_m < top_m):

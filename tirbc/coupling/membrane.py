@@ -75,6 +75,11 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
     ``transfer_force``: momentum of the nodes covered and refilled at the last update.
     """
 
+    RUN_STATE = ("parity", "update_count", "first")
+    """The plain attributes a checkpoint holds beside the Taichi fields (the run's counters and
+    what changes as it runs; never a switch the kernels compile with)."""
+    STATE_VERSION = 1
+
     def __init__(self, fluid: FluidSolver, cells, dx_m: float, dt_s: float, config: CouplingConfig):
         self.fluid, self.cells, self.config = fluid, cells, config
         fluid.all_fluid = False  # the membranes change the flags: the bulk loop must test them

@@ -96,6 +96,11 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures):
         These three are read when the kernels compile, at the first step.
     """
 
+    RUN_STATE = ("cur", "time", "moments_time")
+    """The plain attributes a checkpoint holds beside the Taichi fields (the run's counters and
+    what changes as it runs; never a switch the kernels compile with)."""
+    STATE_VERSION = 1
+
     def __init__(self, config: FluidConfig):
         if not runtime.is_started():
             raise RuntimeError(

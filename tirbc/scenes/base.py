@@ -297,23 +297,31 @@ class Scene:
         Each scene says what its drive is."""
         raise NotImplementedError(f"{type(self).__name__} has no drive to scale")
 
+    RUN_STATE: tuple[str, ...] = ("drive_scale",)
+    """The attributes a scene changes as it runs (phases, event times, what a live control set),
+    which its checkpoints hold; a subclass adds its own. Everything else is built again from the
+    parameters."""
+
     def checkpoint_state(self) -> dict:
-        """The scene's own state for a checkpoint: every attribute holding plain data (numbers,
-        strings, None, numpy arrays, and tuples, lists or dicts of them) but the parameter
-        values, which the checkpoint keeps apart. Phases, event times and derived numbers set
-        during the run are all of this kind."""
-        return {k: v for k, v in vars(self).items() if k != "values" and _plain(v)}
+        """The scene's own state for a checkpoint: its :attr:`RUN_STATE` attributes, plain data
+        (numbers, strings, None, numpy arrays, and tuples, lists or dicts of them)."""
+        state = {k: getattr(self, k) for k in self.RUN_STATE}
+        bad = sorted(k for k, v in state.items() if not _plain(v))
+        if bad:
+            raise TypeError(f"{type(self).__name__}.RUN_STATE: {bad} are not plain data")
+        return state
 
     def restore_state(self, state: dict) -> None:
         """Set the attributes :meth:`checkpoint_state` returned (the simulation is loaded apart).
 
         Raises:
-            ValueError: ``state`` names an attribute that is not such plain data of this scene.
+            ValueError: ``state`` does not hold exactly this scene's :attr:`RUN_STATE`.
         """
-        own = self.checkpoint_state()
-        unknown = sorted(set(state) - set(own))
-        if unknown or not _plain(state):
-            raise ValueError(f"the saved scene state has attributes {unknown} this scene lacks")
+        if set(state) != set(self.RUN_STATE) or not _plain(state):
+            raise ValueError(
+                f"the saved scene state holds {sorted(state)}, this scene's run state is "
+                f"{sorted(self.RUN_STATE)}"
+            )
         for key, value in state.items():
             setattr(self, key, value)
 

@@ -115,6 +115,7 @@ class Detachment(Scene):
     """A red cell bound to a capillary wall, torn off by a growing flow; reports u_p,max (seed
     Table 1)."""
 
+    RUN_STATE = Scene.RUN_STATE + ("detached_at_s", "flow_samples")
     NAME = "detachment"
     TITLE = "detachment"
     OBSERVABLES = ("u_p_max_um_s", "u_last_break_um_s")

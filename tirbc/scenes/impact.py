@@ -125,6 +125,7 @@ def impact_speed_um_s(v) -> float:
 class Impact(Scene):
     """A red cell driven at 1000 µm/s onto a wall; reports E_max and E_min (seed Figs. 6-8)."""
 
+    RUN_STATE = Scene.RUN_STATE + ("released_at", "release_drive_n", "drive_n", "derived")
     NAME = "impact"
     TITLE = "impact"
     OBSERVABLES = ("E_min", "E_max")
