@@ -258,3 +258,18 @@ def test_unstable_run_stops_with_divergence_error():
     with pytest.raises(DivergenceError) as err:
         solver.run(5000, check_every=50)
     assert 0 < err.value.step <= 5000
+
+
+def test_a_forced_lattice_takes_a_body_force_set_later_and_an_unforced_one_refuses_it():
+    """``forced=True`` compiles Guo's forcing in with a zero body force: the force set before the
+    first step then gives the populations of a lattice built with that force, to the bit."""
+    later = FluidSolver(FluidConfig(nx=8, ny=8, tau=0.8, forced=True))
+    later.set_body_force(1e-5, 0.0)
+    built = FluidSolver(FluidConfig(nx=8, ny=8, tau=0.8, body_force=(1e-5, 0.0)))
+    later.step(10)
+    built.step(10)
+    assert np.array_equal(later.populations(), built.populations())
+    assert later.total_momentum()[0] > 0
+    plain = FluidSolver(FluidConfig(nx=8, ny=8, tau=0.8))
+    with pytest.raises(ValueError, match="built without forcing"):
+        plain.set_body_force(1e-5, 0.0)

@@ -101,7 +101,9 @@ class CouplingError(RuntimeError):
 
 @ti.data_oriented
 class Simulation:
-    """A fluid with immersed cells, advanced by :meth:`step`.
+    """A fluid with immersed cells, advanced by :meth:`step`. Force terms
+    (:mod:`tirbc.cell.forces`: walls, bonds, drives, other cells), summed into the cells' external
+    force before every cell step, are attached with :meth:`add_force` before the first step.
 
     Args:
         fluid: the lattice (its viscosity, in SI through ``units``, should be the viscosity in the
@@ -109,9 +111,6 @@ class Simulation:
         cells: the cells; their time step must be ``units.dt_s / coupling.cell_substeps``.
         units: lattice <-> SI conversion of the fluid.
         coupling: :class:`~tirbc.coupling.config.CouplingConfig`.
-        wall_forces: a :class:`~tirbc.cell.wall.WallForces`, or None: a force term
-            (:mod:`tirbc.cell.forces`) summed into the cells' external force before every cell
-            step; more may be added with :meth:`add_force` before the first step.
         check_stability: refuse to run (ValueError) while a membrane moves faster than
             :func:`membrane_speed_limit`, and stop a run when one does; switch off only to
             demonstrate the limit.
@@ -133,7 +132,6 @@ class Simulation:
         cells,
         units: LatticeUnits,
         coupling: CouplingConfig | None = None,
-        wall_forces=None,
         check_stability: bool = True,
     ):
         if not runtime.is_started():
@@ -174,8 +172,6 @@ class Simulation:
             )
             cells.set_drag(relax)
             self.relaxation_drag_n_s_m = float(relax[membrane].max())
-        if wall_forces is not None:
-            self.add_force(wall_forces)
         self.boundary = MembraneBoundary(fluid, cells, units.dx_m, units.dt_s, coupling)
         self.boundary.scales[FORCE_TO_SI] = self.force_scale
         self.boundary.update()

@@ -55,6 +55,19 @@ COINCIDENT_M = 1e-15
 """A particle closer than this to a segment has no direction to be pushed in; it is left alone."""
 
 
+CONTACT_RELAXATION_STEPS = 8.0
+"""The scenes' contact springs (cell-cell, cell-wall, the detachment's bonds at most) relax under a
+particle's drag in this many steps: within the explicit limit of :func:`stiffness_limit`, which
+allows MAX_CONTACTS, and of one spring alone (explicit Euler of the overdamped update is stable
+above half a step)."""
+
+
+def relaxed_stiffness(drag_n_s_m: float, dt_s: float) -> float:
+    """k = γ / (CONTACT_RELAXATION_STEPS dt) [N/m]: the spring that relaxes under the drag
+    ``drag_n_s_m`` [N s/m] in CONTACT_RELAXATION_STEPS steps of ``dt_s`` [s]."""
+    return drag_n_s_m / (CONTACT_RELAXATION_STEPS * dt_s)
+
+
 def stiffness_limit(drag_n_s_m: float, dt_s: float) -> float:
     """The stiffest stable repulsion [N/m] for particles of drag ``drag_n_s_m`` [N s/m] stepped by
     ``dt_s`` [s]: γ / (dt MAX_CONTACTS)."""

@@ -40,6 +40,8 @@ class FluidConfig:
         initial_density: rho everywhere at start.
         initial_velocity: (ux, uy) everywhere at start.
         force_field: allocate a per-node force density field (for coupling to cells).
+        forced: compile Guo's forcing in even with a zero ``body_force``, for a force set at run
+            time (``FluidSolver.set_body_force``, e.g. a ramp from zero).
         max_mach: refusal limit on |u|/cs for prescribed and estimated velocities.
         check_stability: also refuse prescribed velocities beyond the BGK linear stability bound
             at this tau (:mod:`tirbc.fluid.stability`); switch off only to demonstrate the bound.
@@ -53,6 +55,7 @@ class FluidConfig:
     initial_density: float = 1.0
     initial_velocity: tuple[float, float] = (0.0, 0.0)
     force_field: bool = False
+    forced: bool = False
     max_mach: float = MAX_MACH
     check_stability: bool = True
 

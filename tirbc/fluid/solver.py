@@ -115,7 +115,9 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures):
         # with every node FLUID (and no moving body to change that) the bulk loop skips the flag
         # test: 8% of the step at 2048^2 in f32
         self.all_fluid = bool((self.raster.flag == FLUID).all())
-        self.with_force = config.force_field or any(v != 0 for v in config.body_force)
+        self.with_force = (
+            config.forced or config.force_field or any(v != 0 for v in config.body_force)
+        )
         self.has_field = bool(config.force_field)
         # the link rules this raster uses: kernels compile only those
         self.rules = frozenset(int(c) for c in np.unique(r.b_code)) if r.n_boundary else frozenset()
@@ -219,7 +221,7 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures):
         if not self.with_force:
             raise ValueError(
                 "set_body_force: this solver was built without forcing; give a nonzero "
-                "body_force or force_field=True in FluidConfig"
+                "body_force, forced=True or force_field=True in FluidConfig"
             )
         self.body_force[None] = (float(fx), float(fy))
 

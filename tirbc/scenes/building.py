@@ -63,10 +63,13 @@ def refuse_drag_next_to_wall(values: dict, measured: str) -> None:
         )
 
 
-def walled_channel(values: dict, nx: int, ny: int, body_force=None, obstacles=()) -> FluidSolver:
+def walled_channel(
+    values: dict, nx: int, ny: int, body_force=None, obstacles=(), forced: bool = False
+) -> FluidSolver:
     """The scenes' lattice: periodic along x, half-way walls at the bottom and the top, the
-    scene's tau; ``body_force`` (lattice units) turns Guo forcing on; ``obstacles``:
-    :class:`~tirbc.fluid.boundaries.Obstacle` s inside the channel (a narrowing, a post)."""
+    scene's tau; ``body_force`` (lattice units) turns Guo forcing on, as ``forced`` does for a
+    force set later; ``obstacles``: :class:`~tirbc.fluid.boundaries.Obstacle` s inside the
+    channel (a narrowing, a post)."""
     return FluidSolver(
         FluidConfig(
             nx=nx,
@@ -74,6 +77,7 @@ def walled_channel(values: dict, nx: int, ny: int, body_force=None, obstacles=()
             tau=values["tau"],
             boundaries=(Periodic(Axis.X), Wall(Side.BOTTOM), Wall(Side.TOP), *obstacles),
             **({} if body_force is None else {"body_force": body_force}),
+            forced=forced,
         )
     )
 
@@ -219,13 +223,13 @@ def cell_dynamics(values: dict, dt_s: float) -> Dynamics:
     return Dynamics(dt_s=dt_s / cell_substeps(values), integrator=Integrator(values["integrator"]))
 
 
-def build_simulation(values: dict, fluid, cells, units, coupling, wall_forces=None):
+def build_simulation(values: dict, fluid, cells, units, coupling):
     """The Simulation, with a cell that does not fit the lattice reported as bad input naming
     the parameters that set the fit."""
     from tirbc.simulation import Simulation
 
     try:
-        return Simulation(fluid, cells, units, coupling, wall_forces=wall_forces)
+        return Simulation(fluid, cells, units, coupling)
     except ValueError as err:
         raise SceneInputError(
             f"--resolution={values['resolution']}: {err}; change the resolution or the scene's "

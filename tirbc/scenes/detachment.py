@@ -62,6 +62,7 @@ import math
 
 import numpy as np
 
+from tirbc.cell.contact import relaxed_stiffness
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement, adhered_rest_positions
 from tirbc.cell.wall import Contact, WallForces
@@ -101,8 +102,6 @@ from tirbc.units import nu_from_tau
 
 UM, NM, PN = 1e-6, 1e-9, 1e-12
 
-CONTACT_RELAXATION_STEPS = 8.0
-"""The contact spring relaxes under a particle's drag in this many steps (stiffest stable)."""
 RAMP_EVERY = 20
 """Steps between two updates of the ramped body force (and of the scene's look at its bonds)."""
 BOND_LAWS = ("spring", "membrane", "kelvin-voigt")
@@ -219,7 +218,7 @@ class Detachment(Scene):
         membrane = np.arange(net.n_particles) < params.n_membrane
         drag = relaxation_drag(net.drag_n_s_m, membrane, float(ring.mean()), plan.flow.units,
                                coupling_config(v).depth_m or float(ring.mean()))  # fmt: skip
-        limit = float(drag[membrane].min()) / (CONTACT_RELAXATION_STEPS * plan.dt_s)
+        limit = relaxed_stiffness(float(drag[membrane].min()), plan.dt_s)
         k_b = bond_constants(v, plan.flow, params)[0]
         if k_b > limit:
             raise SceneInputError(_too_stiff(v, k_b, limit, plan.dt_s))
@@ -241,7 +240,7 @@ class Detachment(Scene):
         self.drive_scale = 1.0
         self.nu_lu = nu_from_tau(v["tau"])
         self.ny = ny
-        fluid = walled_channel(v, nx, ny, body_force=(1e-30, 0.0))  # ramped before each chunk
+        fluid = walled_channel(v, nx, ny, forced=True)  # the body force ramped before each chunk
         wall_y = -0.5 * dx
         cells = CellModel(networks, cell_dynamics(v, dt))
         gap = v["gap_nm"] * NM
@@ -254,7 +253,7 @@ class Detachment(Scene):
         # stiffness an explicit step can take: the wall forces come after the simulation
         self.sim = build_simulation(v, fluid, cells, units, coupling_config(v))
         gamma = cells.least_membrane_drag()
-        limit = gamma / (CONTACT_RELAXATION_STEPS * dt)
+        limit = relaxed_stiffness(gamma, dt)
         if k_b > limit:
             raise SceneInputError(_too_stiff(v, k_b, limit, dt))
         check_damper(v, c_b, gamma)

@@ -49,6 +49,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from tirbc.cell.contact import relaxed_stiffness
 from tirbc.cell.extremes import ShapeExtremes
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement
@@ -90,10 +91,7 @@ CONTACT_RANGE_NODES = 0.5
 """Contact acts within this distance of the wall [nodes]."""
 CONTACT_PENETRATION = 0.5
 """The contact stiffness lets the whole drive on one particle push it this fraction of the range
-into it."""
-CONTACT_RELAXATION_STEPS = 8.0
-"""... but no stiffer than a particle's drag relaxing the contact spring in this many steps
-(explicit Euler of the overdamped update is stable above 1/2 step)."""
+into it, but is no stiffer than :func:`~tirbc.cell.contact.relaxed_stiffness` of the drag."""
 
 
 PAPER_IMPACT_SPEED_UM_S = 1000.0
@@ -248,7 +246,8 @@ class Impact(Scene):
         self.wall = WallForces(cells, wall_y, Contact(CONTACT_RANGE_NODES * units.dx_m, 1.0))
         self.wall.set_contact_stiffness(0.0)
         coupling = replace(coupling_config(v), window_growth=WINDOW_GROWTH)
-        self.sim = build_simulation(v, fluid, cells, units, coupling, wall_forces=self.wall)
+        self.sim = build_simulation(v, fluid, cells, units, coupling)
+        self.sim.add_force(self.wall)
         self.flow, self.params, self.wall_y, self.speed = flow, params, wall_y, speed
         self.launch_steps = self.launch_steps_of(v)
         self.max_steps = max(self.launch_steps + 1, plan.max_steps)
@@ -324,7 +323,7 @@ class Impact(Scene):
         contact_range = CONTACT_RANGE_NODES * dx
         k = drive / (CONTACT_PENETRATION * contact_range)
         gamma = cells.least_membrane_drag()  # the coupling's drag, as set
-        k = min(k, gamma / (CONTACT_RELAXATION_STEPS * sim.units.dt_s))
+        k = min(k, relaxed_stiffness(gamma, sim.units.dt_s))
         self.release_drive_n = per.tolist()  # plain data, for the checkpoint's scene state
         self.wall.set_drive(per * self.drive_scale)
         self.wall.set_contact_stiffness(k)

@@ -53,7 +53,7 @@ import math
 
 import numpy as np
 
-from tirbc.cell.contact import MIN_GAP_NODES, CellContact, stiffness_limit
+from tirbc.cell.contact import MIN_GAP_NODES, CellContact, relaxed_stiffness, stiffness_limit
 from tirbc.cell.geometry import polygon_area
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import rbc_rest_positions
@@ -92,9 +92,6 @@ UM = 1e-6
 CONTACT_RANGE_NODES = 1.75
 """Range of the cell–cell and cell–wall repulsion [nodes]: above the least gap the moving boundary
 accepts (√2 nodes) by the penetration the contact allows."""
-CONTACT_RELAXATION_STEPS = 8.0
-"""The contact springs relax under a particle's drag in this many steps (within the explicit
-limit of :func:`~tirbc.cell.contact.stiffness_limit`, which allows 4)."""
 START_GAP_NODES = 2.0
 """Least gap between two cells, or a cell and a wall, at the start [nodes]."""
 DEVELOP_WIDTHS = {"rows": 10.0, "columns": 30.0}
@@ -237,7 +234,7 @@ class Suspension(Scene):
         cells = CellModel(networks, cell_dynamics(v, units.dt_s))
         self.sim = sim = build_simulation(v, fluid, cells, units, coupling_config(v))
         gamma = cells.least_membrane_drag()  # the coupling's drag, as set
-        k = gamma / (CONTACT_RELAXATION_STEPS * units.dt_s)
+        k = relaxed_stiffness(gamma, units.dt_s)
         reach = CONTACT_RANGE_NODES * dx
         wall_bottom, wall_top = -0.5 * dx, (ny - 0.5) * dx  # the half-way walls
         self.contact = CellContact(
