@@ -58,7 +58,7 @@ def channel_values(large: bool) -> dict:
         dx_um = CELL_DIAMETER_M / values["resolution"] * 1e6
         values["length"] = LARGE_GRID[0] / values["resolution"]
         values["width_um"] = LARGE_GRID[1] * dx_um
-    Channel.preflight(values, Channel.plan(values))  # chooses the cell substeps
+    values, _ = Channel.preflight(values, Channel.plan(values))  # chooses the cell substeps
     return values
 
 

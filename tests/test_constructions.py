@@ -49,3 +49,14 @@ def test_a_run_makes_one_plan_and_one_network_per_cell(name, tmp_path, counted):
     config = json.loads((tmp_path / "config.json").read_text())
     cells = config["parameters"].get("cells", 1)
     assert counted == {"plan": 1, "network": cells}, (name, cells)
+
+
+@pytest.mark.parametrize("name", sorted(registry.SCENES))
+def test_preflight_leaves_the_values_alone_and_returns_the_chosen_substeps(name):
+    scene = registry.scene_class(name)
+    values = {p.name: p.default for p in scene.PARAMS}
+    before = dict(values)
+    chosen, networks = scene.preflight(values, scene.plan(values))
+    assert values == before and values["cell_substeps"] is None
+    assert chosen == {**before, "cell_substeps": chosen["cell_substeps"]}
+    assert chosen["cell_substeps"] >= 1 and len(networks) == chosen.get("cells", 1)

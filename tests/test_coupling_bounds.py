@@ -22,7 +22,7 @@ from tirbc.scenes.channel import Channel
 
 v = {p.name: p.default for p in Channel.PARAMS}
 v.update(resolution=10.0, width_um=12.0, length=3.0, velocity_um_s=1500.0)
-Channel.preflight(v, Channel.plan(v))
+v, _ = Channel.preflight(v, Channel.plan(v))
 sim = Channel(v).sim
 sim.step(200)
 sim.check_health()

@@ -209,11 +209,13 @@ class Scene:
         return None
 
     @classmethod
-    def preflight(cls, values: dict, plan: Plan) -> tuple:
+    def preflight(cls, values: dict, plan: Plan) -> tuple[dict, tuple]:
         """Build the cells' networks, one per placement and only here, and check what needs
         their numbers (pure numpy, before Taichi starts): the links' stability at the cell's time
         step, then the scene's own :meth:`check_cell`. Raise SceneInputError naming the flags.
-        Returns the networks, for the scene's constructor (:meth:`prepared`)."""
+        Returns (the values with --cell-substeps chosen where it was not given, a new dict;
+        ``values`` is left as it was), and the networks, for the scene's constructor
+        (:meth:`prepared`)."""
         params = cell_params(values, plan.flow)
         rest = cls.rest_positions(values, params)
         networks = tuple(
@@ -224,7 +226,7 @@ class Scene:
         limit = stability_limit(net, Integrator(values["integrator"]))  # independent of dt
         if values["cell_substeps"] is None:  # the fewest stable substeps, when not given
             need = max(1, math.ceil(plan.dt_s / limit)) if limit > 0 else 65
-            values["cell_substeps"] = need if need <= 64 else 1  # beyond 64: refused below
+            values = {**values, "cell_substeps": need if need <= 64 else 1}  # > 64: refused below
         dynamics = cell_dynamics(values, plan.dt_s)
         if dynamics.dt_s > limit:
             need = math.ceil(values["cell_substeps"] * dynamics.dt_s / limit)
@@ -249,13 +251,15 @@ class Scene:
                 f"below {limit:.3g} s); {fix}"
             )
         cls.check_cell(values, plan, params, net)
-        return networks
+        return values, networks
 
     def prepared(self, values: dict, plan: Plan | None, networks) -> tuple:
-        """(plan, networks) for the constructor: those the runner made once and handed over, or
-        made now for a scene built directly."""
+        """(values, plan, networks) for the constructor: those the runner made once and handed
+        over, or made now for a scene built directly (its values with --cell-substeps chosen)."""
         plan = self.plan(values) if plan is None else plan
-        return plan, self.preflight(values, plan) if networks is None else tuple(networks)
+        if networks is None:
+            values, networks = self.preflight(values, plan)
+        return values, plan, tuple(networks)
 
     @classmethod
     def check_cell(cls, values: dict, plan: Plan, params: CellParams, net) -> None:

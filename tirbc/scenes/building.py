@@ -213,7 +213,8 @@ def cell_substeps(values: dict) -> int:
     n = values["cell_substeps"]
     if n is None:
         raise ValueError(
-            "cell_substeps is not chosen yet: run the scene's preflight(values, plan) first"
+            "cell_substeps is not chosen yet: use the values the scene's preflight(values, plan) "
+            "returns"
         )
     return int(n)
 

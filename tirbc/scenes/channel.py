@@ -155,9 +155,9 @@ class Channel(Scene):
         return ()
 
     def __init__(self, v, plan=None, networks=None):
+        v, plan, networks = self.prepared(v, plan, networks)
         self.values = v
         speed = v["velocity_um_s"] * UM
-        plan, networks = self.prepared(v, plan, networks)
         flow = plan.flow
         units = flow.units
         dx = units.dx_m

@@ -229,9 +229,9 @@ class Detachment(Scene):
         return [Placement(center_m=(0.35 * plan.nx * dx, 0.5 * plan.ny * dx))]
 
     def __init__(self, v, plan=None, networks=None):
+        v, plan, networks = self.prepared(v, plan, networks)
         self.values = v
         ref = v["velocity_ref"] * UM
-        plan, networks = self.prepared(v, plan, networks)
         flow = plan.flow
         units = flow.units
         dx, dt = units.dx_m, units.dt_s

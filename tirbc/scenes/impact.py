@@ -227,11 +227,11 @@ class Impact(Scene):
         return [Placement(center_m=center)]
 
     def __init__(self, v, plan=None, networks=None):
+        v, plan, networks = self.prepared(v, plan, networks)
         self.values = v
         self.drive_scale = 1.0
         self.release_drive_n = None  # (n, 2) drive per particle from the release on [N]
         speed = impact_speed_um_s(v) * UM
-        plan, networks = self.prepared(v, plan, networks)
         flow = plan.flow
         units = flow.units
         dx = units.dx_m

@@ -96,7 +96,7 @@ def main(scene_cls, argv=None, controls=None) -> int:
         scene_cls.check(values)
         plan = scene_cls.plan(values)
         plan.check(values)
-        networks = scene_cls.preflight(values, plan)
+        values, networks = scene_cls.preflight(values, plan)
         resumed = read_resume(values, scene_cls) if values["resume"] else None
         lock = OutputLock(out)
     except (SceneInputError, ValueError) as err:

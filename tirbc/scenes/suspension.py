@@ -213,8 +213,8 @@ class Suspension(Scene):
         return placements
 
     def __init__(self, v, plan=None, networks=None):
+        v, plan, networks = self.prepared(v, plan, networks)
         self.values = v
-        plan, networks = self.prepared(v, plan, networks)
         flow = plan.flow
         units = flow.units
         dx = units.dx_m
