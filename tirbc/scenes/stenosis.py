@@ -13,8 +13,7 @@ UM = 1e-6
 
 
 class Stenosis(Channel):
-    """A red cell carried through a narrowing of a channel; reports its largest DI and its transit
-    time through the narrowing."""
+    """A red cell carried through a narrowing; reports its largest DI and its transit time."""
 
     NAME = TITLE = "stenosis"
     OBSERVABLES = ("deformation_index_max", "transit_time_ms")
@@ -28,8 +27,9 @@ class Stenosis(Channel):
     @classmethod
     def check(cls, v):
         super().check(v)
-        if not v["throat_um"] < v["width_um"]:
-            raise SceneInputError(f"--throat-um={v['throat_um']}: must be below --width-um")
+        throat, width = v["throat_um"], v["width_um"]
+        if not throat < width:
+            raise SceneInputError(f"--throat-um={throat}: must be below --width-um={width}")
 
     def obstacles(self, v, plan):
         dx, ny = plan.flow.units.dx_m, plan.ny
