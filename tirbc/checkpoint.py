@@ -157,13 +157,18 @@ def _checked_fields(obj, arrays: dict[str, np.ndarray], label: str) -> dict:
     return loaded
 
 
-def _restore_numbers(obj, numbers: dict, label: str) -> None:
+def _check_numbers(obj, numbers: dict, label: str) -> None:
+    """ValueError unless ``numbers`` holds exactly the run state ``obj`` declares."""
     declared = _declared(obj, label)
     if set(numbers) != set(declared):
         raise ValueError(
             f"checkpoint: {label} holds {sorted(numbers)}, this simulation's {label} declares "
             f"{sorted(declared)} as its run state"
         )
+
+
+def _restore_numbers(obj, numbers: dict, label: str) -> None:
+    _check_numbers(obj, numbers, label)
     for name, value in numbers.items():
         now = getattr(obj, name, _MISSING)
         if now is _MISSING or not (
@@ -324,11 +329,7 @@ def load(path, sim):
         prefix = f"{label}/"
         if not isinstance(meta["numbers"].get(label), dict):
             raise ValueError(f"checkpoint {str(path)!r}: no numbers of {label}")
-        if set(meta["numbers"][label]) != set(_declared(obj, label)):
-            raise ValueError(
-                f"checkpoint {str(path)!r}: its {label} holds {sorted(meta['numbers'][label])}, "
-                f"this simulation's declares {sorted(_declared(obj, label))}"
-            )
+        _check_numbers(obj, meta["numbers"][label], label)  # before anything is loaded
         own[label] = {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
         _checked_fields(obj, own[label], label)  # every array fits, before anything is loaded
     fields = _all_fields(sim)

@@ -9,7 +9,6 @@ and the step each was reached at. The measures are those of :mod:`tirbc.cell.obs
 impact's ``ring_shape``, in the same units.
 """
 
-import numpy as np
 import taichi as ti
 
 from tirbc import runtime
@@ -111,7 +110,3 @@ class ShapeExtremes:
             name: (float(low[q]), int(low_at[q]), float(high[q]), int(high_at[q]))
             for q, name in enumerate(MEASURES)
         }
-
-    def current(self) -> np.ndarray:
-        """(len(MEASURES),) the measures at the last update."""
-        return self.value.to_numpy().astype(float)

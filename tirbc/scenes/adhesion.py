@@ -13,13 +13,16 @@ from tirbc.scenes.params import COMMON, SceneInputError
 UM, NM = 1e-6, 1e-9
 REFERENCE_KS_MEMBRANE = next(p.default for p in COMMON if p.name == "ks_membrane")
 """Table 1's row 0 membrane Ks [paper units]: the reference of ``--bond-law membrane``."""
+MAX_DAMPER_OVER_DRAG = 0.5
+"""An explicit bond damper c_b on a particle of drag γ is stable for c_b / γ < 1; kept at half."""
 
 
-def adhesion_patch(v, flow, params, cells, wall_y_m: float) -> list:
+def adhesion_patch(v, cells, wall_y_m: float, k_b: float, c_b: float, stretch_m: float) -> list:
     """Put cell 0's lowest membrane point --gap-nm above the wall line ``wall_y_m`` (the
     positions of ``cells`` are set) and bond every membrane particle within --bond-reach-um of
     that height to the point of the wall below it: :class:`~tirbc.cell.wall.Bond` s, upstream
-    first, with :func:`bond_constants` and :func:`breaking_stretch`."""
+    first, of stiffness ``k_b``, damper ``c_b`` and breaking stretch ``stretch_m`` (from
+    :func:`bond_constants` and :func:`breaking_stretch`)."""
     s = cells.slices[0]
     pos = cells.positions()
     gap = v["gap_nm"] * NM
@@ -29,14 +32,12 @@ def adhesion_patch(v, flow, params, cells, wall_y_m: float) -> list:
     reach = v["bond_reach_um"] * UM + 1e-3 * gap
     bonded = np.flatnonzero(ring[:, 1] - ring[:, 1].min() < reach) + s.membrane.start
     bonded = bonded[np.argsort(pos[bonded, 0])]  # upstream first
-    k_b, c_b = bond_constants(v, flow, params)
-    stretch = breaking_stretch(v, flow, k_b)
     return [
         Bond(
             particle=int(i),
             anchor_m=(float(pos[i, 0]), wall_y_m),
             rest_length_m=float(pos[i, 1] - wall_y_m),
-            break_length_m=float(pos[i, 1] - wall_y_m) + stretch,
+            break_length_m=float(pos[i, 1] - wall_y_m) + stretch_m,
             stiffness_n_m=k_b,
             damping_n_s_m=c_b,
         )
@@ -53,10 +54,6 @@ def check_damper(v, c_b: float, gamma: float) -> None:
             f"{MAX_DAMPER_OVER_DRAG} of the least membrane drag {gamma:.3g} N s/m, the most "
             "an explicit damper takes; lower --bond-stiffness or --av-membrane"
         )
-
-
-MAX_DAMPER_OVER_DRAG = 0.5
-"""An explicit bond damper c_b on a particle of drag γ is stable for c_b / γ < 1; kept at half."""
 
 
 def bond_constants(v, flow, params) -> tuple[float, float]:

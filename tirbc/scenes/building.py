@@ -11,6 +11,7 @@ from tirbc.cell.params import MODELS, CellParams, Dynamics, Integrator, scaled_f
 from tirbc.coupling import CellForce, CouplingConfig, Refill
 from tirbc.fluid.boundaries import Axis, Periodic, Side, Wall
 from tirbc.fluid.config import FluidConfig
+from tirbc.fluid.rasterize import SOLID
 from tirbc.fluid.solver import FluidSolver
 from tirbc.scenes.params import SceneInputError
 from tirbc.scenes.render import Scene2D
@@ -105,9 +106,10 @@ def pressure_gradient_pa_m(units, body_force_lu: float) -> float:
     return units.rho_kg_m3 * units.acceleration_to_si(body_force_lu)
 
 
-def walled_view(values: dict, nx: int, ny: int, dx_m: float, title: str):
+def walled_view(values: dict, nx: int, ny: int, dx_m: float, title: str, fluid=None):
     """The frames' Scene2D of a walled_channel; the colour scale tops at --color-max, or at each
-    frame's own range without it."""
+    frame's own range without it; the obstacle nodes of ``fluid`` (a FluidSolver) drawn grey."""
+    solid = None if fluid is None else fluid.raster.flag == SOLID
     return Scene2D(
         nx=nx,
         ny=ny,
@@ -117,6 +119,7 @@ def walled_view(values: dict, nx: int, ny: int, dx_m: float, title: str):
         field=values["field"],
         scale=values["color_max"],
         title=title,
+        solid=solid if solid is not None and solid.any() else None,
     )
 
 

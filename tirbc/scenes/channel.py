@@ -38,13 +38,11 @@ cores (f64) with 56 frames, of which 8 s of stepping.
 """
 
 import math
-from dataclasses import replace
 
 import numpy as np
 
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement
-from tirbc.fluid.rasterize import SOLID
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
     Plan,
@@ -186,10 +184,7 @@ class Channel(Scene):
             self.max_steps, int(development + 2 * self.settle_window_s / units.dt_s)
         )
         self.sample_every = max(1, self.expected_steps // 400)
-        solid = fluid.raster.flag == SOLID
-        self.view = replace(
-            walled_view(v, nx, ny, dx, self.NAME), solid=solid if solid.any() else None
-        )
+        self.view = walled_view(v, nx, ny, dx, self.NAME, fluid)
         self.derived = {
             **lattice_summary(flow, nx, ny),
             "body_force_lu": g,

@@ -244,10 +244,10 @@ class Detachment(Scene):
         wall_y = -0.5 * dx
         cells = CellModel(networks, cell_dynamics(v, dt))
         gap = v["gap_nm"] * NM
-        bonds = adhesion_patch(v, flow, params, cells, wall_y)
-        bonded = [b.particle for b in bonds]
         k_b, c_b = bond_constants(v, flow, params)
         stretch = breaking_stretch(v, flow, k_b)
+        bonds = adhesion_patch(v, cells, wall_y, k_b, c_b, stretch)
+        bonded = [b.particle for b in bonds]
         pos = cells.positions()
         # the drag a membrane particle has in the coupling (set by Simulation) bounds the
         # stiffness an explicit step can take: the wall forces come after the simulation
