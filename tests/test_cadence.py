@@ -43,7 +43,7 @@ def _column(rows, name):
 def test_the_impacts_extremes_do_not_depend_on_the_rows(tmp_path):
     runs = _runs(tmp_path, "impact", IMPACT)
     keys = ("E_max", "E_min", "t_E_max_s", "t_E_min_s", "contact_time_s", "H_min_over_H0")
-    keys += ("L_max_over_D0", "perimeter_ratio_max", "peak_link_strain")
+    keys += ("L_max_over_D0", "perimeter_ratio_max", "peak_link_strain", "max_area_change")
     (every_step, rows_1), (coarse, rows_50) = runs[1], runs[50]
     for key in keys:
         assert coarse[key] == pytest.approx(every_step[key], rel=1e-12, abs=0), key
@@ -52,5 +52,11 @@ def test_the_impacts_extremes_do_not_depend_on_the_rows(tmp_path):
     assert e.min() == pytest.approx(every_step["E_min"], rel=CSV_RELATIVE_DIGITS, abs=0)
     strain = _column(rows_1, "max_strain").max()
     assert strain == pytest.approx(every_step["peak_link_strain"], rel=CSV_RELATIVE_DIGITS, abs=0)
+    # the contact is the end of the first step whose row shows the wall's push
+    touching = _column(rows_1, "contact_force_n") > 0
+    first = _column(rows_1, "time_s")[np.argmax(touching)]
+    assert touching.any() and every_step["contact_time_s"] == pytest.approx(
+        first, rel=CSV_RELATIVE_DIGITS, abs=0
+    )
     # the coarse rows miss the peak: read from them, E_max would have moved with the cadence
     assert _column(rows_50, "area_ratio").max() < every_step["E_max"] * (1 - 1e-5)

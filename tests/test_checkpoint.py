@@ -6,10 +6,12 @@ import json
 
 import numpy as np
 import pytest
+import taichi as ti
 from coupled_cases import coupled
 from test_scenes import run_scene
 
 from tirbc import checkpoint
+from tirbc.scenes import registry
 from tirbc.scenes.runner import EXIT_CODES
 
 pytestmark = pytest.mark.slow
@@ -60,13 +62,41 @@ def test_a_checkpoint_holds_the_declared_run_state_and_no_switch(tmp_path, monke
     assert "all_fluid" not in meta["numbers"]["fluid"]
     assert "quadratic" not in meta["numbers"]["boundary"]
     assert "overdamped" not in meta["numbers"]["cells"]
-    monkeypatch.setattr(type(sim.boundary), "STATE_VERSION", 2)
-    with pytest.raises(ValueError, match="boundary state is version 1"):
+    version = type(sim.boundary).STATE_VERSION
+    monkeypatch.setattr(type(sim.boundary), "STATE_VERSION", version + 1)
+    with pytest.raises(ValueError, match=f"boundary state is version {version}"):
         checkpoint.load(path, sim)
-    monkeypatch.setattr(type(sim.boundary), "STATE_VERSION", 1)
+    monkeypatch.setattr(type(sim.boundary), "STATE_VERSION", version)
     monkeypatch.setattr(type(sim.fluid), "RUN_STATE", ("cur", "time"))
     with pytest.raises(ValueError, match="fluid holds"):
         checkpoint.load(path, sim)
+
+
+def _field_names(part) -> set[str]:
+    return {name for name, value in vars(part).items() if isinstance(value, ti.Field)}
+
+
+@pytest.mark.parametrize("name", sorted(registry.SCENES))
+def test_every_field_of_every_part_is_declared_and_only_the_state_is_saved(name, monkeypatch):
+    """Each part's Taichi fields are its STATE_FIELDS (saved) and REBUILT_FIELDS (scratch and
+    constants), nothing else; a checkpoint holds exactly the STATE_FIELDS. A field added to a part
+    without a declaration fails here; a declared name that is not a field is refused by name."""
+    scene_cls, entry = registry.scene_class(name), registry.SCENES[name]
+    options = dict(zip(entry.smoke_options[::2], entry.smoke_options[1::2], strict=True))
+    values = {p.name: p.default for p in scene_cls.PARAMS}
+    values.update({k[2:].replace("-", "_"): float(v) for k, v in options.items()}, resolution=10.0)
+    sim = scene_cls(values, None, None).sim
+    arrays = checkpoint.state(sim)
+    for label, part in checkpoint.parts(sim).items():
+        state, rebuilt = (
+            set(type(part).STATE_FIELDS),
+            set(getattr(type(part), "REBUILT_FIELDS", ())),
+        )
+        assert not state & rebuilt and _field_names(part) == state | rebuilt, label
+        assert {k.split("/", 1)[1] for k in arrays if k.startswith(label + "/")} == state, label
+    monkeypatch.setattr(type(sim.fluid), "STATE_FIELDS", (*type(sim.fluid).STATE_FIELDS, "nx"))
+    with pytest.raises(TypeError, match="FluidSolver.nx is declared but not a field"):
+        checkpoint.state(sim)
 
 
 def ended_as_it_says(result, out) -> str:

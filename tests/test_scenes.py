@@ -178,6 +178,20 @@ def test_vtk_files_are_readable(tiny_run):
         assert [d.get("file") for d in entries] == [p.name for p in files]
 
 
+def test_vtk_files_keep_their_own_cadence_without_frames(tmp_path):
+    """--vtk-every writes the VTK files at its own cadence, with no frames drawn: 40 steps
+    every 15 are the files at steps 0, 15 and 30."""
+    pytest.importorskip("meshio")
+    args = [*TINY, "--frames", "0", "--vtk", "--vtk-every", "15", "--out", str(tmp_path)]
+    result = run_scene("impact", *[a for a in args if a not in ("--every", "20")])
+    assert result.returncode == SCENES["impact"].smoke_status[1], result.stderr[-3000:]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["outputs"]["vtk_files"] == 3 and summary["outputs"]["frames"] == 0
+    assert len(list((tmp_path / "vtk").glob("fluid_*.vtu"))) == 3
+    steps = [int(row["step"]) for row in csv.DictReader(open(tmp_path / "series.csv"))]
+    assert steps == [0, 10, 20, 30, 40]  # the rows keep theirs
+
+
 @pytest.mark.parametrize(
     "name, args, flag",
     [
@@ -188,6 +202,7 @@ def test_vtk_files_are_readable(tiny_run):
         ("detachment", ["--break-nm", "5"], "--break-nm"),
         ("channel", ["--out", "/proc/no-such-folder"], "--out"),
         ("impact", ["--frames", "0", "--vtk"], "--vtk"),
+        ("impact", ["--vtk-every", "10"], "--vtk-every"),
         ("impact", ["--launch-time", "20"], "--launch-time"),
     ],
 )

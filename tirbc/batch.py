@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from tirbc.io_utils import atomic_write_text, ensure_writable_dir
+from tirbc.scenes.params import SceneInputError
 from tirbc.scenes.registry import names, scene_class
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -61,8 +62,15 @@ class Case:
     def key(self) -> str:
         """12 hex digits naming the case: a hash of its scene and every parameter the run would
         take, the scene's defaults filled in for those the case leaves out, so that a case run
-        before a default changed is not taken for the same case now."""
+        before a default changed is not taken for the same case now. The values are those of the
+        scene's spec (converted to each parameter's type: ``tau=1`` and ``tau=1.0`` are one
+        case); a case the spec refuses is keyed by its values as given (its run then fails with
+        the spec's message)."""
         resolved = {**scene_defaults(self.scene), **self.normalised()}
+        try:
+            resolved = scene_class(self.scene).Spec.of(resolved).as_dict()
+        except (SceneInputError, TypeError):
+            pass
         text = json.dumps([self.scene, resolved], sort_keys=True, default=str)
         return hashlib.sha1(text.encode()).hexdigest()[:12]
 

@@ -1,8 +1,10 @@
 """Checkpoints: the whole state of a :class:`~tirbc.simulation.Simulation` in one file, and back.
 
-The state is every Taichi field of the simulation's parts (fluid, cells, moving boundary, force
-terms, observers) and the plain attributes each part declares as its run state (``RUN_STATE``:
-step counters, buffer parity, clock, mass target; never a switch its kernels compile with), plus
+The state is what each of the simulation's parts (fluid, cells, moving boundary, force terms,
+observers) declares: the Taichi fields its checkpoint holds (``STATE_FIELDS``; those it uses as
+scratch or holds as lattice constants are ``REBUILT_FIELDS``, not saved) and its plain attributes
+(``RUN_STATE``: step counters, buffer parity, clock, mass target; never a switch its kernels
+compile with). Nothing is found by looking through a part's attributes. Added to this is
 any ``extra`` state the caller adds (a scene's declared state, its CSV rows). Each part's
 ``STATE_VERSION`` is saved with it, and a checkpoint whose parts, versions or declared attributes
 differ from the simulation's is refused, naming the part. A simulation built from the same
@@ -61,14 +63,16 @@ def _is_field(value) -> bool:
 
 
 def _fields(obj) -> dict:
-    """Each Taichi field of ``obj`` by name (the fields of a list as ``name.k``)."""
+    """The Taichi fields ``obj`` declares as its state (its class's ``STATE_FIELDS``), by name."""
+    names = getattr(type(obj), "STATE_FIELDS", None)
+    if names is None:
+        raise TypeError(f"checkpoint: {type(obj).__name__} declares no STATE_FIELDS")
     named = {}
-    for name, value in vars(obj).items():
-        if _is_field(value):
-            named[name] = value
-        elif isinstance(value, list | tuple) and value and all(_is_field(v) for v in value):
-            for k, v in enumerate(value):
-                named[f"{name}.{k}"] = v
+    for name in names:
+        value = getattr(obj, name, None)
+        if not _is_field(value):
+            raise TypeError(f"checkpoint: {type(obj).__name__}.{name} is declared but not a field")
+        named[name] = value
     return named
 
 
@@ -121,11 +125,7 @@ def _all_fields(sim) -> dict:
 
 
 def _field_of(obj, key: str):
-    name, _, index = key.partition(".")
-    value = getattr(obj, name, None)
-    if index:
-        value = value[int(index)] if isinstance(value, list | tuple) else None
-    return value if _is_field(value) else None
+    return _fields(obj).get(key)
 
 
 def restore(obj, arrays: dict[str, np.ndarray], numbers: dict, label: str) -> None:

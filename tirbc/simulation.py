@@ -125,6 +125,8 @@ class Simulation:
     """The plain attributes a checkpoint holds beside the Taichi fields (the run's counters and
     what changes as it runs; never a switch the kernels compile with)."""
     STATE_VERSION = 1
+    STATE_FIELDS = ()
+    """The Taichi fields a checkpoint holds."""
 
     def __init__(
         self,

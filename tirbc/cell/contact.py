@@ -94,6 +94,11 @@ class CellContact:
     RUN_STATE = ()
     """Plain attributes a checkpoint holds beside the fields."""
     STATE_VERSION = 1
+    STATE_FIELDS = tuple(
+        "bin_count bin_items listed members min_gap min_gap_since origin overflow pair_count "
+        "pair_list range size stiffness".split()
+    )
+    """The Taichi fields a checkpoint holds."""
 
     def __init__(self, cells, range_m, stiffness_n_m, origin_m, size_m, periodic=(True, False)):
         for name, value in (("range_m", range_m), ("stiffness_n_m", stiffness_n_m)):

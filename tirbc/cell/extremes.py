@@ -32,6 +32,8 @@ class ShapeExtremes:
     RUN_STATE = ()
     """Plain attributes a checkpoint holds beside the fields."""
     STATE_VERSION = 1
+    STATE_FIELDS = ("high", "high_step", "low", "low_step", "steps", "value")
+    """The Taichi fields a checkpoint holds."""
 
     def __init__(self, cells, cell: int = 0, step: int = 0):
         cells._check_cell(cell)

@@ -86,6 +86,8 @@ class Drive:
     RUN_STATE = ()
     """Plain attributes a checkpoint holds beside the fields."""
     STATE_VERSION = 1
+    STATE_FIELDS = ("force",)
+    """The Taichi fields a checkpoint holds."""
 
     def __init__(self, cells, force_n):
         self.cells = cells
@@ -137,6 +139,8 @@ class PressureGradient:
     RUN_STATE = ("gradient_pa_m",)
     """Plain attributes a checkpoint holds beside the fields."""
     STATE_VERSION = 1
+    STATE_FIELDS = ("gradient", "unit")
+    """The Taichi fields a checkpoint holds."""
 
     def __init__(self, cells, gradient_pa_m: float, depth_m: float, direction=(1.0, 0.0)):
         direction = np.asarray(direction, dtype=float)

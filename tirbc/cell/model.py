@@ -90,6 +90,14 @@ class CellModel(CellHostSide):
     """The plain attributes a checkpoint holds beside the Taichi fields (the run's counters and
     what changes as it runs; never a switch the kernels compile with)."""
     STATE_VERSION = 1
+    STATE_FIELDS = tuple(
+        "area_k av bend_k cell_of cg_ap cg_iterations cg_p cg_r cg_residual drag drag_force "
+        "drag_point external_force fluid_velocity held held_velocity is_membrane ks "
+        "link_direction link_ends link_force link_start mass max_strain membrane_count "
+        "particle_start position precond rest_angle rest_area rest_length ring_link ring_next "
+        "ring_prev sample_offset strain strain_prev time_step velocity".split()
+    )
+    """The Taichi fields a checkpoint holds."""
 
     def __init__(
         self,
@@ -142,24 +150,6 @@ class CellModel(CellHostSide):
         self.drag_n_s_m = lay.drag_n_s_m.astype(float)  # (n,) the drag now in ``drag`` [N s/m]
         self.record_strains()
         self.locate_drag_points()
-
-    def _preconditioner(self, lay) -> np.ndarray:
-        """(n,) the Jacobi preconditioner of the overdamped system: drag + Σ Av/L0 over a
-        particle's links, the largest eigenvalue its 2x2 diagonal block can have. It does not
-        depend on the link directions (computed once) and vanishes only for a particle with no
-        drag and no damper (refused here under the overdamped integrator)."""
-        damper = lay.av_n_s / lay.rest_length_m
-        diag = lay.drag_n_s_m.copy()
-        np.add.at(diag, lay.links[:, 0], damper)
-        np.add.at(diag, lay.links[:, 1], damper)
-        if self.overdamped and np.any(diag <= 0):
-            i = int(np.flatnonzero(diag <= 0)[0])
-            raise ValueError(
-                f"particle {i} has neither drag nor a damped link: the overdamped integrator "
-                "cannot give it a velocity (drag_n_s_m > 0 or av_n_s > 0 on one of its links "
-                "needed)"
-            )
-        return diag
 
     def _allocate(self, lay) -> None:
         """Declare every Taichi field (the class docstring lists them)."""

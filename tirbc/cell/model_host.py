@@ -15,6 +15,24 @@ from tirbc.cell.stability import check_time_step
 class CellHostSide:
     """The cell model's numpy side (module docstring)."""
 
+    def _preconditioner(self, lay) -> np.ndarray:
+        """(n,) the Jacobi preconditioner of the overdamped system: drag + Σ Av/L0 over a
+        particle's links, the largest eigenvalue its 2x2 diagonal block can have. It does not
+        depend on the link directions (computed once) and vanishes only for a particle with no
+        drag and no damper (refused here under the overdamped integrator)."""
+        damper = lay.av_n_s / lay.rest_length_m
+        diag = lay.drag_n_s_m.copy()
+        np.add.at(diag, lay.links[:, 0], damper)
+        np.add.at(diag, lay.links[:, 1], damper)
+        if self.overdamped and np.any(diag <= 0):
+            i = int(np.flatnonzero(diag <= 0)[0])
+            raise ValueError(
+                f"particle {i} has neither drag nor a damped link: the overdamped integrator "
+                "cannot give it a velocity (drag_n_s_m > 0 or av_n_s > 0 on one of its links "
+                "needed)"
+            )
+        return diag
+
     def hold(self, cell: int, velocity_m_s=(0.0, 0.0)) -> None:
         """Move ``cell`` rigidly at ``velocity_m_s`` (0: hold it in place) instead of integrating
         it; the drag it feels is still recorded in ``drag_force``."""

@@ -107,6 +107,12 @@ class WallForces:
     RUN_STATE = ()
     """Plain attributes a checkpoint holds beside the fields."""
     STATE_VERSION = 1
+    STATE_FIELDS = tuple(
+        "applies bond_anchor bond_break bond_broken_at bond_c bond_intact bond_k bond_length "
+        "bond_particle bond_rest bond_tension contact_force contact_k contact_range drive "
+        "first_contact_at wall_y".split()
+    )
+    """The Taichi fields a checkpoint holds."""
 
     def __init__(self, cells, wall_y_m: float, contact=None, bonds=(), drive_n=None):
         self.cells = cells
@@ -285,6 +291,8 @@ class ChannelWalls:
     RUN_STATE = ()
     """Plain attributes a checkpoint holds beside the fields."""
     STATE_VERSION = 1
+    STATE_FIELDS = ("contact_force", "contact_k", "contact_range", "lines")
+    """The Taichi fields a checkpoint holds."""
 
     def __init__(self, cells, bottom_m: float, top_m: float, contact: Contact):
         if not (math.isfinite(bottom_m) and math.isfinite(top_m) and bottom_m < top_m):

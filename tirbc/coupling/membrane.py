@@ -78,7 +78,17 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
     RUN_STATE = ("parity", "update_count", "first")
     """The plain attributes a checkpoint holds beside the Taichi fields (the run's counters and
     what changes as it runs; never a switch the kernels compile with)."""
-    STATE_VERSION = 1
+    STATE_VERSION = 2
+    STATE_FIELDS = tuple(
+        "bin_count bin_full bin_segment count error_count error_where ids last_link_force "
+        "last_transfer_force last_used_force link_force n_rows poly poly_vel prev_hi "
+        "prev_link_force prev_lo ref_links ref_rho ref_sum reg_hi reg_lo row_code row_ends "
+        "row_of row_q row_t row_uw row_xy scales scan stamp start static_flag tally "
+        "transfer_force weight".split()
+    )
+    """The Taichi fields a checkpoint holds."""
+    REBUILT_FIELDS = ("dirs", "opposite")
+    """Fields a checkpoint leaves out: scratch, or constants made again at construction."""
 
     def __init__(self, fluid: FluidSolver, cells, dx_m: float, dt_s: float, config: CouplingConfig):
         self.fluid, self.cells, self.config = fluid, cells, config

@@ -99,7 +99,15 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures):
     RUN_STATE = ("cur", "time", "moments_time")
     """The plain attributes a checkpoint holds beside the Taichi fields (the run's counters and
     what changes as it runs; never a switch the kernels compile with)."""
-    STATE_VERSION = 1
+    STATE_VERSION = 2
+    STATE_FIELDS = tuple(
+        "b_code b_index b_owner b_q b_uw b_xy body_force f flag force_density inlet_scale "
+        "owner_force owner_ref owner_torque p_kind p_nb p_normal p_rho p_u p_xy relaxation rho "
+        "vel".split()
+    )
+    """The Taichi fields a checkpoint holds."""
+    REBUILT_FIELDS = ("_health", "_health_speed2", "_sums")
+    """Fields a checkpoint leaves out: scratch, or constants made again at construction."""
 
     def __init__(self, config: FluidConfig):
         if not runtime.is_started():

@@ -23,6 +23,7 @@ from tirbc.cell.stability import stability_limit
 from tirbc.scenes.building import cell_dynamics, cell_model, cell_params, link_flags
 from tirbc.scenes.params import SceneInputError
 from tirbc.scenes.render import FrameState
+from tirbc.scenes.spec import Spec, spec_type
 from tirbc.units import PLASMA_NU_M2_S, FlowScaling, nu_from_tau, similar_flow
 
 CELL_DIAMETER_M = 2 * EvansFung().radius_m
@@ -186,6 +187,13 @@ class Scene:
     SUMMARY_UNITS: dict[str, str] = {}
     """The unit of each key the scene's :meth:`summary` writes ("-": dimensionless or text)."""
     wall = None
+    Spec: type[Spec] = spec_type("Scene", ())
+    """The scene's typed, frozen parameter set (:mod:`tirbc.scenes.spec`), made from
+    :attr:`PARAMS` for each subclass."""
+
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        cls.Spec = spec_type(cls.__name__, cls.PARAMS)
 
     @classmethod
     def check(cls, values: dict) -> None:
@@ -213,9 +221,10 @@ class Scene:
         """Build the cells' networks, one per placement and only here, and check what needs
         their numbers (pure numpy, before Taichi starts): the links' stability at the cell's time
         step, then the scene's own :meth:`check_cell`. Raise SceneInputError naming the flags.
-        Returns (the values with --cell-substeps chosen where it was not given, a new dict;
-        ``values`` is left as it was), and the networks, for the scene's constructor
+        Returns the scene's :attr:`Spec` of ``values`` with --cell-substeps chosen where it was
+        not given (``values`` is left as it was), and the networks, for the scene's constructor
         (:meth:`prepared`)."""
+        values = cls.Spec.of(values)
         params = cell_params(values, plan.flow)
         rest = cls.rest_positions(values, params)
         networks = tuple(
@@ -226,7 +235,7 @@ class Scene:
         limit = stability_limit(net, Integrator(values["integrator"]))  # independent of dt
         if values["cell_substeps"] is None:  # the fewest stable substeps, when not given
             need = max(1, math.ceil(plan.dt_s / limit)) if limit > 0 else 65
-            values = {**values, "cell_substeps": need if need <= 64 else 1}  # > 64: refused below
+            values = values.replace(cell_substeps=need if need <= 64 else 1)  # > 64: refused below
         dynamics = cell_dynamics(values, plan.dt_s)
         if dynamics.dt_s > limit:
             need = math.ceil(values["cell_substeps"] * dynamics.dt_s / limit)
@@ -255,7 +264,9 @@ class Scene:
 
     def prepared(self, values: dict, plan: Plan | None, networks) -> tuple:
         """(values, plan, networks) for the constructor: those the runner made once and handed
-        over, or made now for a scene built directly (its values with --cell-substeps chosen)."""
+        over, or made now for a scene built directly (its values with --cell-substeps chosen);
+        the values as the scene's :attr:`Spec`."""
+        values = self.Spec.of(values)
         plan = self.plan(values) if plan is None else plan
         if networks is None:
             values, networks = self.preflight(values, plan)

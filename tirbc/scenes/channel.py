@@ -154,7 +154,7 @@ class Channel(Scene):
 
     def __init__(self, v, plan=None, networks=None):
         v, plan, networks = self.prepared(v, plan, networks)
-        self.values = v
+        self.spec = v
         speed = v["velocity_um_s"] * UM
         flow = plan.flow
         units = flow.units
@@ -263,10 +263,10 @@ class Channel(Scene):
             ),
             "length_um": float(np.mean(log.column("length_um")[window])),
             "cell_velocity_um_s": float(np.mean(log.column("velocity_x_um_s")[window])),
-            "mean_flow_velocity_um_s": self.values["velocity_um_s"],
+            "mean_flow_velocity_um_s": self.spec["velocity_um_s"],
             "area_ratio": last["area_ratio"],
             "max_strain": last["max_strain"],
-            **cell_summary(self.values),
+            **cell_summary(self.spec),
         }
 
 

@@ -230,7 +230,7 @@ class Detachment(Scene):
 
     def __init__(self, v, plan=None, networks=None):
         v, plan, networks = self.prepared(v, plan, networks)
-        self.values = v
+        self.spec = v
         ref = v["velocity_ref"] * UM
         flow = plan.flow
         units = flow.units
@@ -416,13 +416,13 @@ class Detachment(Scene):
             "bonds": self.wall.n_bonds,
             "patch_length_um": self.patch_length_m / UM,
             "patch_particles": self.wall.n_bonds,
-            "contact_shape": self.values["contact_shape"],
-            "bond_stiffness_n_m": self.values["bond_stiffness"],
-            "bond_law": self.values["bond_law"],
-            "bond_break": self.values["bond_break"],
-            "integrator": self.values["integrator"],
-            "ramp_um_s_per_ms": self.values["ramp"],
-            **cell_summary(self.values),
+            "contact_shape": self.spec["contact_shape"],
+            "bond_stiffness_n_m": self.spec["bond_stiffness"],
+            "bond_law": self.spec["bond_law"],
+            "bond_break": self.spec["bond_break"],
+            "integrator": self.spec["integrator"],
+            "ramp_um_s_per_ms": self.spec["ramp"],
+            **cell_summary(self.spec),
         }
 
 

@@ -228,7 +228,7 @@ class Impact(Scene):
 
     def __init__(self, v, plan=None, networks=None):
         v, plan, networks = self.prepared(v, plan, networks)
-        self.values = v
+        self.spec = v
         self.drive_scale = 1.0
         self.release_drive_n = None  # (n, 2) drive per particle from the release on [N]
         speed = impact_speed_um_s(v) * UM
@@ -372,7 +372,7 @@ class Impact(Scene):
         if t - self.contact_at < self.settle_window_s:
             return False
         slow = abs(log.rows[-1]["velocity_y_um_s"]) < SETTLE_SPEED_FRACTION * impact_speed_um_s(
-            self.values
+            self.spec
         )
         return slow and range_over(log, "area_ratio", t - self.settle_window_s) < SETTLE_AREA_RANGE
 
@@ -392,10 +392,11 @@ class Impact(Scene):
 
     @property
     def contact_at(self) -> float | None:
-        """Time of the step at whose start the cell was first found touching the wall [s], or
-        None before it has (taken at every step by the wall's contact term)."""
+        """Time at the end of the first step in which the wall pushed on the cell [s], or None
+        before it has (dated at every step by the wall's contact term, whatever the rows'
+        cadence)."""
         apply = self.wall.first_contact_apply()
-        return None if apply is None else apply * self.sim.units.dt_s
+        return None if apply is None else (apply + 1) * self.sim.units.dt_s
 
     def summary(self, log) -> dict:
         ext = self.extremes.extremes()
@@ -409,15 +410,16 @@ class Impact(Scene):
             "t_E_max_s": area_hi_at * dt,
             "t_E_min_s": area_lo_at * dt,
             "E_final": last["area_ratio"],
+            "max_area_change": max(area_hi / self.rest_area - 1, 1 - area_lo / self.rest_area),
             "deformation_index_final": last["deformation_index"],
-            "impact_speed_um_s": impact_speed_um_s(self.values),
+            "impact_speed_um_s": impact_speed_um_s(self.spec),
             "drive_n": self.drive_n,
             "contact_time_s": self.contact_at,
             "H_min_over_H0": ext["height_m"][0] / rest_h,
             "L_max_over_D0": ext["spread_m"][2] / rest_l,
             "perimeter_ratio_max": ext["perimeter_m"][2] / rest_p,
             "peak_link_strain": ext["max_abs_strain"][2],
-            **cell_summary(self.values),
+            **cell_summary(self.spec),
         }
 
 

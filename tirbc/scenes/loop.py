@@ -5,6 +5,7 @@ import logging
 import math
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from tirbc import checkpoint
@@ -19,6 +20,20 @@ CHECKPOINT_MINUTES = 5.0
 SNAPSHOT_COST_FACTOR = 50.0
 """The last good state is kept in memory, refreshed after a checked stretch once the wall time since
 the last refresh is this many times what a refresh costs (at most 2% of the run)."""
+
+
+@dataclass(frozen=True)
+class Cadence:
+    """An output's cadence: due at every multiple of ``steps`` (None: never on its own)."""
+
+    steps: int | None
+
+    def due(self, step: int) -> bool:
+        return bool(self.steps) and step % self.steps == 0
+
+    def next_after(self, step: int) -> int | None:
+        """The first step after ``step`` at which the output is due, or None."""
+        return (step // self.steps + 1) * self.steps if self.steps else None
 
 
 def failure_report(err, good: dict, out: Path) -> dict:
@@ -82,7 +97,7 @@ class RunLoop:
         """A checkpoint's ``extra``: the parameters, the scene's state, the writers'."""
         return {
             "scene_name": self.scene.NAME,
-            "values": self.values,
+            "values": self.values.as_dict(),
             "scene": self.scene.checkpoint_state(),
             **self.writers.state(),
         }
@@ -149,37 +164,51 @@ class RunLoop:
             control.step_once, control.paused = False, True
         return True
 
+    def cadences(self, sample_every: int) -> dict[str, Cadence]:
+        """Each output's cadence: rows, frames, VTK files (when not with the frames), checkpoints
+        (when given in steps)."""
+        return {
+            "rows": Cadence(sample_every),
+            "frames": Cadence(self.every),
+            "vtk": Cadence(self.writers.vtk_every if self.writers.vtk is not None else None),
+            "checkpoints": Cadence(self.checkpoint_every),
+        }
+
+    def next_stop(self, cadences: dict[str, Cadence], max_steps: int) -> int:
+        """The step to run to: the first at which an output is due or the scene must get
+        control, and at most ``max_steps``."""
+        step = self.sim.steps
+        stops = [c.next_after(step) for c in cadences.values()] + [max_steps]
+        event = self.scene.next_event_step()
+        if event is not None and event > step:
+            stops.append(event)
+        return min(s for s in stops if s is not None)
+
     def run(self, max_steps: int, sample_every: int, progress, resumed) -> tuple:
         """Step to the end; returns (status, message, the error that stopped it or None)."""
-        sim, scene, series, every = self.sim, self.scene, self.writers.series, self.every
+        sim, scene, series = self.sim, self.scene, self.writers.series
+        cadences = self.cadences(sample_every)
         status, message, err_seen = "max_steps", "", None
         try:
             if not resumed:
                 row = self.sample()
                 series.append(row)
                 self.frame(row)
+                if cadences["vtk"].steps:
+                    self.writers.vtk_file()
             self.after_checked_stretch()
             while sim.steps < max_steps:
                 ticked = time.perf_counter()
                 scene.before_chunk()
                 if sim.steps >= max_steps:
                     break
-                target = (sim.steps // sample_every + 1) * sample_every
-                if every:
-                    target = min(target, (sim.steps // every + 1) * every)
-                if self.checkpoint_every:
-                    ce = self.checkpoint_every
-                    target = min(target, (sim.steps // ce + 1) * ce)
-                event = scene.next_event_step()
-                if event is not None and event > sim.steps:
-                    target = min(target, event)
-                n = min(target, max_steps) - sim.steps
+                n = self.next_stop(cadences, max_steps) - sim.steps
                 sim.run(n, check_every=n)
                 self.stepping_s += time.perf_counter() - ticked
                 if self.first_stretch is None:
                     self.first_stretch = (n, self.stepping_s)
                 row = None
-                if sim.steps % sample_every == 0 or sim.steps >= max_steps:
+                if cadences["rows"].due(sim.steps) or sim.steps >= max_steps:
                     row = self.sample()
                     series.append(row)
                     progress.update(sim.steps, scene.label(row))
@@ -187,10 +216,12 @@ class RunLoop:
                         status = "settled"
                         self.frame(row)
                         break
-                if every and sim.steps % every == 0:
+                if cadences["frames"].due(sim.steps):
                     if not self.frame(row if row is not None else self.sample()):
                         status, message = "window_closed", "the live window was closed"
                         break
+                if cadences["vtk"].due(sim.steps):
+                    self.writers.vtk_file()
                 self.after_checked_stretch()
                 if self.interrupt.asked:
                     self.between_steps = True  # the state a checkpoint can hold

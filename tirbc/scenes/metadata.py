@@ -23,7 +23,7 @@ RUN_UNITS = {
     "outputs": "- (file names)",
     "report": "- (what broke: step, node or link, quantity)",
     "resume_command": "- (command line)",
-    "max_area_change": "- (largest |A/A0 - 1| of the cell's area)",
+    "max_area_change": "- (largest |A/A0 - 1| of the cell's area: over every step where the scene tracks it, the impact; else over the CSV rows)",
     "units": "- (this table)",
 }
 """Units of the keys the run loop writes into every summary.json."""

@@ -147,7 +147,8 @@ COMMON = (
     Param("hold", True, "-", "keep the --gui window open on the last frame until it is closed"),
     Param("image_width", 800, "px", "width of the frames", low=160, high=4096),
     Param("fps", 15, "1/s", "frame rate of the GIF and MP4", low=1, high=120),
-    Param("vtk", False, "-", "also write VTK files (fluid and cells) at each frame"),
+    Param("vtk", False, "-", "also write VTK files (fluid and cells): at each frame, or every --vtk-every steps"),
+    Param("vtk_every", None, "steps", "steps between VTK files (default: one with each frame; with --vtk)", low=1, kind=int),
     Param("gui", False, "-", "show the frames in a live window (needs a display)"),
     Param("quiet", False, "-", "no progress bar"),
     Param("checkpoint_every", None, "steps", "steps between checkpoints (default: one every 5 minutes of wall time; always one at the end)", low=1, kind=int),
@@ -180,6 +181,14 @@ PRESSURE_PUSH = Param("pressure_push", True, "-", "push the cells with the drive
 """The scenes driven by a pressure gradient take this."""
 
 COMMON_NAMES = frozenset(p.name for p in COMMON)
+
+RUN_CONTROLS = frozenset(
+    ("arch", "threads", "out", "frames", "every", "sample_every", "max_steps", "settle", "field")
+    + ("image_width", "fps", "vtk", "gui", "quiet", "checkpoint_every", "resume", "color_max")
+    + ("hold", "vtk_every")
+)
+"""The common parameters that do not change what a run computes (backend, output, cadence of
+frames and rows, the step limit): a checkpointed run may continue with others."""
 
 
 _warned_aliases: set[str] = set()
@@ -277,9 +286,10 @@ def build_parser(prog: str, description: str, params: tuple[Param, ...]) -> argp
     return parser
 
 
-def resolve(params: tuple[Param, ...], args: argparse.Namespace) -> dict:
-    """The effective values: defaults, then ``args.config`` (TOML), then the command line; each
-    converted and checked.
+def resolve(params: tuple[Param, ...], args: argparse.Namespace, spec=None):
+    """The run's :class:`~tirbc.scenes.spec.Spec` (of class ``spec``, by default one made from
+    ``params``): defaults, then ``args.config`` (TOML), then the command line; each converted and
+    checked.
 
     Raises:
         SceneInputError: an unreadable or unknown TOML entry, a value of the wrong type or beyond a
@@ -316,7 +326,6 @@ def resolve(params: tuple[Param, ...], args: argparse.Namespace) -> dict:
         given = getattr(args, p.name, None)
         if given is not None:
             values[p.name] = p.convert(given)
-    for p in params:
-        values[p.name] = p.convert(values[p.name])
-        p.check(values[p.name])
-    return values
+    from tirbc.scenes.spec import spec_type  # the spec checks each value against its limits
+
+    return (spec or spec_type("Scene", params))(**values)

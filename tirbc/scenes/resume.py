@@ -8,14 +8,6 @@ from pathlib import Path
 from tirbc import checkpoint
 from tirbc.scenes.params import SceneInputError
 
-RUN_CONTROL = frozenset(
-    ("arch", "threads", "out", "frames", "every", "sample_every", "max_steps", "settle", "field")
-    + ("image_width", "fps", "vtk", "gui", "quiet", "checkpoint_every", "resume", "color_max")
-    + ("hold",)
-)
-"""Parameters that may differ between a checkpointed run and its continuation (they do not change
-the physics)."""
-
 
 def command_line(name: str, argv) -> list[str]:
     """The command line of this run, as a user would type it again: the script as it was
@@ -41,7 +33,7 @@ def resume_command(command: list[str], checkpoint_path: Path) -> str:
     return shlex.join([*kept, "--resume", str(checkpoint_path)])
 
 
-def read_resume(values: dict, scene_cls) -> dict:
+def read_resume(values, scene_cls) -> dict:
     """The ``extra`` of the checkpoint named by --resume, refused (SceneInputError) when it cannot
     be read, was written by another scene or with other physical parameters."""
     path = values["resume"]
@@ -73,8 +65,8 @@ def read_resume(values: dict, scene_cls) -> dict:
             f"--resume={path!r}: a checkpoint of {name}, not of scenes/{scene_cls.NAME}.py; "
             "resume it with the scene that wrote it"
         )
-    for name, value in values.items():
-        if name not in RUN_CONTROL and saved.get(name) != value:
+    for name, value in values.physics().items():
+        if saved.get(name) != value:
             flag = "--" + name.replace("_", "-")
             raise SceneInputError(
                 f"--resume={path!r}: {flag}={value!r} differs from the checkpoint's "

@@ -55,6 +55,25 @@ def without_first_stretch(stepping_s: float, first, steps_done: int) -> float | 
     return stepping_s - first[1] + per_step * first[0]
 
 
+def _check_outputs(values) -> None:
+    """SceneInputError for outputs that cannot be written as asked: a window or VTK files
+    without frames to follow, a VTK cadence without VTK files."""
+    no_frames = values["frames"] == 0 and values["every"] is None
+    if no_frames and values["gui"]:
+        raise SceneInputError(
+            "--gui with --frames=0: the window shows the frames; give --frames > 0 or --every"
+        )
+    if no_frames and values["vtk"] and values["vtk_every"] is None:
+        raise SceneInputError(
+            "--vtk with --frames=0: VTK files follow the frames unless --vtk-every is given; "
+            "give --frames > 0, --every or --vtk-every"
+        )
+    if values["vtk_every"] is not None and not values["vtk"]:
+        raise SceneInputError(
+            f"--vtk-every={values['vtk_every']} without --vtk: no VTK files are written"
+        )
+
+
 def main(scene_cls, argv=None, controls=None) -> int:
     """Run a scene from its command line ``argv``; returns the exit code. ``controls``: an object
     with ``poll(step) -> list[Change]`` (:class:`~tirbc.scenes.controls.ScriptedControls`),
@@ -64,22 +83,17 @@ def main(scene_cls, argv=None, controls=None) -> int:
     args = parser.parse_args(argv)
     # every check first, before Taichi starts and before anything in --out is touched
     try:
-        values = resolve(scene_cls.PARAMS, args)
+        values = resolve(scene_cls.PARAMS, args, scene_cls.Spec)
         if values["out"] is None and values["resume"]:
             out = Path(values["resume"]).parent  # a resumed run writes beside its checkpoint
         else:
             out = Path(values["out"] or Path("results") / scene_cls.NAME)
-        values["out"] = str(out)
+        values = values.replace(out=str(out))
         try:
             ensure_writable_dir(out)
         except ValueError as err:
             raise SceneInputError(f"--out={str(out)!r}: {err}") from None
-        if values["frames"] == 0 and values["every"] is None and (values["vtk"] or values["gui"]):
-            flag = "--vtk" if values["vtk"] else "--gui"
-            raise SceneInputError(
-                f"{flag} with --frames=0: VTK files and the window follow the frames; give "
-                "--frames > 0 or --every"
-            )
+        _check_outputs(values)
         if values["vtk"]:
             from tirbc.scenes.vtk import require_meshio
 
@@ -245,7 +259,7 @@ def _results(scene, series, status: str, notes: list) -> tuple[str, str, dict]:
     message = "; ".join(notes)
     try:
         result = scene.summary(series) if series.rows else {}
-        if series.rows and "area_ratio" in series.columns:
+        if series.rows and "area_ratio" in series.columns and "max_area_change" not in result:
             change = np.abs(series.column("area_ratio") - 1.0)
             result["max_area_change"] = float(change.max())
     except Exception as err:  # a broken summary is a failed run, with its traceback kept

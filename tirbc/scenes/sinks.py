@@ -1,5 +1,7 @@
 """What a run writes as it steps: the CSV rows, the frames (drawn in a worker process or here), the
-VTK files, the live window's image, and at the end the GIF and MP4."""
+VTK files, the live window's image, and at the end the GIF and MP4. Each has its cadence (the
+run loop's :class:`~tirbc.scenes.loop.Cadence`): rows every --sample-every steps, frames every
+--every (or --frames over the run), VTK files with the frames or every --vtk-every steps."""
 
 import logging
 from pathlib import Path
@@ -153,6 +155,8 @@ class Writers:
             self.frames = [p for p in self.frames if p.exists()]
         self.next_frame = kept  # the index of the next frame file
         self.last_frame_step = resumed["last_frame_step"] if same_folder else -1
+        self.vtk_every = values["vtk_every"]  # None: a VTK file with each frame
+        self.last_vtk_step = -1
 
     def state(self) -> dict:
         """The writers' part of a checkpoint's ``extra``."""
@@ -174,17 +178,26 @@ class Writers:
         image = self.drawing.draw(scene.frame_state(scene.label(row)), path)
         self.frames.append(path)
         self.last_frame_step = sim.steps
-        if self.vtk is not None:
-            positions = wrapped_positions(sim, scene.view.periodic_x)
-            self.vtk.write(
-                sim.time_s,
-                sim.fluid.density(),
-                sim.velocity(),
-                sim.covered_mask(),
-                positions,
-                sim.cells.velocities(),
-            )
+        if self.vtk_every is None:
+            self.vtk_file()
         return True, image
+
+    def vtk_file(self) -> None:
+        """Write the VTK files of the state now (with --vtk), unless they were written at this
+        step."""
+        sim = self.scene.sim
+        if self.vtk is None or self.last_vtk_step == sim.steps:
+            return
+        self.last_vtk_step = sim.steps
+        positions = wrapped_positions(sim, self.scene.view.periodic_x)
+        self.vtk.write(
+            sim.time_s,
+            sim.fluid.density(),
+            sim.velocity(),
+            sim.covered_mask(),
+            positions,
+            sim.cells.velocities(),
+        )
 
     def finish(self, status: str, outputs: dict, notes: list) -> str:
         """The CSV flushed, the last frame of a finished run (shown in the window too), the GIF
