@@ -20,10 +20,14 @@ Then, in a channel of 512 x 128 nodes (the same resolution, 50 µm wide, periodi
 long), with ``--steps / 4`` steps a round:
 
 * ``ratio_large``: the coupled step with one cell over the fluid alone;
-* ``cell_us_per_cell``: for 1, 4 and 16 cells (on a 4 x 4 grid, 128 nodes apart along the
-  channel and 32 across), the cell pass's cost (coupled step minus fluid pass) divided by the
-  number of cells [µs]. The cell pass alone is not used there: without the fluid's forces, the
-  cells drift and deform over a round.
+* ``cell_us_per_cell``: for 1, 4, 16, 64 and 128 cells (in columns of four, 32 nodes apart
+  across the channel; the columns 128 nodes apart for 4 and 16 cells, 32 for 64 and 16 for 128),
+  the cell pass's cost (coupled step minus fluid pass) divided by the number of cells [µs]. The
+  cell pass alone is not used there: without the fluid's forces, the cells drift and deform over
+  a round;
+* ``stages``: at 128 cells, the cell pass run stage by stage (``tirbc.stages``: force terms,
+  fluid to cells, cell model, prepare, classify, observers), µs per step of each, with the fluid
+  pass and the cost of one empty kernel launch (each stage is a launch of its own here).
 
 Launches per step are counted by wrapping Taichi's kernel call during a separate run of steps.
 Each thread count runs in a process of its own (Taichi fixes it at start-up). The last line
@@ -44,8 +48,10 @@ from tirbc.simulation import RESTORE_MASS_EVERY
 
 LARGE_GRID = (512, 128)
 """The large channel's lattice [nodes]."""
-CELL_COUNTS = (1, 4, 16)
+CELL_COUNTS = (1, 4, 16, 64, 128)
 """Cells in the large channel for the cost per cell."""
+STAGE_CELLS = 128
+"""Cells in the large channel of the ``stages`` table."""
 
 
 def channel_values(large: bool) -> dict:
@@ -76,11 +82,16 @@ def build(serial: bool | None, large: bool = False, n_cells: int = 1):
     values = channel_values(large)
     scene = Channel(values)
     sim = scene.sim
-    if n_cells > 1:  # the scene's lattice and flow, with cells on a 4 x 4 grid
+    if n_cells > 1:  # the scene's lattice and flow, with the cells in columns of 4
         fluid = sim.fluid
         dx = sim.units.dx_m
         nx, ny = fluid.nx, fluid.ny
-        spots = [(64 + 128 * (k % 4), 16 + 32 * ((k // 4 + k % 4) % 4)) for k in range(n_cells)]
+        columns = max(4, n_cells // 4)
+        pitch = nx // columns  # 128 nodes for 4 and 16 cells, 16 for 128
+        spots = [
+            (pitch // 2 + pitch * (k % columns), 16 + 32 * ((k // columns + k % columns) % 4))
+            for k in range(n_cells)
+        ]
         placements = [
             Placement(center_m=(x * dx, (y - 0.5) * dx), angle_rad=0.5 * math.pi) for x, y in spots
         ]
@@ -173,6 +184,32 @@ def timed_stages(sim, plain, names, steps, repeat, snapshot) -> dict:
     return timed
 
 
+def timed_cell_stages(sim, steps: int, repeat: int, snapshot) -> dict:
+    """µs per step of each stage of the cell pass run stage by stage (tirbc.stages), the median
+    over ``repeat`` rounds from the same saved state, with the fluid pass and the cost of one
+    empty launch."""
+    import statistics
+
+    from tirbc import checkpoint
+    from tirbc.stages import STAGES, StagedCellPass
+
+    staged = StagedCellPass(sim)
+    checkpoint.save(snapshot, sim)
+    staged.step({})  # compiles the stages' kernels
+    rounds = []
+    for _ in range(repeat):
+        checkpoint.load(snapshot, sim)
+        seconds = {}
+        for _ in range(steps):
+            staged.step(seconds)
+        rounds.append({k: v / steps * 1e6 for k, v in seconds.items()})
+    checkpoint.load(snapshot, sim)
+    table = {k: statistics.median(r[k] for r in rounds) for k in ("fluid_pass", *STAGES)}
+    table["launch"] = staged.launch_s() * 1e6
+    table["cells"] = sim.cells.n_cells
+    return table
+
+
 def worker(args) -> dict:
     import tempfile
 
@@ -209,6 +246,10 @@ def worker(args) -> dict:
             timed["moving_boundary_nodes"] = int(sim.boundary.link_rows())
             timed["serial"] = bool(sim.fluid.serial)
             large[str(n)] = timed
+            if n == STAGE_CELLS:
+                result["stages"] = timed_cell_stages(
+                    sim, steps, args.repeat, folder / f"stages{n}.npz"
+                )
         large["grid"] = [sim.fluid.nx, sim.fluid.ny]
         result["large"] = large
     return result
@@ -292,6 +333,12 @@ def main(argv=None) -> int:
                     f"{n:>7} {cells:>5} {fluid * 1e3:8.1f} {t['coupled_ms'] * 1e3:8.1f} "
                     f"{t['fluid_pass_ms'] * 1e3:10.1f} {t['cell_us_per_cell']:8.1f}"
                 )
+        print(f"cell pass stage by stage, {STAGE_CELLS} cells, {LARGE_GRID[0]} x {LARGE_GRID[1]} "
+              "[µs per step; launch: one empty kernel launch]")  # fmt: skip
+        names = [k for k in first["stages"] if k != "cells"]
+        print(f"{'threads':>7} " + " ".join(f"{k:>14}" for k in names))
+        for n, run in runs.items():
+            print(f"{n:>7} " + " ".join(f"{run['stages'][k]:14.1f}" for k in names))
     default = runs[max(runs)]["default"]
     fastest = min(
         ((n, mode) for n in runs for mode in ("default", "other")),
@@ -322,6 +369,7 @@ def main(argv=None) -> int:
                     str(n): runs[max(runs)]["large"][str(n)]["cell_us_per_cell"]
                     for n in CELL_COUNTS
                 },
+                "stages": runs[max(runs)]["stages"],
             }
             if args.large
             else {}

@@ -230,31 +230,40 @@ class Simulation:
         return (lay.ring_next[i] == j) | (lay.ring_prev[i] == j)
 
     # ------------------------------------------------------------------ stepping
+    @ti.func
+    def take_fluid(self, src: ti.template(), c):
+        """Stage 2 for cell c: the velocity each of its particles is driven towards (the
+        momentum exchanged with its segments, or the fluid's velocity at its drag point), the
+        forces the moving boundary passes on, the reference density of its refills."""
+        cells, boundary = self.cells, self.boundary
+        p0, p1 = cells.particle_start[c], cells.particle_start[c + 1]
+        for i in range(p0, p1):
+            g = cells.drag[i]
+            u = cells.velocity[i]
+            if g > 0.0:
+                if ti.static(self.momentum_exchange):
+                    force = boundary.used_force(i)
+                    u += force * boundary.scales[FORCE_TO_SI] / g
+                else:
+                    point = cells.drag_point[i] * boundary.scales[INV_DX]
+                    sampled, found = boundary.sample_velocity(src, point)
+                    if found:
+                        u = sampled * boundary.scales[TO_SI]
+            cells.fluid_velocity[i] = u
+        boundary.take_forces(p0, p1)
+        boundary.take_reference_density(c)
+
     @ti.kernel
     def _advance_cells(self, s: ti.i32, p: ti.i32, update: ti.i32):
-        """Steps 2-4, reading the fluid's new state in its buffer ``s``."""
+        """Steps 2-4, reading the fluid's new state in its buffer ``s``; the stages are those
+        :class:`~tirbc.stages.StagedCellPass` times one by one."""
         cells, boundary = self.cells, self.boundary
         src, _next = ti.static(self.fluid.buffers.pair(s))
         if ti.static(len(self.forces) > 0):
             self.forces.apply_func()
         ti.loop_config(serialize=boundary.serial)
         for c in range(cells.n_cells):
-            p0, p1 = cells.particle_start[c], cells.particle_start[c + 1]
-            for i in range(p0, p1):
-                g = cells.drag[i]
-                u = cells.velocity[i]
-                if g > 0.0:
-                    if ti.static(self.momentum_exchange):
-                        force = boundary.used_force(i)
-                        u += force * boundary.scales[FORCE_TO_SI] / g
-                    else:
-                        point = cells.drag_point[i] * boundary.scales[INV_DX]
-                        sampled, found = boundary.sample_velocity(src, point)
-                        if found:
-                            u = sampled * boundary.scales[TO_SI]
-                cells.fluid_velocity[i] = u
-            boundary.take_forces(p0, p1)
-            boundary.take_reference_density(c)
+            self.take_fluid(src, c)
             for _ in ti.static(range(self.coupling.cell_substeps)):
                 cells.advance_cell(c)
             boundary.prepare_cell(c, p, update, False)
