@@ -183,6 +183,7 @@ class PressureGradient:
         cells = self.cells
         gd = self.gradient[None]
         g = self.unit[None]
+        ti.loop_config(serialize=True)  # a few cells: a parallel loop's dispatch costs more
         for c in range(cells.n_cells):
             nm = cells.membrane_count[c]
             p0 = cells.particle_start[c]

@@ -190,6 +190,7 @@ class WallForces:
             if self.contact_force[None] > 0.0 and self.first_contact_at[None] < 0:
                 self.first_contact_at[None] = self.applies[None]
         if ti.static(self.n_bonds > 0):
+            ti.loop_config(serialize=True)  # tens of bonds: a parallel loop costs more
             for b in range(self.n_bonds):
                 if self.bond_intact[b]:
                     p = self.bond_particle[b]
