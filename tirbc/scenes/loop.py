@@ -17,6 +17,9 @@ log = logging.getLogger(__name__)
 
 CHECKPOINT_MINUTES = 5.0
 """Wall time between checkpoints when --checkpoint-every is not given."""
+CHECK_EVERY = 100
+"""Most steps between two health checks of the run (a stretch that ends where a row, frame, VTK
+file or checkpoint is due is always checked first)."""
 SNAPSHOT_COST_FACTOR = 50.0
 """The last good state is kept in memory, refreshed after a checked stretch once the wall time since
 the last refresh is this many times what a refresh costs (at most 2% of the run)."""
@@ -88,6 +91,7 @@ class RunLoop:
         self.between_steps = False  # stopped by Ctrl-C at a state a checkpoint can hold
         self.stepping_s = 0.0  # wall time spent stepping (and in the scene's phase changes)
         self.first_stretch = None  # (steps, seconds) of the first stretch, which compiles
+        self.checked_at = scene.sim.steps  # the step of the last health check
 
     def sample(self) -> dict:
         """A row of the scene's observables and the control values in force."""
@@ -202,8 +206,21 @@ class RunLoop:
                 scene.before_chunk()
                 if sim.steps >= max_steps:
                     break
-                n = self.next_stop(cadences, max_steps) - sim.steps
-                sim.run(n, check_every=n)
+                stop = self.next_stop(cadences, max_steps)
+                n = stop - sim.steps
+                # checked where anything is written or could be, and at least every CHECK_EVERY
+                # steps; the scene's own events (every 20 steps in the detachment) need none
+                checked = (
+                    stop >= max_steps
+                    or stop - self.checked_at >= CHECK_EVERY
+                    or any(c.due(stop) for c in cadences.values())
+                    or self.interrupt.asked
+                )
+                if checked:
+                    sim.run(n, check_every=n)
+                    self.checked_at = sim.steps
+                else:
+                    sim.step(n)
                 self.stepping_s += time.perf_counter() - ticked
                 if self.first_stretch is None:
                     self.first_stretch = (n, self.stepping_s)
@@ -222,6 +239,8 @@ class RunLoop:
                         break
                 if cadences["vtk"].due(sim.steps):
                     self.writers.vtk_file()
+                if not checked:
+                    continue
                 self.after_checked_stretch()
                 if self.interrupt.asked:
                     self.between_steps = True  # the state a checkpoint can hold
