@@ -271,3 +271,29 @@ def test_a_haematocrit_that_does_not_fit_is_refused_naming_the_flags():
 def test_the_contact_range_leaves_the_least_gap():
     assert suspension.CONTACT_RANGE_NODES > MIN_GAP_NODES
     assert suspension.START_GAP_NODES > suspension.CONTACT_RANGE_NODES
+
+
+@pytest.mark.parametrize("resolution", [12.0, 18.0, 24.0])
+def test_the_contact_range_is_fixed_in_metres_on_finer_lattices(resolution):
+    dx = Suspension.plan(values(resolution=resolution)).flow.units.dx_m
+    reach = suspension.contact_range_m(values(resolution=resolution), dx)
+    assert reach == suspension.CONTACT_RANGE_M
+    assert reach / dx >= suspension.CONTACT_RANGE_NODES * (1 - 1e-12)
+
+
+def test_the_default_range_is_the_shortest_at_the_default_resolution_and_floors_coarser_ones():
+    # bit for bit: the default run is the one before the range was fixed in metres
+    dx12 = Suspension.plan(values()).flow.units.dx_m
+    assert suspension.contact_range_m(values(), dx12) == suspension.CONTACT_RANGE_NODES * dx12
+    dx8 = Suspension.plan(values(resolution=8.0)).flow.units.dx_m
+    assert suspension.contact_range_m(values(resolution=8.0), dx8) == (
+        suspension.CONTACT_RANGE_NODES * dx8
+    )
+
+
+def test_a_contact_range_the_lattice_cannot_hold_is_refused_naming_the_flag():
+    v = values(resolution=12.0, contact_range_um=0.8)
+    dx = Suspension.plan(v).flow.units.dx_m
+    with pytest.raises(SceneInputError, match=r"--contact-range-um=0\.8: below the 1\.14 µm"):
+        suspension.contact_range_m(v, dx)
+    assert suspension.contact_range_m(values(contact_range_um=2.0), dx) == pytest.approx(2e-6)

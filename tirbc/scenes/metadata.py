@@ -24,6 +24,7 @@ RUN_UNITS = {
     "report": "- (what broke: step, node or link, quantity)",
     "resume_command": "- (command line)",
     "max_area_change": "- (largest |A/A0 - 1| of the cell's area: over every step where the scene tracks it, the impact; else over the CSV rows)",
+    "numerical_error": "- (relative error of each studied observable at this resolution, from scripts/convergence.py; present only at the settings it ran at)",
     "units": "- (this table)",
 }
 """Units of the keys the run loop writes into every summary.json."""

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from tirbc import __version__, checkpoint, runtime
+from tirbc.convergence import numerical_error
 from tirbc.io_utils import ensure_writable_dir
 from tirbc.scenes.controls import LiveControl
 from tirbc.scenes.loop import Interrupt, RunLoop
@@ -44,6 +45,16 @@ def _error(prog: str, message: str) -> int:
 
 def _short(value) -> str:
     return f"{value:.6g}" if isinstance(value, float) else str(value)
+
+
+def _lattice_error(key: str, errors: dict) -> str:
+    """The last line's note on an observable with a recorded numerical error, such as
+    " (lattice error 2.7%)" (" of E_min - 1" where the study measured the change), else ""."""
+    for name, error in errors.items():
+        if name == key or name.startswith(f"{key} - "):
+            of = "" if name == key else f" of {name}"
+            return f" (lattice error {100 * error['relative']:.2g}%{of})"
+    return ""
 
 
 def without_first_stretch(stepping_s: float, first, steps_done: int) -> float | None:
@@ -228,7 +239,7 @@ def _run(
     outputs = {"csv": "series.csv", "config": "config.json"}
     report = loop.final_checkpoint(status, err_seen, out, outputs, notes)
     status = writers.finish(status, outputs, notes)
-    status, message, result = _results(scene, writers.series, status, notes)
+    status, message, result = _results(scene, writers.series, status, notes, values.physics())
     summary = {
         "scene": scene.NAME,
         "status": status,
@@ -253,9 +264,11 @@ def _run(
     return _finish(scene, window, values, status, message, summary, out, resume)
 
 
-def _results(scene, series, status: str, notes: list) -> tuple[str, str, dict]:
+def _results(scene, series, status: str, notes: list, physics: dict) -> tuple[str, str, dict]:
     """(status, message, the scene's results): a run that reached its end without its observable,
-    or before its observable developed, says so in its status; a broken summary is a failed run."""
+    or before its observable developed, says so in its status; a broken summary is a failed run.
+    A result at the settings of a recorded convergence study (``physics``: the spec's) carries
+    the study's numerical error."""
     message = "; ".join(notes)
     try:
         result = scene.summary(series) if series.rows else {}
@@ -276,6 +289,8 @@ def _results(scene, series, status: str, notes: list) -> tuple[str, str, dict]:
             status = "not_developed" if why else status
         if why:
             message = "; ".join([why, *notes])
+    if status in ("max_steps", "settled"):
+        result.update(numerical_error(scene.NAME, physics))
     return status, message, result
 
 
@@ -314,7 +329,10 @@ def _last_line(scene, status: str, message: str, summary: dict, out: Path, resum
     name, steps = scene.NAME, summary["steps"]
     ran = f"{steps} steps ({summary['time_s'] * 1e6:.1f} µs simulated, {summary['wall_time_s']:.1f} s)"
     if status in ("settled", "max_steps"):
-        found = ", ".join(f"{k} {_short(summary.get(k))}" for k in scene.OBSERVABLES)
+        errors = summary.get("numerical_error", {}).get("observables", {})
+        found = ", ".join(
+            f"{k} {_short(summary.get(k))}{_lattice_error(k, errors)}" for k in scene.OBSERVABLES
+        )
         return f"{name}: {status} after {ran}; {found}; results in {out}/"
     if status in ("interrupted", "window_closed"):
         how = "stopped by the user" if status == "interrupted" else "the window was closed"

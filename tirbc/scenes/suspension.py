@@ -14,7 +14,8 @@ standing across it in columns
 (:func:`~tirbc.scenes.suspension_geometry.place_cells`), tilted at random (``--seed``).
 Cells repel each other within a short range (:class:`~tirbc.cell.contact.CellContact`) and are
 pushed off the walls (:class:`~tirbc.cell.wall.ChannelWalls`); both ranges are
-``CONTACT_RANGE_NODES`` nodes, so that two membranes stay more than
+``--contact-range-um`` (1.14 µm, fixed in metres whatever the resolution, and never under
+``CONTACT_RANGE_NODES`` nodes), so that two membranes stay more than
 :data:`~tirbc.cell.contact.MIN_GAP_NODES` apart and every lattice link crosses at most one.
 
 Observables, sampled in time and averaged over the rows after ``--develop`` channel widths of
@@ -58,7 +59,14 @@ from tirbc.cell.geometry import polygon_area
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import rbc_rest_positions
 from tirbc.cell.wall import ChannelWalls, Contact
-from tirbc.scenes.base import Plan, Scene, checked_drive_scale, flow_scaling, shorter_than_a_step
+from tirbc.scenes.base import (
+    CELL_DIAMETER_M,
+    Plan,
+    Scene,
+    checked_drive_scale,
+    flow_scaling,
+    shorter_than_a_step,
+)
 from tirbc.scenes.building import (
     build_simulation,
     cell_dynamics,
@@ -90,10 +98,15 @@ from tirbc.units import nu_from_tau
 UM = 1e-6
 
 CONTACT_RANGE_NODES = 1.75
-"""Range of the cell–cell and cell–wall repulsion [nodes]: above the least gap the moving boundary
-accepts (√2 nodes) by the penetration the contact allows."""
+"""Shortest range of the cell–cell and cell–wall repulsion [nodes]: above the least gap the moving
+boundary accepts (√2 nodes) by the penetration the contact allows."""
+CONTACT_RANGE_M = CONTACT_RANGE_NODES * (CELL_DIAMETER_M / 12.0)
+"""Default range of the repulsion [m], 1.14 µm: the shortest range at 12 nodes per diameter (the
+default resolution), held fixed in metres so that a finer lattice does not change the cells'
+reach; a coarser lattice raises it to CONTACT_RANGE_NODES."""
 START_GAP_NODES = 2.0
-"""Least gap between two cells, or a cell and a wall, at the start [nodes]."""
+"""Least gap between two cells, or a cell and a wall, at the start [nodes] (at least the contact's
+range)."""
 DEVELOP_WIDTHS = {"rows": 10.0, "columns": 30.0}
 """Default start-up left out of the averages [channel widths of travel at U_0], by the start's
 layout. Measured (8 cells, 20 µm): from rows, the layers and the viscosity reach their plateau
@@ -118,6 +131,22 @@ def rest_ring_m(params) -> np.ndarray:
 def cell_area_m2(values: dict, flow) -> float:
     """The area of the rest cell's membrane polygon [m²]."""
     return abs(polygon_area(rest_ring_m(cell_params(values, flow))))
+
+
+def contact_range_m(v, dx_m: float) -> float:
+    """The repulsion's range [m]: ``--contact-range-um`` or CONTACT_RANGE_M, and no shorter than
+    CONTACT_RANGE_NODES nodes where the flag is left out; a given range below that is refused."""
+    shortest = CONTACT_RANGE_NODES * dx_m
+    if v["contact_range_um"] is None:
+        return max(CONTACT_RANGE_M, shortest)
+    reach = v["contact_range_um"] * UM
+    if reach < shortest * (1.0 - 1e-12):
+        raise SceneInputError(
+            f"--contact-range-um={v['contact_range_um']:g}: below the {shortest / UM:.4g} µm "
+            f"({CONTACT_RANGE_NODES:g} nodes) the moving boundary needs between two membranes at "
+            f"--resolution={v['resolution']:g}; raise it or the resolution"
+        )
+    return reach
 
 
 def channel_length_m(values: dict, area_m2: float) -> float:
@@ -158,6 +187,7 @@ class Suspension(Scene):
         positive("window", 10.0, "channel widths of travel", "settled when the means over the last two such windows agree"),
         positive("max_time_ms", 1200.0, "ms", "stop after this physical time if not settled"),
         Param("seed", 1, "-", "seed of the cells' random tilts at the start", low=0),
+        positive("contact_range_um", None, "µm", "range of the cell–cell and cell–wall repulsion (default: 1.14, or 1.75 nodes where the lattice is coarser than 12 nodes per diameter)", kind=float),
     )  # fmt: skip
     COLUMNS = (
         "step",
@@ -199,7 +229,7 @@ class Suspension(Scene):
             plan.nx * dx,
             plan.ny * dx,
             ring,
-            START_GAP_NODES * dx,
+            max(START_GAP_NODES * dx, contact_range_m(v, dx)),
             np.random.default_rng(v["seed"]),
         )
         if placements is None:
@@ -235,7 +265,7 @@ class Suspension(Scene):
         self.sim = sim = build_simulation(v, fluid, cells, units, coupling_config(v))
         gamma = cells.least_membrane_drag()  # the coupling's drag, as set
         k = relaxed_stiffness(gamma, units.dt_s)
-        reach = CONTACT_RANGE_NODES * dx
+        reach = contact_range_m(v, dx)
         wall_bottom, wall_top = -0.5 * dx, (ny - 0.5) * dx  # the half-way walls
         self.contact = CellContact(
             cells, reach, k, (-0.5 * dx, wall_bottom), (nx * dx, ny * dx), (True, False)
@@ -268,7 +298,8 @@ class Suspension(Scene):
             "body_force_lu": g,
             "plasma_mean_velocity_lu": self.plasma_mean_lu,
             "plasma_mean_velocity_target_lu": self.u0_target_lu,
-            "contact_range_nodes": CONTACT_RANGE_NODES,
+            "contact_range_nodes": reach / dx,
+            "contact_range_um": reach / UM,
             "contact_stiffness_n_m": k,
             "contact_stiffness_limit_n_m": stiffness_limit(gamma, units.dt_s),
             "min_gap_allowed_nodes": MIN_GAP_NODES,

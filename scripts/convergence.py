@@ -1,0 +1,159 @@
+"""How much of a scene's observables is the lattice: the scene at three resolutions (its own,
+1.5 and 2 times finer), at a second tau and at a quarter of its Reynolds number, run through the
+sweep runner (resumable, ``--workers``); Richardson extrapolation in the node spacing, the observed
+order and the default's error against the extrapolated value (tirbc/convergence.py).
+
+    python scripts/convergence.py channel --workers 2
+    python scripts/convergence.py impact --set model=network --out results/convergence_network
+    python scripts/convergence.py detachment --record   # keep the result for scenes' summaries
+
+Writes <out>/convergence.json and <out>/convergence.png; the runs are in <out>/runs/. The last line
+printed is one JSON object: scene, observables (each with values, extrapolated, order,
+default_error, basis and the tau and Reynolds changes) and runs. ``--record`` stores the errors in
+tirbc/scenes/numerical_error.json (or the file the variable TIRBC_NUMERICAL_ERROR_TABLE names),
+from which a run at exactly these settings reports
+``numerical_error`` in its summary. Exit code 0 when every run gave its observables, 3 when some
+did not (their values are null), 1 when a run failed.
+"""
+
+import argparse
+import json
+import os
+import shlex
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from tirbc.batch import Case, case_dir, parse_value, run_sweep, scene_defaults  # noqa: E402
+from tirbc.convergence import (  # noqa: E402
+    STUDIES,
+    TABLE,
+    TABLE_VARIABLE,
+    cases,
+    read_table,
+    report,
+    table_entry,
+)
+from tirbc.io_utils import atomic_save_figure, atomic_write_text, ensure_writable_dir  # noqa: E402
+from tirbc.scenes.params import RUN_CONTROLS, SceneInputError  # noqa: E402
+from tirbc.scenes.registry import scene_class  # noqa: E402
+
+FAILED = ("failed", "diverged", "interrupted", "window_closed")
+
+
+def _settings(scene: str, pairs) -> dict:
+    fixed = {}
+    for text in pairs:
+        name, sep, value = text.partition("=")
+        if not sep or not name:
+            raise SystemExit(f"convergence: error: --set {text!r}: expected name=value")
+        fixed[name.replace("-", "_")] = parse_value(value)
+    for name in ("resolution", "tau", "reynolds"):
+        if name in fixed:
+            raise SystemExit(f"convergence: error: --set {name}: the study varies it itself")
+    try:
+        spec = scene_class(scene).Spec.of({**scene_defaults(scene), **fixed})
+    except (SceneInputError, TypeError) as err:
+        raise SystemExit(f"convergence: error: --set: {err}") from None
+    return fixed, spec
+
+
+def ran_with(root: Path, case: Case) -> dict:
+    """The settings the default run ran at (its config.json, with what its preflight chose, such
+    as --cell-substeps), less the run controls: what a run must match to report the errors."""
+    config = json.loads((case_dir(root, case) / "config.json").read_text())
+    values = {**config["parameters"], **config["numerics"]}
+    return {k: v for k, v in values.items() if k not in RUN_CONTROLS}
+
+
+def chart(result: dict, path: Path) -> None:
+    """Each observable against the node spacing 1/N: the three resolutions, the extrapolation at
+    0, and the runs at the other tau and Reynolds number at the default resolution."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    obs = result["observables"]
+    fig, axes = plt.subplots(1, len(obs), figsize=(4.2 * len(obs), 3.4), squeeze=False)
+    h0 = 1.0 / result["resolution"]
+    for ax, (name, o) in zip(axes[0], obs.items(), strict=True):
+        pts = [(1.0 / float(n), v) for n, v in o["values"].items() if v is not None]
+        if pts:
+            ax.plot(*zip(*pts, strict=True), "o-", label="resolutions")
+        if o["extrapolated"] is not None:
+            ax.plot(
+                [0.0],
+                [o["extrapolated"]],
+                "k*",
+                ms=10,
+                label=f"extrapolated (p = {o['order']:.2f})",
+            )
+        for axis, marker in (("tau", "s"), ("reynolds", "^")):
+            other = [(k, v) for k, v in o[axis].items() if k != "change"][1]
+            if other[1] is not None:
+                ax.plot([h0], [other[1]], marker, label=f"{axis} {other[0]}")
+        ax.set_xlabel("node spacing 1/N [cell diameters]")
+        ax.set_title(name)
+        ax.set_xlim(left=0.0)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+    fig.suptitle(f"{result['scene']}: convergence")
+    fig.tight_layout()
+    atomic_save_figure(fig, path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scene", choices=sorted(STUDIES))
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=V",
+                        help="a scene parameter for every run (not resolution, tau, reynolds)")  # fmt: skip
+    parser.add_argument("--resolution", type=float, default=None,
+                        help="the base resolution [nodes per cell diameter] (default: the scene's)")  # fmt: skip
+    parser.add_argument("--workers", type=int, default=1, help="runs at a time")
+    parser.add_argument("--timeout", type=float, default=None, help="seconds per run")
+    parser.add_argument("--out", default=None, help="folder (default results/convergence_<scene>)")
+    parser.add_argument("--record", action="store_true", help=f"store the errors in {TABLE.name}")
+    a = parser.parse_args(argv)
+    study = STUDIES[a.scene]
+    fixed, spec = _settings(a.scene, a.set)
+    if a.resolution is not None:
+        if not a.resolution > 0:
+            raise SystemExit(f"convergence: error: --resolution={a.resolution:g}: must be > 0")
+        spec = spec.replace(resolution=a.resolution)
+    out = ensure_writable_dir(a.out or f"results/convergence_{a.scene}")
+    base = {**fixed, **{k: spec[k] for k in ("resolution", "tau", "reynolds")}}
+    runs = cases(study, base)
+    sweep = [Case(a.scene, params) for params in runs.values()]
+    try:
+        summaries = run_sweep(sweep, out / "runs", workers=a.workers, timeout_s=a.timeout)
+    except ValueError as err:
+        print(f"convergence: error: {err}", file=sys.stderr)
+        return 2
+    result = report(study, base, dict(zip(runs, summaries, strict=True)))
+    sets = [f"--set={k}={v}" for k, v in sorted(fixed.items()) if k not in RUN_CONTROLS]
+    if a.resolution is not None:
+        sets.insert(0, f"--resolution={a.resolution:g}")
+    result["command"] = shlex.join(["python", "scripts/convergence.py", a.scene, *sets])
+    atomic_write_text(out / "convergence.json", json.dumps(result, indent=2) + "\n")
+    chart(result, out / "convergence.png")
+    statuses = [r["status"] for r in result["runs"].values()]
+    print(json.dumps(result))
+    if a.record:
+        path = Path(os.environ.get(TABLE_VARIABLE) or TABLE)
+        if result["runs"][next(iter(runs))]["status"] not in ("settled", "max_steps"):
+            print("convergence: not recorded: the default run gave no result", file=sys.stderr)
+            return 1
+        table = read_table(path)
+        table[a.scene] = table_entry(result, ran_with(out / "runs", sweep[0]), result["command"])
+        atomic_write_text(path, json.dumps(table, indent=2, sort_keys=True) + "\n")
+    if any(s in FAILED or s is None for s in statuses):
+        return 1
+    missing = any(v is None for o in result["observables"].values() for v in o["values"].values())
+    return 3 if missing else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,195 @@
+"""The convergence study's arithmetic (tirbc/convergence.py): Richardson extrapolation on values
+of known order, the cases a study runs, the report, and the numerical error a summary gains only
+at the settings a study ran at."""
+
+import json
+
+import pytest
+
+from tirbc.convergence import (
+    STUDIES,
+    Observable,
+    cases,
+    numerical_error,
+    relative_change,
+    report,
+    richardson,
+    solve_order,
+    table_entry,
+)
+
+
+@pytest.mark.parametrize("order", [1.0, 1.5, 2.0, 3.0])
+@pytest.mark.parametrize("resolutions", [(12, 18, 24), (20, 30, 40), (10, 20, 40)])
+def test_richardson_recovers_the_limit_and_order_of_an_exact_power_law(order, resolutions):
+    f0, c = 0.87, -2.3
+    values = [f0 + c * (1.0 / n) ** order for n in resolutions]
+    r = richardson(resolutions, values)
+    # bisection to 1e-13 in p; the limit then to about 1e-12 of the values
+    assert r["order"] == pytest.approx(order, abs=1e-9)
+    assert r["extrapolated"] == pytest.approx(f0, rel=1e-10)
+    assert r["basis"] == "richardson"
+    assert r["default_error"] == pytest.approx(abs(values[0] - f0) / f0, rel=1e-8)
+
+
+def test_an_oscillating_series_claims_no_order_and_bounds_the_error_by_its_spread():
+    r = richardson((20, 30, 40), [42.14, 43.94, 42.86])  # u_p,max measured at 20 / 31 / 40 nodes
+    assert r["order"] is None and r["extrapolated"] is None
+    assert r["basis"] == "spread"
+    assert r["default_error"] == pytest.approx((43.94 - 42.14) / 43.94)
+
+
+def test_an_order_outside_the_accepted_range_is_not_claimed():
+    # f_1 - f_2 much larger than f_0 - f_1: p would be below 0.5
+    assert solve_order([1 / 10, 1 / 15, 1 / 20], [1.0, 1.01, 1.5]) is None
+    assert richardson((10, 15, 20), [1.0, 1.01, 1.5])["basis"] == "spread"
+
+
+def test_a_missing_value_leaves_every_key_none():
+    r = richardson((12, 18, 24), [1.0, None, 1.1])
+    assert all(v is None for v in r.values())
+
+
+def test_resolutions_must_increase():
+    with pytest.raises(ValueError, match="resolutions"):
+        richardson((24, 18, 12), [1.0, 1.1, 1.2])
+
+
+def test_the_cases_vary_one_setting_at_a_time_from_the_base():
+    study = STUDIES["channel"]
+    base = {"resolution": 20.0, "tau": 1.0, "reynolds": 0.2, "velocity_um_s": 750.0}
+    runs = cases(study, base)
+    assert list(runs) == [
+        "resolution 20",
+        "resolution 30",
+        "resolution 40",
+        "tau 1.5",
+        "reynolds 0.05",
+    ]
+    for label, params in runs.items():
+        changed = {k for k in base if params[k] != base[k]}
+        assert len(changed) == (0 if label == "resolution 20" else 1)
+        assert params["velocity_um_s"] == 750.0
+
+
+def _summary(value, status="settled"):
+    return {"status": status, "E_min": value, "E_max": 2.0 - value, "key": "k", "steps": 1}
+
+
+def test_the_report_measures_e_min_from_one_and_the_tau_and_reynolds_changes():
+    study = STUDIES["impact"]
+    base = {"resolution": 12.0, "tau": 1.5, "reynolds": 0.2}
+    loss = {12: 8e-4, 18: 6e-4, 24: 5.2e-4}
+    summaries = {f"resolution {n}": _summary(1.0 - x) for n, x in loss.items()}
+    summaries["tau 1"] = _summary(1.0 - 4e-3)
+    summaries["reynolds 0.05"] = _summary(1.0 - 9e-4, status="diverged")
+    r = report(study, base, summaries)
+    e_min = r["observables"]["E_min - 1"]
+    assert e_min["values"]["12"] == pytest.approx(-8e-4)
+    assert e_min["tau"]["change"] == pytest.approx((-4e-3 + 8e-4) / 8e-4)
+    assert e_min["reynolds"]["0.05"] is None  # a diverged run has no value
+    assert e_min["reynolds"]["change"] is None
+    assert r["runs"]["reynolds 0.05"]["status"] == "diverged"
+
+
+def test_observable_value_needs_a_finished_run():
+    obs = Observable("E_min", 1.0)
+    assert obs.value({"status": "not_developed", "E_min": 0.9}) is None
+    assert obs.value({"status": "max_steps", "E_min": 0.9}) == pytest.approx(-0.1)
+    assert obs.value({"status": "settled", "E_min": float("nan")}) is None
+    assert relative_change(2.0, 2.5) == pytest.approx(0.25)
+
+
+def test_a_summary_gains_the_error_only_at_the_settings_studied(tmp_path):
+    study = STUDIES["channel"]
+    base = {"resolution": 20.0, "tau": 1.0, "reynolds": 0.2}
+    di = {20: 0.868, 30: 0.863, 40: 0.861}
+    summaries = {
+        f"resolution {n}": {"status": "settled", "deformation_index": v} for n, v in di.items()
+    }
+    result = report(study, base, summaries)
+    physics = {"resolution": 20.0, "tau": 1.0, "reynolds": 0.2, "model": "red-cell"}
+    table = tmp_path / "table.json"
+    table.write_text(json.dumps({"channel": table_entry(result, physics, "cmd")}))
+    got = numerical_error("channel", dict(physics), table)["numerical_error"]
+    expected = result["observables"]["deformation_index"]["default_error"]
+    assert got["observables"]["deformation_index"]["relative"] == expected
+    assert got["resolution"] == 20.0 and got["resolutions_studied"] == [20.0, 30.0, 40.0]
+    assert numerical_error("channel", {**physics, "resolution": 30.0}, table) == {}
+    assert numerical_error("impact", physics, table) == {}
+    assert numerical_error("channel", physics, tmp_path / "absent.json") == {}
+
+
+class _Series:
+    rows = [{"step": 0}]
+    columns = ("step",)
+
+
+class _Scene:
+    NAME = "channel"
+    OBSERVABLES = ("deformation_index",)
+
+    def summary(self, series):
+        return {"deformation_index": 0.59}
+
+    def undeveloped(self, series):
+        return None
+
+
+@pytest.mark.parametrize(
+    "status, attached", [("settled", True), ("max_steps", True), ("diverged", False)]
+)
+def test_the_run_loop_attaches_the_error_to_a_result_at_the_studied_settings(
+    tmp_path, monkeypatch, status, attached
+):
+    from tirbc.convergence import TABLE_VARIABLE
+    from tirbc.scenes.runner import _results
+
+    physics = {"resolution": 20.0, "tau": 1.0}
+    entry = {"resolution": 20.0, "resolutions": [20.0, 30.0, 40.0], "errors": {"x": 1}}
+    table = tmp_path / "table.json"
+    table.write_text(json.dumps({"channel": {**entry, "applies_to": physics, "command": "c"}}))
+    monkeypatch.setenv(TABLE_VARIABLE, str(table))
+    _, _, result = _results(_Scene(), _Series(), status, [], physics)
+    assert ("numerical_error" in result) == attached
+    _, _, other = _results(_Scene(), _Series(), status, [], {**physics, "tau": 1.5})
+    assert "numerical_error" not in other
+
+
+def test_the_script_runs_every_case_and_ends_with_one_json_line(tmp_path):
+    """The whole path (cases, sweep, report, chart, last line, exit code) on runs the impact
+    refuses at once (a step limit shorter than its approach), so that it costs seconds."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "convergence.py"
+    table = tmp_path / "table.json"
+    env = {**os.environ, "TIRBC_NUMERICAL_ERROR_TABLE": str(table)}
+    args = [sys.executable, str(script), "impact", "--resolution", "8", "--set", "max_time_us=300"]
+    args += ["--out", str(tmp_path / "study"), "--workers", "2", "--record"]
+    proc = subprocess.run(args, capture_output=True, text=True, cwd=tmp_path, env=env, timeout=600)
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    last = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert list(last["runs"]) == [
+        "resolution 8", "resolution 12", "resolution 16", "tau 1", "reynolds 0.05"
+    ]  # fmt: skip
+    assert all(
+        r["status"] == "failed" and "max-time-us" in r["message"] for r in last["runs"].values()
+    )
+    for o in last["observables"].values():
+        assert set(o) >= {"values", "extrapolated", "order", "default_error"}
+        assert o["default_error"] is None
+    assert (tmp_path / "study" / "convergence.json").exists()
+    assert (tmp_path / "study" / "convergence.png").exists()
+    assert "not recorded" in proc.stderr and not table.exists()
+
+
+def test_the_last_line_names_the_lattice_error_of_an_observable_that_has_one():
+    from tirbc.scenes.runner import _lattice_error
+
+    errors = {"E_min - 1": {"relative": 0.66}, "deformation_index": {"relative": 0.027}}
+    assert _lattice_error("E_min", errors) == " (lattice error 66% of E_min - 1)"
+    assert _lattice_error("deformation_index", errors) == " (lattice error 2.7%)"
+    assert _lattice_error("E_max", errors) == ""

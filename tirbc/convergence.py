@@ -1,0 +1,256 @@
+"""How much of a scene's observable is the lattice: the scene run at three resolutions, at a
+second tau and at a quarter of its Reynolds number; the resolutions' values extrapolated to zero
+node spacing (Richardson), the observed order, and the default's error against the extrapolated
+value. ``scripts/convergence.py`` runs a study through the sweep runner; :func:`numerical_error`
+gives a run's summary the recorded error of its observables where the study's settings are the
+run's.
+
+Richardson extrapolation. With node spacing h = 1 / N (N nodes per cell diameter), an observable
+converging as f(h) = f_0 + C h^p gives, from three resolutions N_0 < N_1 < N_2,
+
+    (f_0 - f_1) / (f_1 - f_2) = (h_0^p - h_1^p) / (h_1^p - h_2^p),
+
+which fixes p (the right side grows monotonically with p), then f_0 = f_2 - (f_1 - f_2) h_2^p /
+(h_1^p - h_2^p). It holds only where the three values move one way (monotone convergence) and p
+comes out in ORDER_RANGE; otherwise no order is claimed and the default's error is bounded by the
+largest difference between it and the finer runs (``basis`` "spread").
+"""
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+TABLE = Path(__file__).resolve().parent / "scenes" / "numerical_error.json"
+"""The recorded studies (``scripts/convergence.py SCENE --record``), one entry a scene."""
+TABLE_VARIABLE = "TIRBC_NUMERICAL_ERROR_TABLE"
+"""An environment variable naming another table for the scenes' summaries to read."""
+ORDER_RANGE = (0.5, 4.0)
+"""Observed orders accepted as convergence: a second-order lattice with a first-order moving
+boundary lies in 1 to 2; values outside this range come from noise between nearly equal runs."""
+REYNOLDS_FACTOR = 0.25
+"""The Reynolds-number study runs at this fraction of the scene's Reynolds number."""
+
+
+@dataclass(frozen=True)
+class Observable:
+    """A summary value studied; ``rest`` is subtracted first (E_min - 1, the loss of area, not
+    E_min, whose relative change near 1 would hide the error)."""
+
+    key: str
+    rest: float = 0.0
+
+    @property
+    def name(self) -> str:
+        return self.key if self.rest == 0.0 else f"{self.key} - {self.rest:g}"
+
+    def value(self, summary: dict | None) -> float | None:
+        if not summary or summary.get("status") not in ("settled", "max_steps"):
+            return None
+        x = summary.get(self.key)
+        return None if x is None or not math.isfinite(x) else float(x) - self.rest
+
+
+@dataclass(frozen=True)
+class Study:
+    """The plan of one scene's study. ``resolution_factors`` multiply the base resolution, the
+    base first; ``other_tau`` is the second tau."""
+
+    scene: str
+    observables: tuple
+    other_tau: float
+    resolution_factors: tuple = (1.0, 1.5, 2.0)
+    reynolds_factor: float = REYNOLDS_FACTOR
+    notes: dict = field(default_factory=dict)
+
+
+STUDIES = {
+    "impact": Study("impact", (Observable("E_min", 1.0), Observable("E_max", 1.0)), other_tau=1.0),
+    "channel": Study("channel", (Observable("deformation_index"),), other_tau=1.5),
+    "detachment": Study(
+        "detachment", (Observable("u_p_max_um_s"), Observable("u_last_break_um_s")), other_tau=1.5
+    ),
+    "stenosis": Study(
+        "stenosis", (Observable("deformation_index_max"), Observable("transit_time_ms")), 1.5
+    ),
+    "suspension": Study(
+        "suspension",
+        (
+            Observable("relative_apparent_viscosity"),
+            Observable("tube_over_discharge_haematocrit"),
+            Observable("cell_free_layer_um"),
+        ),
+        other_tau=1.5,
+    ),
+}
+
+
+def solve_order(h, f, lo: float = ORDER_RANGE[0], hi: float = ORDER_RANGE[1]) -> float | None:
+    """The order p of f = f_0 + C h^p through three points (h decreasing), by bisection; None
+    where the values do not converge monotonically or p is outside [lo, hi]."""
+    d1, d2 = f[0] - f[1], f[1] - f[2]
+    if d1 == 0.0 or d2 == 0.0 or (d1 > 0) != (d2 > 0):
+        return None
+    target = d1 / d2
+
+    def ratio(p):
+        return (h[0] ** p - h[1] ** p) / (h[1] ** p - h[2] ** p)
+
+    if not ratio(lo) <= target <= ratio(hi):
+        return None
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if ratio(mid) < target:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-13:
+            break
+    return 0.5 * (lo + hi)
+
+
+def richardson(resolutions, values) -> dict:
+    """Extrapolation of the values at three resolutions [nodes per diameter], the first the
+    default's: ``extrapolated``, ``order``, ``default_error`` (relative, |f_default - f_0| / |f_0|
+    or, with basis "spread", the largest |f_default - f_i| / |f_i| over the finer runs) and
+    ``basis``. Every key is None where a value is missing."""
+    out = {"extrapolated": None, "order": None, "default_error": None, "basis": None}
+    if len(values) != 3 or any(v is None for v in values):
+        return out
+    if not resolutions[0] < resolutions[1] < resolutions[2]:
+        raise ValueError(f"resolutions={list(resolutions)}: must increase")
+    h = [1.0 / n for n in resolutions]
+    p = solve_order(h, values)
+    if p is not None:
+        f0 = values[2] - (values[1] - values[2]) * h[2] ** p / (h[1] ** p - h[2] ** p)
+        if f0 != 0.0:
+            error = abs(values[0] - f0) / abs(f0)
+            return {"extrapolated": f0, "order": p, "default_error": error, "basis": "richardson"}
+    spread = [abs(values[0] - v) / abs(v) for v in values[1:] if v != 0.0]
+    out.update(default_error=max(spread) if spread else None, basis="spread")
+    return out
+
+
+def relative_change(base, other) -> float | None:
+    if base is None or other is None or base == 0.0:
+        return None
+    return (other - base) / abs(base)
+
+
+def cases(study: Study, base: dict) -> dict:
+    """Label -> parameters of each run: ``base`` (the scene's settings with the defaults filled
+    in) at each resolution, then at the other tau and at the lower Reynolds number."""
+    runs = {}
+    for factor in study.resolution_factors:
+        n = round(base["resolution"] * factor, 6)
+        runs[f"resolution {n:g}"] = {**base, "resolution": n}
+    runs[f"tau {study.other_tau:g}"] = {**base, "tau": study.other_tau}
+    re = round(base["reynolds"] * study.reynolds_factor, 9)
+    runs[f"reynolds {re:g}"] = {**base, "reynolds": re}
+    return runs
+
+
+def report(study: Study, base: dict, summaries: dict) -> dict:
+    """The study's results from each run's summary (label -> summary, as :func:`cases` names
+    them): per observable its values, the extrapolation and the tau and Reynolds changes."""
+    runs = cases(study, base)
+    labels = list(runs)
+    res_labels = labels[: len(study.resolution_factors)]
+    resolutions = [runs[k]["resolution"] for k in res_labels]
+    observables = {}
+    for obs in study.observables:
+        values = [obs.value(summaries.get(k)) for k in res_labels]
+        default = values[0]
+        tau_value = obs.value(summaries.get(labels[-2]))
+        re_value = obs.value(summaries.get(labels[-1]))
+        observables[obs.name] = {
+            "values": {f"{n:g}": v for n, v in zip(resolutions, values, strict=True)},
+            **richardson(resolutions, values),
+            "tau": {
+                f"{base['tau']:g}": default,
+                f"{study.other_tau:g}": tau_value,
+                "change": relative_change(default, tau_value),
+            },
+            "reynolds": {
+                f"{base['reynolds']:g}": default,
+                f"{runs[labels[-1]]['reynolds']:g}": re_value,
+                "change": relative_change(default, re_value),
+            },
+        }
+    return {
+        "scene": study.scene,
+        "resolution": base["resolution"],
+        "tau": base["tau"],
+        "reynolds": base["reynolds"],
+        "runs": {k: _run_row(runs[k], summaries.get(k)) for k in labels},
+        "observables": observables,
+    }
+
+
+def _run_row(params: dict, summary: dict | None) -> dict:
+    summary = summary or {}
+    return {
+        "resolution": params["resolution"],
+        "tau": params["tau"],
+        "reynolds": params["reynolds"],
+        "status": summary.get("status"),
+        "steps": summary.get("steps"),
+        "wall_s": summary.get("wall_s"),
+        "key": summary.get("key"),
+        "message": summary.get("message") or None,
+    }
+
+
+def table_entry(result: dict, applies_to: dict, command: str) -> dict:
+    """What the table keeps of a study: per observable the default's error and how it was found,
+    and the settings (a spec's :meth:`physics`) it applies to."""
+    errors = {}
+    for name, o in result["observables"].items():
+        if o["default_error"] is None:
+            continue
+        errors[name] = {
+            "relative": o["default_error"],
+            "basis": o["basis"],
+            "extrapolated": o["extrapolated"],
+            "order": o["order"],
+            "tau_change": o["tau"]["change"],
+            "reynolds_change": o["reynolds"]["change"],
+        }
+    return {
+        "resolution": result["resolution"],
+        "resolutions": [float(k) for k in next(iter(result["observables"].values()))["values"]],
+        "errors": errors,
+        "applies_to": applies_to,
+        "command": command,
+    }
+
+
+def read_table(path=TABLE) -> dict:
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def numerical_error(scene: str, physics: dict, path=None) -> dict:
+    """``{"numerical_error": {...}}`` for a run whose settings (its spec's :meth:`physics`) are
+    those a recorded study ran at, else ``{}``: the error of each studied observable at that
+    resolution, not an error of any other run. ``path``: the table (default: the variable
+    TABLE_VARIABLE, else :data:`TABLE`)."""
+    path = path or os.environ.get(TABLE_VARIABLE) or TABLE
+    entry = read_table(path).get(scene)
+    if not entry or _canonical(entry["applies_to"]) != _canonical(physics):
+        return {}
+    return {
+        "numerical_error": {
+            "resolution": entry["resolution"],
+            "resolutions_studied": entry["resolutions"],
+            "observables": entry["errors"],
+            "measured_by": entry["command"],
+        }
+    }
+
+
+def _canonical(d: dict) -> str:
+    return json.dumps(d, sort_keys=True, default=str)
