@@ -148,7 +148,7 @@ def suspension_flow(
     fluid_m3_s = float(fluid_u_lu.sum()) * velocity_to_si * dx_m * dx_m
     flux_m3_s = fluid_m3_s + float(np.dot(areas, cell_u))
     mean_u = flux_m3_s / (nx * dx_m * ny * dx_m)
-    mean_cell_u = float(np.dot(areas, cell_u) / areas.sum())
+    mean_cell_u = float(np.dot(areas, cell_u) / areas.sum()) if areas.sum() > 0 else math.nan
     return {
         "mean_velocity_m_s": mean_u,
         "cell_velocity_m_s": mean_cell_u,
