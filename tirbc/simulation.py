@@ -38,6 +38,7 @@ from tirbc.fluid.boundaries import Outlet, PressureOutlet, VelocityInlet
 from tirbc.fluid.diagnostics import run_checked
 from tirbc.fluid.solver import FluidSolver
 from tirbc.fluid.stability import ALWAYS_STABLE_SPEED, max_stable_speed
+from tirbc.oriented import data_oriented
 from tirbc.units import LatticeUnits
 
 RELAXATION_FACTOR = 2.0
@@ -99,7 +100,7 @@ class CouplingError(RuntimeError):
         )
 
 
-@ti.data_oriented
+@data_oriented
 class Simulation:
     """A fluid with immersed cells, advanced by :meth:`step`. Force terms
     (:mod:`tirbc.cell.forces`: walls, bonds, drives, other cells), summed into the cells' external

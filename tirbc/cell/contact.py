@@ -39,6 +39,7 @@ import numpy as np
 import taichi as ti
 
 from tirbc import runtime
+from tirbc.oriented import data_oriented
 
 MIN_GAP_NODES = math.sqrt(2.0)
 """The least gap between two membranes that the moving boundary accepts [lattice nodes]."""
@@ -74,7 +75,7 @@ def stiffness_limit(drag_n_s_m: float, dt_s: float) -> float:
     return float(drag_n_s_m) / (float(dt_s) * MAX_CONTACTS)
 
 
-@ti.data_oriented
+@data_oriented
 class CellContact:
     """Short-range repulsion between the membranes of different cells (module docstring).
 

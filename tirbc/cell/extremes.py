@@ -12,6 +12,7 @@ impact's ``ring_shape``, in the same units.
 import taichi as ti
 
 from tirbc import runtime
+from tirbc.oriented import data_oriented
 
 MEASURES = ("area_m2", "height_m", "spread_m", "perimeter_m", "max_abs_strain")
 """What is tracked, in this order: the membrane polygon's signed area (shoelace, > 0
@@ -19,7 +20,7 @@ counter-clockwise) [m²], its extent across and along the x axis (max − min of
 perimeter [m], and the largest |L − L0| / L0 over the cell's links [-]."""
 
 
-@ti.data_oriented
+@data_oriented
 class ShapeExtremes:
     """Least and largest value of each of :data:`MEASURES` of cell ``cell`` of ``cells`` (a
     CellModel), with the step of each, from the state it is built in (step ``step``) on.

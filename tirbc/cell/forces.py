@@ -1,7 +1,7 @@
 """Force terms on the cells beyond their own links: each a small object, listed by the scene that
 needs it, summed into the cell model's ``external_force`` before every cell step.
 
-A force term is a ``@ti.data_oriented`` object with
+A force term is a ``@data_oriented`` (tirbc.oriented) object with
 
 - ``NAME``: a short name (the checkpoint files its fields under it);
 - ``cells``: the :class:`~tirbc.cell.model.CellModel` it acts on;
@@ -20,9 +20,10 @@ import numpy as np
 import taichi as ti
 
 from tirbc import runtime
+from tirbc.oriented import data_oriented
 
 
-@ti.data_oriented
+@data_oriented
 class ForceSet:
     """The force terms of one cell model, applied together.
 
@@ -76,7 +77,7 @@ class ForceSet:
         self.apply_func()
 
 
-@ti.data_oriented
+@data_oriented
 class Drive:
     """A constant force on each particle [N], (n, 2): a force term (e.g. the pressure gradient's
     push on the fluid a cell encloses, which a body force on the lattice's fluid nodes misses).
@@ -111,7 +112,7 @@ class Drive:
             self.cells.external_force[i] += self.force[i]
 
 
-@ti.data_oriented
+@data_oriented
 class PressureGradient:
     """The push of a uniform pressure gradient on the fluid each cell encloses: a force term.
 

@@ -49,6 +49,7 @@ from tirbc.cell.network import Network, Placement, cell_network, flatten
 from tirbc.cell.params import CellParams, Dynamics, Integrator, StrainRate
 from tirbc.cell.stability import check_time_step
 from tirbc.fieldcopy import write_fields
+from tirbc.oriented import data_oriented
 
 CG_RELATIVE_TOLERANCE = {"f64": 1e-12, "f32": 1e-6}
 """Stop the velocity solve when the preconditioned residual norm is this fraction of the right-hand
@@ -64,7 +65,7 @@ class CellSlices:
     links: slice
 
 
-@ti.data_oriented
+@data_oriented
 class CellModel(CellHostSide):
     """Particles and links of one or more bodies (usually red cells), stepped together.
 

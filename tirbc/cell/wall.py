@@ -34,6 +34,7 @@ import numpy as np
 import taichi as ti
 
 from tirbc import runtime
+from tirbc.oriented import data_oriented
 
 
 @dataclass(frozen=True)
@@ -91,7 +92,7 @@ class Bond:
             )
 
 
-@ti.data_oriented
+@data_oriented
 class WallForces:
     """Contact, bonds and drive for every particle of ``cells`` (a CellModel): a force term.
 
@@ -274,7 +275,7 @@ class WallForces:
         return float(self.contact_force[None])
 
 
-@ti.data_oriented
+@data_oriented
 class ChannelWalls:
     """Frictionless contact with the two walls of a channel, the lines y = ``bottom_m`` (fluid
     above) and y = ``top_m`` (fluid below): a force term. A membrane particle closer to either

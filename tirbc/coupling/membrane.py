@@ -28,26 +28,22 @@ import taichi as ti
 
 from tirbc import runtime
 from tirbc.coupling.config import CouplingConfig, Refill
-from tirbc.coupling.geometry import (
-    following,
-)
-from tirbc.coupling.membrane_errors import (
-    ERROR_TEXT,
-    FAST,
-    LOST,
-    WALL,
-    WINDOW,
-)
+from tirbc.coupling.geometry import following
+from tirbc.coupling.membrane_errors import ERROR_TEXT, FAST, LOST, WALL, WINDOW
 from tirbc.coupling.membrane_links import MembraneLinks
-from tirbc.coupling.membrane_nodes import BIN_CAPACITY, BIN_NODES, MembraneNodes
+from tirbc.coupling.membrane_nodes import (
+    BIN_CAPACITY,
+    BIN_NODES,
+    MARK_CELL,
+    MARK_SHIFT,
+    MembraneNodes,
+)
 from tirbc.fieldcopy import write_fields
 from tirbc.fluid.boundaries import Interpolation
 from tirbc.fluid.kernels import EX, EY, OP, WT
-from tirbc.fluid.rasterize import (
-    MOVING_BOUNDARY,
-    SOLID,
-)
+from tirbc.fluid.rasterize import MOVING_BOUNDARY, SOLID
 from tirbc.fluid.solver import RHO0, FluidSolver
+from tirbc.oriented import data_oriented
 
 INV_DX, TO_LATTICE, TO_SI, FORCE_TO_SI = 0, 1, 2, 3
 """Entries of ``MembraneBoundary.scales``."""
@@ -57,7 +53,7 @@ LOST_NODES = 1e7
 cell is left out of the classification (its integer region would overflow)."""
 
 
-@ti.data_oriented
+@data_oriented
 class MembraneBoundary(MembraneNodes, MembraneLinks):
     """Moving-boundary state of the cells of a :class:`~tirbc.cell.model.CellModel` in a
     :class:`~tirbc.fluid.solver.FluidSolver`.
@@ -78,7 +74,7 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
     RUN_STATE = ("parity", "update_count", "first")
     """The plain attributes a checkpoint holds beside the Taichi fields (the run's counters and
     what changes as it runs; never a switch the kernels compile with)."""
-    STATE_VERSION = 2
+    STATE_VERSION = 3
     STATE_FIELDS = tuple(
         "bin_count bin_full bin_segment count error_count error_where ids last_link_force "
         "last_transfer_force last_used_force link_force n_rows poly poly_vel prev_hi "
@@ -102,6 +98,8 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         self.halfway = config.boundary is Interpolation.HALFWAY
         self.extrapolate = config.refill is Refill.EXTRAPOLATION
         self.n_cells, self.n_particles = cells.n_cells, cells.n_particles
+        if self.n_cells > MARK_CELL + 1:
+            raise ValueError(f"cells.n_cells={self.n_cells}: at most {MARK_CELL + 1}")
 
         self.window = self._window_of(cells, config)
         perimeter = sum(2 * w for w in self.window)
@@ -259,7 +257,7 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
     def covered_mask(self) -> np.ndarray:
         """(nx, ny) bool: nodes inside a cell."""
         marks = self.ids.to_numpy()[self.parity]
-        return marks // self.n_cells == self.update_count
+        return marks >> MARK_SHIFT == self.update_count
 
     def update(self) -> None:
         """Classify the nodes for the cells' current positions (and refill uncovered nodes)."""
@@ -291,11 +289,11 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         x, y = gx, gy
         ok = True
         if ti.static(self.per_x):
-            x = (gx % self.nx + self.nx) % self.nx
+            x = gx % self.nx  # Taichi's % is Python's: the sign of the divisor
         elif gx < 0 or gx >= self.nx:
             ok = False
         if ti.static(self.per_y):
-            y = (gy % self.ny + self.ny) % self.ny
+            y = gy % self.ny
         elif gy < 0 or gy >= self.ny:
             ok = False
         return x, y, ok
@@ -317,8 +315,8 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         """Cell that update ``update`` marked at (x, y) in ``buffer``, or -1."""
         mark = self.ids[buffer, x, y]
         c = -1
-        if mark // self.n_cells == update:
-            c = ti.cast(mark % self.n_cells, ti.i32)
+        if mark >> MARK_SHIFT == update:
+            c = ti.cast(mark & MARK_CELL, ti.i32)
         return c
 
     @ti.func
@@ -399,7 +397,7 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
 
     # ----------------------------------------------------------------- geometry
     # Two buffers of cell marks: ids[p] holds the marks of the previous update ("old"), ids[1 - p]
-    # receives this update's ("new"). A mark is update * n_cells + cell, so marks left from
+    # receives this update's ("new"). A mark is (update << MARK_SHIFT) | cell, so marks left from
     # earlier updates read as "no cell" and no buffer needs clearing. The
     # region of a cell is its bounding box grown by one node: every node inside the cell or with
     # a link into it lies in it.

@@ -13,9 +13,10 @@ from tirbc.fluid.rasterize import (
     SOLID,
 )
 from tirbc.fluid.solver import RHO0
+from tirbc.oriented import data_oriented
 
 
-@ti.data_oriented
+@data_oriented
 class MembraneLinks:
     """The link rules of the moving boundary (module docstring)."""
 

@@ -26,7 +26,14 @@ from tirbc.fluid.rasterize import (
     SOLID,
 )
 from tirbc.fluid.solver import RHO0
+from tirbc.oriented import data_oriented
 
+MARK_SHIFT = 24
+"""A node's mark is (update << MARK_SHIFT) | cell: decoded by a shift and a mask, where update *
+n_cells + cell took two 64-bit divisions by a run-time count, about ten a node each step (the
+order of marks, and so which cell stamps a node first, is the same)."""
+MARK_CELL = (1 << MARK_SHIFT) - 1
+"""Mask of the cell in a mark; at most this many cells + 1."""
 NOT_A_CELL_LINK = -1
 """Link-list code of a direction whose upstream node is not inside a cell."""
 BIN_NODES = 4
@@ -36,7 +43,7 @@ BIN_CAPACITY = 16
 """Segments a bin holds; a cell whose bin overflows is searched whole, with the same result."""
 
 
-@ti.data_oriented
+@data_oriented
 class MembraneNodes:
     """The node-marking rules of the moving boundary (module docstring)."""
 
@@ -118,9 +125,9 @@ class MembraneNodes:
                 crossings += self.scan[c, i + 1]
                 if crossings % 2 == 1:
                     x, y, ok = self._lattice_node(r_lo[0] + i, gy)
-                    mark = ti.cast(u, ti.i64) * self.n_cells + c
+                    mark = (ti.cast(u, ti.i64) << MARK_SHIFT) | c
                     if ok:
-                        if ti.atomic_max(self.ids[1 - p, x, y], mark) // self.n_cells == u:
+                        if ti.atomic_max(self.ids[1 - p, x, y], mark) >> MARK_SHIFT == u:
                             self._error(CELLS_OVERLAP, c, x, y)
 
     @ti.func

@@ -15,13 +15,14 @@ from tirbc.fluid.rasterize import (
     side_owner,
 )
 from tirbc.fluid.stability import ALWAYS_STABLE_SPEED, max_stable_speed
+from tirbc.oriented import data_oriented
 from tirbc.units import CS
 
 HUGE_DENSITY = 1e30
 """A density above this counts as diverged (it overflows f32 soon after)."""
 
 
-@ti.data_oriented
+@data_oriented
 class FluidMeasures:
     """The lattice's reductions and checks (module docstring)."""
 

@@ -64,6 +64,7 @@ from tirbc.fluid.rasterize import (
 )
 from tirbc.fluid.staged import StagedStep
 from tirbc.fluid.state import FluidState
+from tirbc.oriented import data_oriented
 
 RHO0 = 1.0
 """Reference density of the moving-wall term 2 w_i rho0 (e_i . u_w)/cs^2 (Ladd 1994). A constant rho0,
@@ -71,7 +72,7 @@ not the local density, keeps a closed moving lid exactly mass-neutral (the corne
 """
 
 
-@ti.data_oriented
+@data_oriented
 class FluidSolver(FluidState, StagedStep, FluidMeasures):
     """A D2Q9 BGK fluid on an nx x ny lattice (lattice units throughout).
 

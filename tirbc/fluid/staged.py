@@ -13,9 +13,10 @@ from tirbc.fluid.rasterize import (
     FLUID,
     PULL,
 )
+from tirbc.oriented import data_oriented
 
 
-@ti.data_oriented
+@data_oriented
 class StagedStep:
     """The staged fluid step (module docstring)."""
 

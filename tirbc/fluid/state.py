@@ -13,9 +13,10 @@ from tirbc.fluid.kernels import (
 from tirbc.fluid.rasterize import (
     SOLID,
 )
+from tirbc.oriented import data_oriented
 
 
-@ti.data_oriented
+@data_oriented
 class FluidState:
     """The lattice's state from and to numpy (module docstring)."""
 
