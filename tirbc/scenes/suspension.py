@@ -43,7 +43,7 @@ Dimensionless numbers kept: the capillary number, the confinement D / W and H_T 
 Reynolds number is raised to ``--reynolds`` (physical Re 7e-3 at 1 mm/s).
 
 Defaults and cost: 8 cells, H_T = 0.2 in a 20 µm channel (26 µm long), U_0 = 1 mm/s, 12 nodes per
-cell diameter (a 40 x 31 lattice), f64: settled after 1.5e5 steps (686 ms), 93 s on 2 CPU cores
+cell diameter (a 40 x 31 lattice), f64: settled after 1.3e5 steps (600 ms), 57 s on 2 CPU cores
 with 61 frames (docs/scenes.md). In f32 the cells'
 coordinates, which keep growing as they travel along the periodic channel, lose the precision the
 contact and the membrane forces need: at 16 nodes per diameter an f32 run blew up after 300 ms
