@@ -59,6 +59,12 @@ class CouplingConfig:
             covering and refilling nodes took or added, spread evenly as a density change at rest. None: do it
             when the domain is closed (walls and periodic sides only), where the fluid's mass is
             otherwise conserved exactly (docs/coupling.md).
+        reference_relaxation_steps: how each cell's interior reference density follows the
+            mean density at its membrane links [lattice steps]: 0, it takes the last step's mean;
+            n > 0, it relaxes towards it over n steps. The instant reference lets a cell's area
+            and the lattice's sound drive each other (a ring without cytosol at 18 nodes per
+            diameter, docs/accuracy.md); a reference that follows only what is slower than sound
+            does not.
     """
 
     boundary: Interpolation = Interpolation.LINEAR
@@ -68,6 +74,7 @@ class CouplingConfig:
     cell_substeps: int = 1
     window_growth: float = 1.6
     conserve_mass: bool | None = None
+    reference_relaxation_steps: float = 0.0
 
     def __post_init__(self):
         for name, kind in (
@@ -90,5 +97,8 @@ class CouplingConfig:
             raise ValueError(f"cell_substeps={n!r}: must be an integer >= 1")
         if not (self.window_growth >= 1.0 and math.isfinite(self.window_growth)):
             raise ValueError(f"window_growth={self.window_growth!r}: must be >= 1")
+        n = self.reference_relaxation_steps
+        if not (isinstance(n, int | float) and n >= 0 and math.isfinite(n)):
+            raise ValueError(f"reference_relaxation_steps={n!r}: must be a finite number >= 0")
         if self.conserve_mass not in (None, True, False):
             raise ValueError(f"conserve_mass={self.conserve_mass!r}: must be None, True or False")

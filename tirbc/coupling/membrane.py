@@ -45,7 +45,7 @@ from tirbc.fluid.rasterize import MOVING_BOUNDARY, SOLID
 from tirbc.fluid.solver import RHO0, FluidSolver
 from tirbc.oriented import data_oriented
 
-INV_DX, TO_LATTICE, TO_SI, FORCE_TO_SI = 0, 1, 2, 3
+INV_DX, TO_LATTICE, TO_SI, FORCE_TO_SI, REF_KEEP = 0, 1, 2, 3, 4
 """Entries of ``MembraneBoundary.scales``."""
 
 LOST_NODES = 1e7
@@ -189,8 +189,9 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         self.ref_links = ti.field(ti.f64, shape=cells_n)
         # the unit conversions the kernels use, read at run time (a new time step compiles
         # nothing): 1/dx [1/m], dt/dx [s/m] (velocity to lattice), dx/dt [m/s] (back to SI),
-        # and the newtons of a lattice force on a membrane particle (set by the Simulation)
-        self.scales = ti.field(real, shape=4)
+        # the newtons of a lattice force on a membrane particle (set by the Simulation), and the
+        # share of a cell's reference density kept each step (take_reference_density)
+        self.scales = ti.field(real, shape=5)
 
     def _write_initial(self, lay, fluid) -> None:
         """Fill the fields that start with values: each cell's particles, the raster's flags,
@@ -199,6 +200,8 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         # written only now that every field is declared (one SNode tree, see FluidSolver), with
         # one copy kernel per element type (tirbc.fieldcopy)
         reals = runtime.numpy_real()
+        n = self.config.reference_relaxation_steps
+        keep = math.exp(-1.0 / n) if n > 0 else 0.0
         write_fields(
             [
                 (self.start, lay.particle_start[:-1].astype(np.int32)),
@@ -212,7 +215,7 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
                 (
                     self.scales,
                     np.array(
-                        [self.inv_dx, self.velocity_to_lattice, self.velocity_to_si, 0.0],
+                        [self.inv_dx, self.velocity_to_lattice, self.velocity_to_si, 0.0, keep],
                         dtype=reals,
                     ),
                 ),
@@ -380,15 +383,6 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
             self.last_transfer_force[i] = self.transfer_force[i]
             self.link_force[i] = ti.Vector([0.0, 0.0])
             self.transfer_force[i] = ti.Vector([0.0, 0.0])
-
-    @ti.func
-    def take_reference_density(self, c):
-        """Cell c's interior reference density becomes the mean density at its membrane links
-        in the last fluid step (unchanged if it had none)."""
-        if self.ref_links[c] > 0:
-            self.ref_rho[c] = self.ref_sum[c] / self.ref_links[c]
-        self.ref_sum[c] = 0.0
-        self.ref_links[c] = 0.0
 
     @ti.func
     def _give(self, field: ti.template(), a, b, t, m):

@@ -89,6 +89,21 @@ class MembraneLinks:
         self._give(self.link_force, ends[0], ends[1], self.row_t[r, d], ti.Vector([fx, fy]))
         return value
 
+    @ti.func
+    def take_reference_density(self, c):
+        """Cell c's interior reference density takes up the mean density at its membrane links
+        in the last fluid step (unchanged if it had none): at once, or, with
+        ``reference_relaxation_steps`` n > 0, relaxing towards it as exp(-1/n) a step, so that
+        it follows the surroundings' slow pressure but not their sound (docs/coupling.md)."""
+        if self.ref_links[c] > 0:
+            mean = self.ref_sum[c] / self.ref_links[c]
+            keep = ti.cast(self.scales[4], ti.f64)  # REF_KEEP
+            if keep > 0.0:
+                mean = keep * ti.cast(self.ref_rho[c], ti.f64) + (1.0 - keep) * mean
+            self.ref_rho[c] = mean
+        self.ref_sum[c] = 0.0
+        self.ref_links[c] = 0.0
+
     # ----------------------------------------------------------------- sampling
     @ti.func
     def sample_velocity(self, src: ti.template(), p):

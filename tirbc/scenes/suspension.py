@@ -43,7 +43,7 @@ Dimensionless numbers kept: the capillary number, the confinement D / W and H_T 
 Reynolds number is raised to ``--reynolds`` (physical Re 7e-3 at 1 mm/s).
 
 Defaults and cost: 8 cells, H_T = 0.2 in a 20 µm channel (26 µm long), U_0 = 1 mm/s, 12 nodes per
-cell diameter (a 40 x 31 lattice), f64: settled after 1.3e5 steps (600 ms), 57 s on 2 CPU cores
+cell diameter (a 40 x 31 lattice), f64: settled after 2.1e5 steps (943 ms), 119 s on 2 CPU cores
 with 61 frames (docs/scenes.md). In f32 the cells'
 coordinates, which keep growing as they travel along the periodic channel, lose the precision the
 contact and the membrane forces need: at 16 nodes per diameter an f32 run blew up after 300 ms
@@ -51,6 +51,7 @@ contact and the membrane forces need: at 16 nodes per diameter an f32 run blew u
 """
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -104,6 +105,13 @@ CONTACT_RANGE_M = CONTACT_RANGE_NODES * (CELL_DIAMETER_M / 12.0)
 """Default range of the repulsion [m], 1.14 µm: the shortest range at 12 nodes per diameter (the
 default resolution), held fixed in metres so that a finer lattice does not change the cells'
 reach; a coarser lattice raises it to CONTACT_RANGE_NODES."""
+REFERENCE_TRAVEL = 1.0
+"""Each cell's interior reference density relaxes towards the mean density around it over the
+time the cell takes to travel this many of its diameters at U_0 (about 1700 steps at the
+defaults; ``CouplingConfig.reference_relaxation_steps``). Taken at once, as the other scenes do,
+it let the cells' areas and the lattice's sound drive each other at 18 nodes per diameter and tau
+1 (docs/accuracy.md); the channel is driven by a body force, so its mean pressure is uniform and
+nothing slower needs following."""
 START_GAP_NODES = 2.0
 """Least gap between two cells, or a cell and a wall, at the start [nodes] (at least the contact's
 range)."""
@@ -262,7 +270,11 @@ class Suspension(Scene):
         u[:, :, 0] = 6.0 * self.u0_target_lu * y * (ny - y) / ny**2
         fluid.initialize(u=u)
         cells = CellModel(networks, cell_dynamics(v, units.dt_s))
-        self.sim = sim = build_simulation(v, fluid, cells, units, coupling_config(v))
+        # the cells' interior pressure follows their surroundings over the time a cell takes to
+        # move its own length, not the lattice's sound (REFERENCE_TRAVEL)
+        relax = REFERENCE_TRAVEL * CELL_DIAMETER_M / (v["velocity_um_s"] * UM) / units.dt_s
+        coupling = replace(coupling_config(v), reference_relaxation_steps=relax)
+        self.sim = sim = build_simulation(v, fluid, cells, units, coupling)
         gamma = cells.least_membrane_drag()  # the coupling's drag, as set
         k = relaxed_stiffness(gamma, units.dt_s)
         reach = contact_range_m(v, dx)
