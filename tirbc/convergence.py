@@ -19,7 +19,7 @@ largest difference between it and the finer runs (``basis`` "spread").
 import json
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 TABLE = Path(__file__).resolve().parent / "scenes" / "numerical_error.json"
@@ -62,7 +62,6 @@ class Study:
     other_tau: float
     resolution_factors: tuple = (1.0, 1.5, 2.0)
     reynolds_factor: float = REYNOLDS_FACTOR
-    notes: dict = field(default_factory=dict)
 
 
 STUDIES = {
@@ -139,8 +138,9 @@ def relative_change(base, other) -> float | None:
 
 
 def cases(study: Study, base: dict) -> dict:
-    """Label -> parameters of each run: ``base`` (the scene's settings with the defaults filled
-    in) at each resolution, then at the other tau and at the lower Reynolds number."""
+    """Label -> parameters of each run: ``base`` (the parameters the study sets: its resolution,
+    tau and Reynolds number and any others given; the scene's defaults stand for the rest) at each
+    resolution, then at the other tau and at the lower Reynolds number."""
     runs = {}
     for factor in study.resolution_factors:
         n = round(base["resolution"] * factor, 6)

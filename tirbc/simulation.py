@@ -33,7 +33,8 @@ from tirbc import runtime
 from tirbc.cell.forces import ForceSet
 from tirbc.cell.laws import LINEAR_CHECKED_STRAIN
 from tirbc.coupling.config import CellForce, CouplingConfig
-from tirbc.coupling.membrane import FORCE_TO_SI, INV_DX, TO_SI, MembraneBoundary
+from tirbc.coupling.membrane import MembraneBoundary
+from tirbc.coupling.membrane_links import FORCE_TO_SI, INV_DX, TO_SI
 from tirbc.fluid.boundaries import Outlet, PressureOutlet, VelocityInlet
 from tirbc.fluid.diagnostics import run_checked
 from tirbc.fluid.solver import FluidSolver

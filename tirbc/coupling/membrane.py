@@ -30,7 +30,7 @@ from tirbc import runtime
 from tirbc.coupling.config import CouplingConfig, Refill
 from tirbc.coupling.geometry import following
 from tirbc.coupling.membrane_errors import ERROR_TEXT, FAST, LOST, WALL, WINDOW
-from tirbc.coupling.membrane_links import MembraneLinks
+from tirbc.coupling.membrane_links import INV_DX, TO_LATTICE, MembraneLinks
 from tirbc.coupling.membrane_nodes import (
     BIN_CAPACITY,
     BIN_NODES,
@@ -44,9 +44,6 @@ from tirbc.fluid.kernels import EX, EY, OP, WT
 from tirbc.fluid.rasterize import MOVING_BOUNDARY, SOLID
 from tirbc.fluid.solver import RHO0, FluidSolver
 from tirbc.oriented import data_oriented
-
-INV_DX, TO_LATTICE, TO_SI, FORCE_TO_SI, REF_KEEP = 0, 1, 2, 3, 4
-"""Entries of ``MembraneBoundary.scales``."""
 
 LOST_NODES = 1e7
 """A membrane coordinate beyond this many nodes (or not finite) means the cell model diverged: the

@@ -15,6 +15,9 @@ from tirbc.fluid.rasterize import (
 from tirbc.fluid.solver import RHO0
 from tirbc.oriented import data_oriented
 
+INV_DX, TO_LATTICE, TO_SI, FORCE_TO_SI, REF_KEEP = 0, 1, 2, 3, 4
+"""Entries of ``MembraneBoundary.scales``."""
+
 
 @data_oriented
 class MembraneLinks:
@@ -97,7 +100,7 @@ class MembraneLinks:
         it follows the surroundings' slow pressure but not their sound (docs/coupling.md)."""
         if self.ref_links[c] > 0:
             mean = self.ref_sum[c] / self.ref_links[c]
-            keep = ti.cast(self.scales[4], ti.f64)  # REF_KEEP
+            keep = ti.cast(self.scales[REF_KEEP], ti.f64)
             if keep > 0.0:
                 mean = keep * ti.cast(self.ref_rho[c], ti.f64) + (1.0 - keep) * mean
             self.ref_rho[c] = mean
@@ -120,11 +123,11 @@ class MembraneLinks:
             w = (fx if a else 1.0 - fx) * (fy if b else 1.0 - fy)
             x, y = x0 + a, y0 + b
             if ti.static(self.per_x):
-                x = (x % self.nx + self.nx) % self.nx
+                x = x % self.nx  # Taichi's % is Python's: the sign of the divisor
             else:
                 x = ti.min(ti.max(x, 0), self.nx - 1)
             if ti.static(self.per_y):
-                y = (y % self.ny + self.ny) % self.ny
+                y = y % self.ny
             else:
                 y = ti.min(ti.max(y, 0), self.ny - 1)
             if self.fluid.flag[x, y] != SOLID and w > 0.0:

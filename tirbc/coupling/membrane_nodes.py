@@ -30,8 +30,9 @@ from tirbc.oriented import data_oriented
 
 MARK_SHIFT = 24
 """A node's mark is (update << MARK_SHIFT) | cell: decoded by a shift and a mask, where update *
-n_cells + cell took two 64-bit divisions by a run-time count, about ten a node each step (the
-order of marks, and so which cell stamps a node first, is the same)."""
+n_cells + cell took a floor division and a remainder of 64-bit integers by the cell count, about
+ten of each a node each step (the order of marks, and so which cell stamps a node first, is the
+same)."""
 MARK_CELL = (1 << MARK_SHIFT) - 1
 """Mask of the cell in a mark; at most this many cells + 1."""
 NOT_A_CELL_LINK = -1
