@@ -9,6 +9,7 @@ import sys
 import textwrap
 
 import pytest
+from console import last_line
 from test_scenes import ROOT, run_scene
 
 from tirbc import runtime
@@ -87,7 +88,7 @@ def test_a_crash_in_the_summary_fails_the_run_and_keeps_its_traceback(tmp_path):
     log = (out / "run.log").read_text()
     assert "Traceback" in log and "injected into the summary" in log
     assert "Traceback" in result.stderr  # on the console too
-    last = result.stderr.strip().splitlines()[-1]
+    last = last_line(result.stderr)
     assert last.startswith("impact: error: failed after 10 steps") and "no result" in last
 
 

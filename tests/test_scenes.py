@@ -18,6 +18,7 @@ import imageio.v2 as imageio
 import imageio.v3 as iio
 import numpy as np
 import pytest
+from console import last_line
 
 from tirbc import checkpoint
 from tirbc.scenes import registry
@@ -294,7 +295,7 @@ def test_a_run_that_breaks_exits_1_and_keeps_what_it_wrote(tmp_path):
     assert result.returncode == 1, result.stderr[-2000:]
     assert "step" in result.stderr and "node" in result.stderr
     assert "Traceback" not in result.stderr
-    last = result.stderr.strip().splitlines()[-1]  # says it broke, and gives no E as a result
+    last = last_line(result.stderr)  # says it broke, and gives no E as a result
     assert last.startswith("impact: error: diverged after") and "no result" in last, last
     assert "E_min" not in last and "E_max" not in last, last
     summary = json.loads((out / "summary.json").read_text())

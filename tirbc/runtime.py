@@ -14,7 +14,9 @@ from __future__ import annotations
 import enum
 import logging
 import os
+import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import taichi as ti
 
@@ -134,6 +136,8 @@ def init(
         kwargs["cpu_max_num_threads"] = threads
     os.environ.setdefault("TI_ENABLE_TORCH", "0")
     remember_source_positions()
+    if offline_cache:
+        clear_stale_cache_lock()
     ti.init(**kwargs)
     running = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
     _info = RuntimeInfo(
@@ -143,6 +147,44 @@ def init(
         log.warning("asked for the %s backend, but Taichi runs on %s", arch.value, running)
     log.info("Taichi backend %s, precision %s", running, precision.value)
     return _info
+
+
+STALE_LOCK_S = 60.0
+"""Age (s) past which the kernel cache's lock file is taken to be left by a process that died
+holding it. Taichi holds the lock while it reads the cache's index at start and while it writes
+new kernels at exit, well under a second here even with a cache of 1 GiB, and gives up on a lock
+after about 0.2 s; a process killed in that window (a sweep's case stopped by its timeout, a
+``kill -9``) leaves the file behind, and every later process then neither reads nor writes the
+cache, compiling every kernel again, with a warning at start and exit."""
+
+
+def cache_lock_path() -> Path:
+    """The lock file of Taichi's kernel cache: ``ticache.lock`` in the cache folder."""
+    folder = os.environ.get("TI_OFFLINE_CACHE_FILE_PATH") or (
+        ti.lang.impl.default_cfg().offline_cache_file_path
+    )
+    return Path(folder) / "ticache.lock"
+
+
+def clear_stale_cache_lock(max_age_s: float = STALE_LOCK_S) -> bool:
+    """Remove the kernel cache's lock file when it is older than ``max_age_s`` seconds (see
+    :data:`STALE_LOCK_S`); returns whether one was removed. A fresh lock, another process's
+    start or exit under way, is left alone."""
+    lock = cache_lock_path()
+    try:
+        age = time.time() - lock.stat().st_mtime
+    except FileNotFoundError:
+        return False
+    if age <= max_age_s:
+        return False
+    try:
+        lock.unlink()
+    except FileNotFoundError:  # another process removed it first
+        return False
+    log.warning(
+        "removed the kernel cache's lock %s, left %.0f s ago by a process that died", lock, age
+    )
+    return True
 
 
 def backend_available(arch: str | Arch) -> bool:
