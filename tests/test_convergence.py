@@ -8,15 +8,19 @@ import pytest
 
 from tirbc.convergence import (
     STUDIES,
+    TABLE,
     Observable,
     cases,
     numerical_error,
+    read_table,
     relative_change,
     report,
     richardson,
     solve_order,
     table_entry,
 )
+from tirbc.scenes import registry
+from tirbc.scenes.params import build_parser, resolve
 
 
 @pytest.mark.parametrize("order", [1.0, 1.5, 2.0, 3.0])
@@ -118,6 +122,25 @@ def test_a_summary_gains_the_error_only_at_the_settings_studied(tmp_path):
     assert numerical_error("channel", {**physics, "resolution": 30.0}, table) == {}
     assert numerical_error("impact", physics, table) == {}
     assert numerical_error("channel", physics, tmp_path / "absent.json") == {}
+    # a parameter added after the study: the same model at its default, another one not
+    defaults = {"film": 0.0, "resolution": 12.0}
+    at_default = {**physics, "film": 0.0}
+    assert numerical_error("channel", at_default, table, defaults=defaults)["numerical_error"]
+    assert numerical_error("channel", {**physics, "film": 1.0}, table, defaults=defaults) == {}
+    assert numerical_error("channel", at_default, table) == {}  # no defaults: not known to match
+
+
+@pytest.mark.parametrize("name", sorted(read_table(TABLE)))
+def test_each_scene_at_its_defaults_is_what_its_recorded_study_ran(name):
+    """The shipped table holds each studied scene's default settings, parameters added since
+    the study at their defaults: a default run reports its error."""
+    scene = registry.scene_class(name)
+    args = build_parser(name, "", scene.PARAMS).parse_args([])
+    values = resolve(scene.PARAMS, args, scene.Spec)
+    values, _ = scene.preflight(values, scene.plan(values))  # as a run resolves them
+    physics = values.physics()
+    defaults = {p.name: p.default for p in scene.PARAMS}
+    assert numerical_error(name, physics, TABLE, defaults=defaults), name
 
 
 class _Series:
@@ -128,6 +151,7 @@ class _Series:
 class _Scene:
     NAME = "channel"
     OBSERVABLES = ("deformation_index",)
+    PARAMS = ()
 
     def summary(self, series):
         return {"deformation_index": 0.59}

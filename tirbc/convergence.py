@@ -233,14 +233,25 @@ def read_table(path=TABLE) -> dict:
         return {}
 
 
-def numerical_error(scene: str, physics: dict, path=None) -> dict:
+def numerical_error(scene: str, physics: dict, path=None, defaults=None) -> dict:
     """``{"numerical_error": {...}}`` for a run whose settings (its spec's :meth:`physics`) are
     those a recorded study ran at, else ``{}``: the error of each studied observable at that
     resolution, not an error of any other run. ``path``: the table (default: the variable
-    TABLE_VARIABLE, else :data:`TABLE`)."""
+    TABLE_VARIABLE, else :data:`TABLE`). ``defaults``: each parameter's default; a parameter the
+    study did not have (one added since) matches where the run leaves it at its default, which
+    is the model the study ran."""
     path = path or os.environ.get(TABLE_VARIABLE) or TABLE
     entry = read_table(path).get(scene)
-    if not entry or _canonical(entry["applies_to"]) != _canonical(physics):
+    if not entry:
+        return {}
+    studied = entry["applies_to"]
+    defaults = defaults or {}
+    run = {
+        k: v
+        for k, v in physics.items()
+        if k in studied or k not in defaults or _canonical(v) != _canonical(defaults[k])
+    }
+    if _canonical(studied) != _canonical(run):
         return {}
     return {
         "numerical_error": {

@@ -6,7 +6,9 @@ A force term is a ``@data_oriented`` (tirbc.oriented) object with
 - ``NAME``: a short name (the checkpoint files its fields under it);
 - ``cells``: the :class:`~tirbc.cell.model.CellModel` it acts on;
 - ``add_func()``: a ``@ti.func`` that *adds* its force on every particle it touches to
-  ``cells.external_force`` [N] (SI, like the cell model).
+  ``cells.external_force`` [N] (SI, like the cell model), and, for a term that made the model
+  take resistances (``cells.use_resistance()``), its implicit resistance to ``cells.resistance``
+  [N s/m] (a force −R v that the velocity solve takes at the new velocities).
 
 :class:`ForceSet` holds a model's terms: it clears ``external_force`` and lets each term add to it,
 in the listed order, inside the coupled step's cell kernel (or alone, :meth:`ForceSet.apply`).
@@ -67,6 +69,8 @@ class ForceSet:
         ti.loop_config(serialize=True)  # tens to hundreds of particles: a parallel loop costs more
         for i in range(cells.n_particles):
             cells.external_force[i] = ti.Vector([0.0, 0.0], dt=cells.external_force.dtype)
+            if ti.static(cells.has_resistance):
+                cells.resistance[i] = ti.Matrix.zero(cells.external_force.dtype, 2, 2)
         for term in ti.static(self.terms):
             term.add_func()
 

@@ -24,9 +24,11 @@ taken at x_n with the springs, "F_spring" below.
 
 overdamped (massless particles)
     1. link spring forces Ks ε ê at x_n;
-    2. solve, per cell, (Γ + C(x_n)) v = Γ u + F_spring + F_ext for v_n (conjugate gradients, Jacobi
-       preconditioned); Γ: drag 3πη d_p of membrane particles (cytosol: none); C: the dampers
-       Av/L0 ê êᵀ, so each damper acts at the strain rate of the solved velocities;
+    2. solve, per cell, (Γ + C(x_n) + R) v = Γ u + F_spring + F_ext for v_n (conjugate
+       gradients, Jacobi preconditioned; :mod:`tirbc.cell.velocity_solve`); Γ: drag 3πη d_p of
+       membrane particles (cytosol: none); C: the dampers Av/L0 ê êᵀ, so each damper acts at the
+       strain rate of the solved velocities; R: the resistances force terms add (a lubrication
+       film), none by default;
     3. x_{n+1} = x_n + dt v_n.
 inertial (symplectic Euler)
     1. link forces Ks ε + Av dε/dt at (x_n, v_n), the rate exact or by finite difference;
@@ -48,6 +50,7 @@ from tirbc.cell.model_host import CellHostSide
 from tirbc.cell.network import Network, Placement, cell_network, flatten
 from tirbc.cell.params import CellParams, Dynamics, Integrator, StrainRate
 from tirbc.cell.stability import check_time_step
+from tirbc.cell.velocity_solve import ResistanceSolve
 from tirbc.fieldcopy import write_fields
 from tirbc.oriented import data_oriented
 
@@ -66,7 +69,7 @@ class CellSlices:
 
 
 @data_oriented
-class CellModel(CellHostSide):
+class CellModel(CellHostSide, ResistanceSolve):
     """Particles and links of one or more bodies (usually red cells), stepped together.
 
     Args:
@@ -82,6 +85,7 @@ class CellModel(CellHostSide):
         link_ends: (m,) i32 pairs; rest_length, ks, av, strain, strain_prev: (m,)
         particle_start, link_start: (n_cells + 1,) i32; membrane_count: (n_cells,) i32
         cg_iterations: (n_cells,) i32, cg_residual: (n_cells,) (last overdamped solve)
+        resistance: (n,) 2x2 [N s/m], force terms' implicit resistances (``has_resistance``)
         bend_k, rest_angle: (n,) bending stiffness [J/rad²] and rest turning angle (0 off the
             ring); area_k [N/m³], rest_area [m²]: (n_cells,) (shape terms; only when a network
             has them, ``has_shape_terms``)
@@ -120,6 +124,7 @@ class CellModel(CellHostSide):
         self.overdamped = dynamics.integrator is Integrator.OVERDAMPED
         self.exact_rate = dynamics.strain_rate is StrainRate.EXACT
         self.has_shape_terms = any(net.has_shape_terms for net in networks)
+        self.has_resistance = False  # force terms' implicit resistances (use_resistance)
         self.time_s = 0.0
         self.steps = 0
         self.stiffness_scale = (
@@ -177,6 +182,7 @@ class CellModel(CellHostSide):
         self.ring_prev = ti.field(ti.i32, shape=n)
         self.ring_next = ti.field(ti.i32, shape=n)
         self.cg_r, self.cg_p, self.cg_ap = vec(n), vec(n), vec(n)
+        self.resistance = ti.Matrix.field(2, 2, real, shape=n)
         # links
         self.link_ends = vec(m, ti.i32)
         self.rest_length = ti.field(real, shape=m)
@@ -327,58 +333,6 @@ class CellModel(CellHostSide):
                 self.link_force[h] += g * pa
                 self.link_force[i] -= g * (pa + pb)
                 self.link_force[j] += g * pb
-
-    @ti.func
-    def apply_system(self, src: ti.template(), dst: ti.template(), p0, p1, l0, l1):
-        """dst = (Γ + C) src on one cell's particles (serial within the cell)."""
-        for i in range(p0, p1):
-            dst[i] = self.drag[i] * src[i]
-        for l in range(l0, l1):
-            i, j = self.link_ends[l][0], self.link_ends[l][1]
-            e = self.link_direction[l]
-            f = (self.av[l] / self.rest_length[l]) * e.dot(src[i] - src[j]) * e
-            dst[i] += f
-            dst[j] -= f
-
-    @ti.func
-    def _solve_velocities(self, c, p0, p1, l0, l1):
-        """Overdamped force balance of cell c: (Γ + C) v = Γ u + link_force + external_force, by
-        Jacobi-preconditioned conjugate gradients started from the previous velocities."""
-        self.apply_system(self.velocity, self.cg_ap, p0, p1, l0, l1)
-        rz = 0.0
-        bb = 0.0
-        for i in range(p0, p1):
-            b = self.drag[i] * self.fluid_velocity[i] + self.link_force[i]
-            b += self.external_force[i]
-            r = b - self.cg_ap[i]
-            self.cg_r[i] = r
-            self.cg_p[i] = r / self.precond[i]
-            rz += r.dot(r) / self.precond[i]
-            bb += b.dot(b) / self.precond[i]
-        # relative to the right-hand side; to the first residual when b = 0 (solution v = 0)
-        ref = bb if bb > 0.0 else rz
-        target = self._tolerance**2 * ref
-        it = 0
-        while it < self._cg_max_iter and rz > target:
-            self.apply_system(self.cg_p, self.cg_ap, p0, p1, l0, l1)
-            pap = 0.0
-            for i in range(p0, p1):
-                pap += self.cg_p[i].dot(self.cg_ap[i])
-            if pap <= 0.0:
-                break
-            alpha = rz / pap
-            rz_new = 0.0
-            for i in range(p0, p1):
-                self.velocity[i] += alpha * self.cg_p[i]
-                self.cg_r[i] -= alpha * self.cg_ap[i]
-                rz_new += self.cg_r[i].dot(self.cg_r[i]) / self.precond[i]
-            beta = rz_new / rz
-            for i in range(p0, p1):
-                self.cg_p[i] = self.cg_r[i] / self.precond[i] + beta * self.cg_p[i]
-            rz = rz_new
-            it += 1
-        self.cg_iterations[c] = it
-        self.cg_residual[c] = ti.sqrt(rz / ref) if ref > 0.0 else 0.0
 
     @ti.func
     def _advance_particles(self, c, p0, p1, l0, l1, overdamped: ti.template()):

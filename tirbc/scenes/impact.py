@@ -51,6 +51,7 @@ import numpy as np
 
 from tirbc.cell.contact import relaxed_stiffness
 from tirbc.cell.extremes import ShapeExtremes
+from tirbc.cell.lubrication import WallLubrication
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement
 from tirbc.cell.params import MODELS
@@ -75,7 +76,7 @@ from tirbc.scenes.building import (
     walled_channel,
     walled_view,
 )
-from tirbc.scenes.params import COMMON, SceneInputError, positive, with_defaults
+from tirbc.scenes.params import COMMON, Param, SceneInputError, positive, with_defaults
 from tirbc.units import CAPILLARY_NUMBER_DEFINITION, capillary_number
 
 UM = 1e-6
@@ -158,6 +159,7 @@ class Impact(Scene):
         positive("length", 3.0, "cell diameters", "box length along the wall (periodic)", high=50.0, aliases=("width",)),
         positive("headroom", 1.5, "cell diameters", "fluid above the cell up to the top wall", high=50.0),
         positive("max_time_us", 40000.0, "µs", "stop after this physical time if not settled"),
+        Param("lubrication_nodes", 0.0, "nodes", "add the sub-grid squeeze film between membrane and wall below this gap (0: none, the seed's model; tirbc.cell.lubrication)", low=0.0, high=4.0, kind=float),
     )  # fmt: skip
     COLUMNS = (
         "step",
@@ -248,6 +250,13 @@ class Impact(Scene):
         coupling = replace(coupling_config(v), window_growth=WINDOW_GROWTH)
         self.sim = build_simulation(v, fluid, cells, units, coupling)
         self.sim.add_force(self.wall)
+        if v["lubrication_nodes"] > 0:
+            self.sim.add_force(
+                WallLubrication(
+                    cells, [(wall_y, 1)], params.viscosity_pa_s, self.sim.depth_m,
+                    range_m=v["lubrication_nodes"] * dx,
+                )
+            )  # fmt: skip
         self.flow, self.params, self.wall_y, self.speed = flow, params, wall_y, speed
         self.launch_steps = self.launch_steps_of(v)
         self.max_steps = max(self.launch_steps + 1, plan.max_steps)

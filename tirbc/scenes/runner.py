@@ -290,7 +290,8 @@ def _results(scene, series, status: str, notes: list, physics: dict) -> tuple[st
         if why:
             message = "; ".join([why, *notes])
     if status in ("max_steps", "settled"):
-        result.update(numerical_error(scene.NAME, physics))
+        defaults = {p.name: p.default for p in scene.PARAMS}
+        result.update(numerical_error(scene.NAME, physics, defaults=defaults))
     return status, message, result
 
 
