@@ -81,9 +81,10 @@ def test_a_cylinder_near_a_wall_feels_the_analytic_film_force():
     """A cylinder of radius a at gap h = a/1000: 3√2 π μ V (a/h)^(3/2) is the film's force to
     leading order in h/a with the film reaching to infinity. The term's film ends at h_c = a/20
     (the part beyond it, 0.5% of the force, and the flat film at h_c it subtracts, 0.5%, are
-    added back from the circle's exact profile), and its node spacing is a seventh of the film's
-    width √(2ah): the scheme's second-order error is then below 0.3% (0.2% measured at 2000
-    nodes, 0.8% at 1000). Within 2%, the law's tolerance."""
+    added back from the circle's exact profile), and the film's width √(2ah) spans 14 node
+    spacings. Measured against the closed form: −3.2%, −1.1%, −0.54% and −0.40% at 500, 1000,
+    2000 and 4000 nodes (second order down to the closed form's own neglect, about 0.3%).
+    Within 2%, the law's tolerance."""
     a, n = 4e-6, 2000
     gap, range_m = a / 1000, a / 20
     theta = -0.5 * math.pi + 2.0 * math.pi * np.arange(n) / n

@@ -455,6 +455,10 @@ class Simulation:
         """(nx, ny) bool: lattice nodes inside a cell now."""
         return self.boundary.covered_mask()
 
+    def covered_cells(self) -> np.ndarray:
+        """(nx, ny) int: the cell each lattice node is inside now, -1 outside every cell."""
+        return self.boundary.covered_cells()
+
     def velocity(self) -> np.ndarray:
         """Fluid velocity (nx, ny, 2) [lattice units]; 0 inside cells."""
         u = self.fluid.velocity()

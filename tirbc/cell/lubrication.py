@@ -109,7 +109,9 @@ class WallLubrication:
     """Plain attributes a checkpoint holds beside the fields."""
     STATE_VERSION = 1
     STATE_FIELDS = ("wall_y", "wall_side", "settings")
-    """The Taichi fields a checkpoint holds (the rest is made again at every apply)."""
+    """The Taichi fields a checkpoint holds."""
+    REBUILT_FIELDS = ("gap", "film_resistance", "_forward", "_width")
+    """Fields made again at every apply, not saved."""
 
     def __init__(self, cells, walls, viscosity_pa_s, depth_m, range_m, min_gap_m=None):
         walls = [(float(y), int(side)) for y, side in walls]

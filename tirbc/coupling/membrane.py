@@ -256,8 +256,13 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
 
     def covered_mask(self) -> np.ndarray:
         """(nx, ny) bool: nodes inside a cell."""
+        return self.covered_cells() >= 0
+
+    def covered_cells(self) -> np.ndarray:
+        """(nx, ny) int: the cell each node is inside, -1 outside every cell."""
         marks = self.ids.to_numpy()[self.parity]
-        return marks >> MARK_SHIFT == self.update_count
+        inside = marks >> MARK_SHIFT == self.update_count
+        return np.where(inside, marks & MARK_CELL, -1)
 
     def update(self) -> None:
         """Classify the nodes for the cells' current positions (and refill uncovered nodes)."""

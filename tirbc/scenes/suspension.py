@@ -353,9 +353,12 @@ class Suspension(Scene):
         area_now = np.array([abs(polygon_area(ring)) for ring in rings])
         centroid_u = np.array([float(vel[s.membrane, 0].mean()) for s in cells.slices])
         bottom, top = cell_free_layers(rings, self.nx, self.ny, dx)
-        fluid_u = sim.velocity()[..., 0]  # lattice units, 0 inside the cells
+        covered = sim.covered_cells()
+        fluid_u = sim.fluid.velocity()[..., 0]  # lattice units
+        fluid_u[covered >= 0] = 0.0
+        covered_m2 = np.bincount(covered[covered >= 0], minlength=cells.n_cells) * dx * dx
         plasma_u = self.plasma_mean_lu * to_si * self.drive_scale
-        flow = suspension_flow(fluid_u, to_si, dx, area_now, centroid_u, plasma_u)
+        flow = suspension_flow(fluid_u, to_si, dx, area_now, centroid_u, plasma_u, covered_m2)
         ratio = area_now / self.rest_area  # the cell farthest from its rest area is reported
         gap = self.contact.min_gap_since_m() / dx
         self.contact.reset_min_gap()

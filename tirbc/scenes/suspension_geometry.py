@@ -123,7 +123,13 @@ def cell_free_layers(rings, nx: int, ny: int, dx_m: float) -> tuple[float, float
 
 
 def suspension_flow(
-    fluid_u_lu, velocity_to_si: float, dx_m: float, areas_m2, cell_u_m_s, plasma_u_m_s: float
+    fluid_u_lu,
+    velocity_to_si: float,
+    dx_m: float,
+    areas_m2,
+    cell_u_m_s,
+    plasma_u_m_s: float,
+    covered_m2=None,
 ) -> dict:
     """The suspension's mean velocity and what it gives, from the fluid's nodes and the cells.
 
@@ -135,18 +141,25 @@ def suspension_flow(
         areas_m2: (n_cells,) the cells' areas; cell_u_m_s: (n_cells,) their velocities along the
             channel [m/s].
         plasma_u_m_s: U_0', the mean velocity of plasma alone at the same pressure gradient [m/s].
+        covered_m2: (n_cells,) the area of the nodes each cell covers on the lattice (their count
+            times dx²) [m²]; None: ``areas_m2``. The nodes' flux leaves out exactly these nodes,
+            so the cells carry their own velocity over these areas: a membrane's polygon covers
+            other nodes than its area says (0.90 of it for two red cells at 12 nodes per
+            diameter), and its area in their place would count the nodes between the polygon
+            and the covered ones twice or not at all.
 
     Returns:
-        ``mean_velocity_m_s`` U (the nodes' flux plus each cell's area times its velocity, over
-        the channel's area), ``cell_velocity_m_s`` V (the cells' area-weighted mean),
-        ``relative_apparent_viscosity`` U_0' / U and ``tube_over_discharge_haematocrit``
+        ``mean_velocity_m_s`` U (the nodes' flux plus each cell's covered area times its
+        velocity, over the channel's area), ``cell_velocity_m_s`` V (the cells' area-weighted
+        mean), ``relative_apparent_viscosity`` U_0' / U and ``tube_over_discharge_haematocrit``
         H_T / H_D = U / V (nan where U, or V, is not positive).
     """
     nx, ny = fluid_u_lu.shape
     areas = np.asarray(areas_m2, dtype=float)
     cell_u = np.asarray(cell_u_m_s, dtype=float)
     fluid_m3_s = float(fluid_u_lu.sum()) * velocity_to_si * dx_m * dx_m
-    flux_m3_s = fluid_m3_s + float(np.dot(areas, cell_u))
+    carried = areas if covered_m2 is None else np.asarray(covered_m2, dtype=float)
+    flux_m3_s = fluid_m3_s + float(np.dot(carried, cell_u))
     mean_u = flux_m3_s / (nx * dx_m * ny * dx_m)
     mean_cell_u = float(np.dot(areas, cell_u) / areas.sum()) if areas.sum() > 0 else math.nan
     return {
