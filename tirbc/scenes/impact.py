@@ -8,7 +8,9 @@ From then on the cell is free and driven by the opposite of those forces, partic
 that in free flight at U it carries no internal load, as if a uniform stream carried it: it keeps
 near U until the wall slows it, is pressed against the wall, flattens, and comes
 to rest when its links carry the drive. Contact is a frictionless repulsion of membrane particles
-within half a node of the wall (the lattice cannot resolve a thinner film). Reported: the cell's
+within half a node of the wall (the lattice cannot resolve a thinner film);
+``--lubrication-nodes`` adds the squeeze film the lattice misses below that many nodes
+(:mod:`tirbc.cell.lubrication`; off by default, the seed's model). Reported: the cell's
 2D area P over time and E_max = P_max / P0, E_min = P_min / P0 (the seed's measure), with the time
 of each and the resting shape.
 
@@ -137,6 +139,7 @@ class Impact(Scene):
         "deformation_index_final": "- (L/D at the end)",
         "impact_speed_um_s": "µm/s",
         "drive_n": "N (per cell, after the release)",
+        "launch_drag_coefficient": "- (the launch's drag over eta U d, eta the model's viscosity, d the depth)",
         "contact_time_s": "s (simulated; null: no contact)",
         "H_min_over_H0": "- (least height of the cell over its rest thickness: flattening)",
         "L_max_over_D0": "- (largest extent along the wall over the rest diameter: spreading)",
@@ -159,6 +162,7 @@ class Impact(Scene):
         positive("length", 3.0, "cell diameters", "box length along the wall (periodic)", high=50.0, aliases=("width",)),
         positive("headroom", 1.5, "cell diameters", "fluid above the cell up to the top wall", high=50.0),
         positive("max_time_us", 40000.0, "µs", "stop after this physical time if not settled"),
+        positive("drive_coefficient", None, "-", "total drive on the free cell over eta U d (eta the model's viscosity, d the cell's depth; default: the drag the launch measures at U on this lattice, 97.9 at the defaults and a third more at 24 nodes)", kind=float),
         Param("lubrication_nodes", 0.0, "nodes", "add the sub-grid squeeze film between membrane and wall below this gap (0: none, the seed's model; tirbc.cell.lubrication)", low=0.0, high=4.0, kind=float),
     )  # fmt: skip
     COLUMNS = (
@@ -326,6 +330,9 @@ class Impact(Scene):
         sim = self.sim
         cells = sim.cells
         per = -launch_force
+        viscous_n = self.params.viscosity_pa_s * self.speed * sim.depth_m  # eta U d
+        if self.spec["drive_coefficient"] is not None:  # the launch's distribution, rescaled
+            per *= self.spec["drive_coefficient"] * viscous_n / float(-per[:, 1].sum())
         drive = float(-per[:, 1].sum())
         self.drive_n = drive  # at drive scale 1; the force in force is drive_n * drive_scale
         dx = sim.units.dx_m
@@ -339,6 +346,7 @@ class Impact(Scene):
         cells.release(0)
         self.released_at = sim.steps
         self.derived["drive_n"] = drive
+        self.derived["launch_drag_coefficient"] = float(launch_force[:, 1].sum()) / viscous_n
         self.derived["contact_stiffness_n_m"] = k
 
     # ------------------------------------------------------------------ observables
@@ -423,6 +431,7 @@ class Impact(Scene):
             "deformation_index_final": last["deformation_index"],
             "impact_speed_um_s": impact_speed_um_s(self.spec),
             "drive_n": self.drive_n,
+            "launch_drag_coefficient": self.derived.get("launch_drag_coefficient"),
             "contact_time_s": self.contact_at,
             "H_min_over_H0": ext["height_m"][0] / rest_h,
             "L_max_over_D0": ext["spread_m"][2] / rest_l,

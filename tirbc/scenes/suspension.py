@@ -22,8 +22,9 @@ Observables, sampled in time and averaged over the rows after ``--develop`` chan
 travel (at U_0):
 - the cell-free layer at each wall: in each lattice column that a membrane crosses, the distance from
   the wall to the nearest membrane point, averaged over those columns;
-- U, the suspension's mean velocity: the fluid nodes' flux plus each cell's area times its
-  centroid velocity, over the channel's area; the relative apparent viscosity is U_0' / U, with
+- U, the suspension's mean velocity: the fluid nodes' flux plus, for each cell, the nodes it
+  covers times its centroid velocity, over the channel's area (the covered nodes, not the
+  polygon's area, are what the fluid's flux leaves out); the relative apparent viscosity is U_0' / U, with
   U_0' the mean velocity of plasma alone on the same lattice at the same G (run before the cells
   start: the half-way walls' slip is in both);
 - H_T / H_D = U / V_cells, V_cells the cells' area-weighted mean velocity: the discharge

@@ -1,0 +1,27 @@
+"""The impact's drive: by default the drag its launch measures on the lattice, or a fixed
+multiple of η U d (``--drive-coefficient``), shared among the particles as that drag is."""
+
+import numpy as np
+import pytest
+
+from tirbc.scenes.impact import Impact
+
+
+def released(**values):
+    v = {p.name: p.default for p in Impact.PARAMS} | {"resolution": 8.0, "frames": 0} | values
+    scene = Impact(v)
+    scene.sim.step(scene.launch_steps - scene.average_steps)
+    scene.before_chunk()  # the launch's last quarter, then the release
+    assert scene.released_at is not None
+    return scene
+
+
+def test_a_drive_coefficient_fixes_the_push_and_keeps_the_launchs_shares():
+    own = released()
+    viscous = own.params.viscosity_pa_s * own.speed * own.sim.depth_m
+    measured = own.derived["launch_drag_coefficient"]
+    assert own.drive_n == pytest.approx(measured * viscous, rel=1e-9)  # the launch's own drag
+    fixed = released(drive_coefficient=2.0 * measured)
+    assert fixed.drive_n == pytest.approx(2.0 * measured * viscous, rel=1e-9)
+    shares = np.asarray(fixed.release_drive_n) / fixed.drive_n
+    np.testing.assert_allclose(shares, np.asarray(own.release_drive_n) / own.drive_n, atol=1e-12)
