@@ -25,3 +25,17 @@ def test_a_drive_coefficient_fixes_the_push_and_keeps_the_launchs_shares():
     assert fixed.drive_n == pytest.approx(2.0 * measured * viscous, rel=1e-9)
     shares = np.asarray(fixed.release_drive_n) / fixed.drive_n
     np.testing.assert_allclose(shares, np.asarray(own.release_drive_n) / own.drive_n, atol=1e-12)
+
+
+def test_the_contact_range_is_half_a_node_unless_given_in_micrometres():
+    v = {p.name: p.default for p in Impact.PARAMS}
+    assert Impact.contact_range_m(v, 0.6e-6) == pytest.approx(0.3e-6)
+    assert Impact.contact_range_m(v | {"contact_range_um": 0.2}, 0.6e-6) == pytest.approx(0.2e-6)
+
+
+def test_a_contact_range_past_the_start_gap_is_refused_naming_both_flags():
+    from tirbc.scenes.params import SceneInputError
+
+    v = Impact.Spec.of({"contact_range_um": 3.0})
+    with pytest.raises(SceneInputError, match="--contact-range-um=3.*--gap-um=2"):
+        Impact.check(v)

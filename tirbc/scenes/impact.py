@@ -163,6 +163,7 @@ class Impact(Scene):
         positive("headroom", 1.5, "cell diameters", "fluid above the cell up to the top wall", high=50.0),
         positive("max_time_us", 40000.0, "µs", "stop after this physical time if not settled"),
         positive("drive_coefficient", None, "-", "total drive on the free cell over eta U d (eta the model's viscosity, d the cell's depth; default: the drag the launch measures at U on this lattice, 97.9 at the defaults and a third more at 24 nodes)", kind=float),
+        positive("contact_range_um", None, "µm", "range of the wall contact (default: half a node, 0.33 µm at 12 nodes per diameter)", kind=float),
         Param("lubrication_nodes", 0.0, "nodes", "add the sub-grid squeeze film between membrane and wall below this gap (0: none, the seed's model; tirbc.cell.lubrication)", low=0.0, high=4.0, kind=float),
     )  # fmt: skip
     COLUMNS = (
@@ -193,6 +194,12 @@ class Impact(Scene):
                 f"the cell {travel / UM:.2f} µm, more than half of --gap-um={v['gap_um']}; lower "
                 "either or widen the gap"
             )
+        reach = v["contact_range_um"]
+        if reach is not None and reach >= v["gap_um"]:
+            raise SceneInputError(
+                f"--contact-range-um={reach:g}: the cell would start inside the wall's contact; "
+                f"keep it below --gap-um={v['gap_um']:g}"
+            )
         if v["length"] * 1.0 < 1.2:
             raise SceneInputError(f"--length={v['length']}: the box must be >= 1.2 cell diameters")
 
@@ -219,6 +226,13 @@ class Impact(Scene):
                 f"{reach_s / UM:.4g} µs (the launch and the approach over --gap-um); raise it"
             ),
         )
+
+    @staticmethod
+    def contact_range_m(v, dx_m: float) -> float:
+        """The wall contact's range [m]: --contact-range-um, else CONTACT_RANGE_NODES nodes."""
+        if v["contact_range_um"] is None:
+            return CONTACT_RANGE_NODES * dx_m
+        return v["contact_range_um"] * UM
 
     @staticmethod
     def launch_steps_of(v) -> int:
@@ -249,7 +263,7 @@ class Impact(Scene):
         lowest = cells.positions()[cells.slices[0].membrane][:, 1].min()
         cells.set_positions(cells.positions() + np.array([0.0, wall_y + v["gap_um"] * UM - lowest]))
         # drive and contact stiffness are set when the launch ends
-        self.wall = WallForces(cells, wall_y, Contact(CONTACT_RANGE_NODES * units.dx_m, 1.0))
+        self.wall = WallForces(cells, wall_y, Contact(self.contact_range_m(v, dx), 1.0))
         self.wall.set_contact_stiffness(0.0)
         coupling = replace(coupling_config(v), window_growth=WINDOW_GROWTH)
         self.sim = build_simulation(v, fluid, cells, units, coupling)
@@ -336,7 +350,7 @@ class Impact(Scene):
         drive = float(-per[:, 1].sum())
         self.drive_n = drive  # at drive scale 1; the force in force is drive_n * drive_scale
         dx = sim.units.dx_m
-        contact_range = CONTACT_RANGE_NODES * dx
+        contact_range = self.contact_range_m(self.spec, dx)
         k = drive / (CONTACT_PENETRATION * contact_range)
         gamma = cells.least_membrane_drag()  # the coupling's drag, as set
         k = min(k, relaxed_stiffness(gamma, sim.units.dt_s))
