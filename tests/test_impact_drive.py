@@ -17,14 +17,21 @@ def released(**values):
 
 
 def test_a_drive_coefficient_fixes_the_push_and_keeps_the_launchs_shares():
+    """And the squeeze film (``--lubrication-nodes``) is listed only when asked, its range in
+    nodes; it acts on the free cell only, so the launch it leaves alone measures the same drag."""
     own = released()
+    assert own.sim.forces.named("lubrication") is None
     viscous = own.params.viscosity_pa_s * own.speed * own.sim.depth_m
     measured = own.derived["launch_drag_coefficient"]
     assert own.drive_n == pytest.approx(measured * viscous, rel=1e-9)  # the launch's own drag
-    fixed = released(drive_coefficient=2.0 * measured)
+    fixed = released(drive_coefficient=2.0 * measured, lubrication_nodes=1.5)
     assert fixed.drive_n == pytest.approx(2.0 * measured * viscous, rel=1e-9)
     shares = np.asarray(fixed.release_drive_n) / fixed.drive_n
     np.testing.assert_allclose(shares, np.asarray(own.release_drive_n) / own.drive_n, atol=1e-12)
+    film = fixed.sim.forces.named("lubrication")
+    assert film.range_m == pytest.approx(1.5 * fixed.sim.units.dx_m, rel=1e-12)
+    assert film.wall_y.to_numpy()[0] == pytest.approx(fixed.wall_y, rel=1e-6)
+    assert fixed.sim.cells.has_resistance
 
 
 def test_the_contact_range_is_half_a_node_unless_given_in_micrometres():

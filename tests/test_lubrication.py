@@ -194,15 +194,3 @@ def test_the_inertial_integrator_is_refused():
     cells = CellModel([cell_network(CellParams())], dynamics, check_stability=False)
     with pytest.raises(ValueError, match="overdamped"):
         WallLubrication(cells, [(0.0, 1)], MU, DEPTH, 1e-7)
-
-
-def test_the_impact_lists_the_film_only_when_asked_with_its_range_in_nodes():
-    from tirbc.scenes.impact import Impact
-
-    values = {p.name: p.default for p in Impact.PARAMS} | {"resolution": 8.0, "frames": 0}
-    assert Impact(values).sim.forces.named("lubrication") is None
-    scene = Impact(values | {"lubrication_nodes": 1.5})
-    film = scene.sim.forces.named("lubrication")
-    assert film.range_m == pytest.approx(1.5 * scene.sim.units.dx_m, rel=1e-12)
-    assert film.wall_y.to_numpy()[0] == pytest.approx(scene.wall_y, rel=1e-6)
-    assert scene.sim.cells.has_resistance
