@@ -102,9 +102,9 @@ class CellModel(CellHostSide, ResistanceSolve):
         "particle_start position precond rest_angle rest_area rest_length ring_link ring_next "
         "ring_prev sample_offset strain strain_prev time_step velocity".split()
     )
+    """The Taichi fields a checkpoint holds."""
     REBUILT_FIELDS = ("resistance",)
     """Fields made again before each solve (the force terms' resistances), not saved."""
-    """The Taichi fields a checkpoint holds."""
 
     def __init__(
         self,
