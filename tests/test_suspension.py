@@ -261,10 +261,11 @@ def test_plug_flow_and_cells_that_carry_all_the_flux():
 
 
 def test_a_haematocrit_that_does_not_fit_is_refused_naming_the_flags():
-    v = values(haematocrit=0.45, cells=16)
+    """Cells that fit neither at rest shape nor shrunk (tests/test_growth.py) in a 3 µm channel."""
+    v = values(haematocrit=0.3, cells=8, width_um=3.0)
     plan = Suspension.plan(v)
     v["cell_substeps"] = None
-    with pytest.raises(SceneInputError, match="--haematocrit=0.45"):
+    with pytest.raises(SceneInputError, match="--haematocrit=0.3, --cells=8, --width-um=3"):
         Suspension.preflight(v, plan)
 
 

@@ -91,10 +91,10 @@ class CellModel(CellHostSide, ResistanceSolve):
             has them, ``has_shape_terms``)
     """
 
-    RUN_STATE = ("steps", "time_s", "stiffness_scale")
+    RUN_STATE = ("steps", "time_s", "stiffness_scale", "size_scale")
     """The plain attributes a checkpoint holds beside the Taichi fields (the run's counters and
     what changes as it runs; never a switch the kernels compile with)."""
-    STATE_VERSION = 1
+    STATE_VERSION = 2
     STATE_FIELDS = tuple(
         "area_k av bend_k cell_of cg_ap cg_iterations cg_p cg_r cg_residual drag drag_force "
         "drag_point external_force fluid_velocity held held_velocity is_membrane ks "
@@ -132,6 +132,7 @@ class CellModel(CellHostSide, ResistanceSolve):
         self.stiffness_scale = (
             1.0  # of every link's Ks, against the networks' (set_stiffness_scale)
         )
+        self.size_scale = 1.0  # of every rest shape, against the networks' (set_size_scale)
 
         lay = flatten(networks)
         self.layout = lay

@@ -9,21 +9,28 @@ from dataclasses import replace
 import numpy as np
 
 from tirbc.cell import laws, observables, reference
+from tirbc.cell.network import grown
 from tirbc.cell.stability import check_time_step
 
 
 class CellHostSide:
     """The cell model's numpy side (module docstring)."""
 
+    def _jacobi_diagonal(self, drag_n_s_m, rest_length_m) -> np.ndarray:
+        """(n,) drag + Σ Av/L0 over each particle's links [N s/m]."""
+        lay = self.layout
+        damper = lay.av_n_s / rest_length_m
+        diag = np.array(drag_n_s_m, dtype=float)
+        np.add.at(diag, lay.links[:, 0], damper)
+        np.add.at(diag, lay.links[:, 1], damper)
+        return diag
+
     def _preconditioner(self, lay) -> np.ndarray:
         """(n,) the Jacobi preconditioner of the overdamped system: drag + Σ Av/L0 over a
         particle's links, the largest eigenvalue its 2x2 diagonal block can have. It does not
         depend on the link directions (computed once) and vanishes only for a particle with no
         drag and no damper (refused here under the overdamped integrator)."""
-        damper = lay.av_n_s / lay.rest_length_m
-        diag = lay.drag_n_s_m.copy()
-        np.add.at(diag, lay.links[:, 0], damper)
-        np.add.at(diag, lay.links[:, 1], damper)
+        diag = self._jacobi_diagonal(lay.drag_n_s_m, lay.rest_length_m)
         if self.overdamped and np.any(diag <= 0):
             i = int(np.flatnonzero(diag <= 0)[0])
             raise ValueError(
@@ -79,6 +86,36 @@ class CellHostSide:
         self.ks.from_numpy((self.layout.ks_n * scale).astype(self._np_real))
         self.stiffness_scale = scale
 
+    def set_size_scale(self, factor: float, check_stability: bool = True) -> None:
+        """Make every cell's rest shape ``factor`` (> 0) times the size the model was built with,
+        from the next step on (:func:`~tirbc.cell.network.grown`: rest lengths, rest areas, and
+        the bending and area stiffnesses that go with them), the positions left where they are:
+        a cell built small and grown in place. Refused (ValueError, nothing changed) when the
+        cell time step would then be beyond the integrator's stability limit; checked only for a
+        smaller size than now (a larger cell's links and shape terms are softer, never
+        stiffer)."""
+        factor = float(factor)
+        if not (np.isfinite(factor) and factor > 0):
+            raise ValueError(f"size scale={factor!r}: must be a finite number > 0")
+        if check_stability and factor < self.size_scale:
+            drag = self.drag_n_s_m
+            scaled = [
+                replace(grown(net, factor), ks_n=net.ks_n * self.stiffness_scale,
+                        drag_n_s_m=drag[s.particles])
+                for net, s in zip(self.networks, self.slices, strict=True)
+            ]  # fmt: skip
+            check_time_step(scaled, self.dynamics)
+        lay, real = self.layout, self._np_real
+        self.rest_length.from_numpy((lay.rest_length_m * factor).astype(real))
+        if self.has_shape_terms:
+            self.rest_area.from_numpy((lay.rest_area_m2 * factor**2).astype(real))
+            self.bend_k.from_numpy((lay.bending_stiffness_j / factor).astype(real))
+            self.area_k.from_numpy((lay.area_stiffness_n_m3 / factor**2).astype(real))
+        diag = self._jacobi_diagonal(self.drag_n_s_m, lay.rest_length_m * factor)
+        self.precond.from_numpy(diag.astype(real))
+        self.size_scale = factor
+        self.record_strains()  # the strain rate of the next step is not the jump in rest length
+
     # --- state in and out (numpy, SI) ----------------------------------------------------------
     def positions(self) -> np.ndarray:
         """(n, 2) particle positions [m]."""
@@ -117,11 +154,7 @@ class CellHostSide:
             raise ValueError(
                 f"drag_n_s_m: expected finite values >= 0 of shape ({self.n_particles},)"
             )
-        lay = self.layout
-        damper = lay.av_n_s / lay.rest_length_m
-        diag = drag.copy()
-        np.add.at(diag, lay.links[:, 0], damper)
-        np.add.at(diag, lay.links[:, 1], damper)
+        diag = self._jacobi_diagonal(drag, self.layout.rest_length_m * self.size_scale)
         if self.overdamped and np.any(diag <= 0):
             raise ValueError("drag_n_s_m: a particle would have neither drag nor a damped link")
         self.drag.from_numpy(drag.astype(self._np_real))

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -343,6 +343,24 @@ def cell_network(
         area_stiffness_n_m3=params.area_modulus_pa * params.depth_m / rest_area,
         ring_law=params.ring_law,
         max_strain=params.max_strain,
+    )
+
+
+def grown(net: Network, factor: float) -> Network:
+    """``net`` as :func:`cell_network` builds it from a rest shape ``factor`` times larger: rest
+    lengths × factor, rest area × factor², and the shape terms' stiffnesses, which the build
+    divides by the rest lengths and the area (k_i = κ d / L_i, k_A = K d / A_0), ÷ factor and
+    ÷ factor²; positions, links and everything else as they are. Ks and Av are per unit strain and
+    strain rate, independent of the size."""
+    factor = float(factor)
+    if not (math.isfinite(factor) and factor > 0):
+        raise ValueError(f"factor={factor!r}: must be a finite number > 0")
+    return replace(
+        net,
+        rest_length_m=net.rest_length_m * factor,
+        rest_area_m2=net.rest_area_m2 * factor**2,
+        bending_stiffness_j=net.bending_stiffness_j / factor,
+        area_stiffness_n_m3=net.area_stiffness_n_m3 / factor**2,
     )
 
 

@@ -217,6 +217,16 @@ class Scene:
         return None
 
     @classmethod
+    def start_networks(cls, values: dict, plan: Plan, params: CellParams) -> tuple:
+        """The networks the cells start as: one per :meth:`placements`, of the
+        :meth:`rest_positions` shape."""
+        rest = cls.rest_positions(values, params)
+        return tuple(
+            cell_network(params, p.center_m, p.angle_rad, p.velocity_m_s, rest)
+            for p in cls.placements(values, plan, params)
+        )
+
+    @classmethod
     def preflight(cls, values: dict, plan: Plan) -> tuple[dict, tuple]:
         """Build the cells' networks, one per placement and only here, and check what needs
         their numbers (pure numpy, before Taichi starts): the links' stability at the cell's time
@@ -226,11 +236,7 @@ class Scene:
         (:meth:`prepared`)."""
         values = cls.Spec.of(values)
         params = cell_params(values, plan.flow)
-        rest = cls.rest_positions(values, params)
-        networks = tuple(
-            cell_network(params, p.center_m, p.angle_rad, p.velocity_m_s, rest)
-            for p in cls.placements(values, plan, params)
-        )
+        networks = cls.start_networks(values, plan, params)
         net = networks[0]  # the cells are of one kind: the checks hold for all
         limit = stability_limit(net, Integrator(values["integrator"]))  # independent of dt
         if values["cell_substeps"] is None:  # the fewest stable substeps, when not given

@@ -8,10 +8,11 @@ whose length makes the cells' area fraction the tube haematocrit H_T = Σ A_c / 
 fluid nodes and, on each cell, the push G A_c d of the gradient on the fluid it encloses, as the
 linear pressure on its ring (:class:`~tirbc.cell.forces.PressureGradient`; ``--pressure-push
 false`` leaves it out). G is the gradient that would move plasma
-alone at the mean velocity U_0 (``--velocity-um-s``). The cells start at their rest shape, at rest
-in plasma's Poiseuille profile: lying along the flow in staggered rows, or where those do not fit,
-standing across it in columns
-(:func:`~tirbc.scenes.suspension_geometry.place_cells`), tilted at random (``--seed``).
+alone at the mean velocity U_0 (``--velocity-um-s``). The cells start at rest in plasma's
+Poiseuille profile, lying along the flow in staggered rows, or where those do not fit, standing
+across it in columns, tilted at random (``--seed``); where neither fits at rest shape, shrunk
+about their centres, to grow to full size in the flow over GROWTH_WIDTHS channel widths before the
+start-up (a packed start, ``start_scale`` < 1: :mod:`tirbc.scenes.growth`).
 Cells repel each other within a short range (:class:`~tirbc.cell.contact.CellContact`) and are
 pushed off the walls (:class:`~tirbc.cell.wall.ChannelWalls`); both ranges are
 ``--contact-range-um`` (1.14 µm, fixed in metres whatever the resolution, and never under
@@ -45,10 +46,8 @@ Reynolds number is raised to ``--reynolds`` (physical Re 7e-3 at 1 mm/s).
 
 Defaults and cost: 8 cells, H_T = 0.2 in a 20 µm channel (26 µm long), U_0 = 1 mm/s, 12 nodes per
 cell diameter (a 40 x 31 lattice), f64: settled after 2.1e5 steps (943 ms), 119 s on 2 CPU cores
-with 61 frames (docs/scenes.md). In f32 the cells'
-coordinates, which keep growing as they travel along the periodic channel, lose the precision the
-contact and the membrane forces need: at 16 nodes per diameter an f32 run blew up after 300 ms
-(1.1e5 steps, 0.4 mm of travel) where the same run in f64 did not.
+with 61 frames (docs/scenes.md). f32 loses the precision the contact needs as the cells' coordinates
+grow along the periodic channel (docs/scenes.md).
 """
 
 import math
@@ -59,7 +58,7 @@ import numpy as np
 from tirbc.cell.contact import MIN_GAP_NODES, CellContact, relaxed_stiffness, stiffness_limit
 from tirbc.cell.geometry import polygon_area
 from tirbc.cell.model import CellModel
-from tirbc.cell.network import rbc_rest_positions
+from tirbc.cell.network import cell_network, rbc_rest_positions
 from tirbc.cell.wall import ChannelWalls, Contact
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
@@ -82,6 +81,7 @@ from tirbc.scenes.building import (
     walled_channel,
     walled_view,
 )
+from tirbc.scenes.growth import Growth, shrunk, shrunk_too_stiff, start_size
 from tirbc.scenes.params import (
     COMMON,
     PRESSURE_PUSH,
@@ -91,8 +91,9 @@ from tirbc.scenes.params import (
     with_defaults,
 )
 from tirbc.scenes.suspension_geometry import (
+    START_SCALES,
     cell_free_layers,
-    place_cells,
+    packed_start,
     suspension_flow,
 )
 from tirbc.units import nu_from_tau
@@ -121,6 +122,10 @@ DEVELOP_WIDTHS = {"rows": 10.0, "columns": 30.0}
 layout. Measured (8 cells, 20 µm): from rows, the layers and the viscosity reach their plateau
 within 10 widths; columns across the channel jam, hold steady for 12 (H_T 0.2) to 25 (H_T 0.3)
 widths, then break up into the same core as from rows within 10 more."""
+GROWTH_WIDTHS = 5.0
+"""A packed start's cells grow to full size over this many channel widths of travel at U_0,
+before the start-up (``--develop``) begins: many times the time a cell takes to relax its shape
+(its membrane viscosity over its shear modulus, about a millisecond), so that it grows at rest."""
 SETTLE_RELATIVE = 0.03
 """Settled: each observable's mean over the last window within this fraction of the window
 before's (the cell-free layers: of the channel's half width)."""
@@ -184,15 +189,16 @@ class Suspension(Scene):
         "tube_haematocrit": "- (cells' area fraction H_T)",
         "cells": "- (count)",
         "start_layout": "- (rows or columns)",
+        "start_scale": "- (the cells' size at the start over the rest cell's: below 1, a packed start grown in the flow)",
         "width_um": "µm",
     }
     PARAMS = with_defaults(COMMON, resolution=12.0, reynolds=0.5, model="red-cell") + (
         PRESSURE_PUSH,
         positive("haematocrit", 0.2, "-", "tube haematocrit: the cells' area over the channel's", high=0.45),
-        Param("cells", 8, "-", "number of cells", low=2, high=64),
+        Param("cells", 8, "-", "number of cells", low=2, high=1024),
         positive("width_um", 20.0, "µm", "channel width (wall to wall)"),
         positive("velocity_um_s", 1000.0, "µm/s", "mean velocity of plasma alone at the imposed pressure gradient"),
-        positive("develop", None, "channel widths of travel", "start-up left out of the averages (default: 10 from rows along the flow, 30 from columns across it)", kind=float),
+        positive("develop", None, "channel widths of travel", "start-up left out of the averages, after a packed start's growth (default: 10 from rows along the flow, 30 from columns across it)", kind=float),
         positive("window", 10.0, "channel widths of travel", "settled when the means over the last two such windows agree"),
         positive("max_time_ms", 1200.0, "ms", "stop after this physical time if not settled"),
         Param("seed", 1, "-", "seed of the cells' random tilts at the start", low=0),
@@ -228,28 +234,43 @@ class Suspension(Scene):
         )
 
     @classmethod
-    def placements(cls, v, plan, params):
-        """The placements, or SceneInputError naming the flags when the cells do not fit."""
-        dx = plan.flow.units.dx_m
-        ring = rest_ring_m(params)
-        ring = ring - ring.mean(axis=0)
-        placements = place_cells(
-            v["cells"],
-            plan.nx * dx,
-            plan.ny * dx,
-            ring,
-            max(START_GAP_NODES * dx, contact_range_m(v, dx)),
-            np.random.default_rng(v["seed"]),
-        )
+    def start(cls, v, plan, params) -> tuple:
+        """(placements, size): where the cells start and at what size against the rest cell, or
+        SceneInputError naming the flags when they do not fit even at the smallest size."""
+        dx, ring = plan.flow.units.dx_m, rest_ring_m(params)
+        gap = max(START_GAP_NODES * dx, contact_range_m(v, dx))
+        placements, scale = packed_start(v["cells"], plan.nx * dx, plan.ny * dx,
+                                         ring - ring.mean(axis=0), gap,
+                                         np.random.default_rng(v["seed"]))  # fmt: skip
         if placements is None:
             raise SceneInputError(
                 f"--haematocrit={v['haematocrit']:g}, --cells={v['cells']}, --width-um="
-                f"{v['width_um']:g}: the cells do not fit in columns across the "
+                f"{v['width_um']:g}: the cells do not fit in rows or columns in the "
                 f"{plan.nx * dx / UM:.3g} x {plan.ny * dx / UM:.3g} µm channel with "
-                f"{START_GAP_NODES:g} nodes between them at --resolution={v['resolution']:g}; "
-                "lower the haematocrit or widen the channel"
+                f"{START_GAP_NODES:g} nodes between them at --resolution={v['resolution']:g}, "
+                f"even shrunk to {min(START_SCALES):g} of their size; lower the haematocrit or "
+                "widen the channel"
             )
-        return placements
+        return placements, scale
+
+    @classmethod
+    def start_networks(cls, v, plan, params) -> tuple:
+        """The rest cells, placed at the start's size (:meth:`start`): a packed start's particles
+        shrunk about each centre, its rest shape the full one (the scene shrinks that too, by
+        ``set_size_scale``, before the first step)."""
+        placements, scale = cls.start(v, plan, params)
+        return tuple(
+            shrunk(cell_network(params, p.center_m, p.angle_rad, p.velocity_m_s), p.center_m, scale)
+            for p in placements
+        )
+
+    @classmethod
+    def check_cell(cls, values, plan, params, net) -> None:
+        problem = shrunk_too_stiff(net, cell_dynamics(values, plan.dt_s), values["cell_substeps"])
+        if problem:
+            raise SceneInputError(
+                f"--haematocrit={values['haematocrit']:g}, --cells={values['cells']}: {problem}"
+            )
 
     def __init__(self, v, plan=None, networks=None):
         v, plan, networks = self.prepared(v, plan, networks)
@@ -271,6 +292,10 @@ class Suspension(Scene):
         u[:, :, 0] = 6.0 * self.u0_target_lu * y * (ny - y) / ny**2
         fluid.initialize(u=u)
         cells = CellModel(networks, cell_dynamics(v, units.dt_s))
+        start_scale = start_size(networks[0])  # a packed start's cells grow in the flow
+        areas = np.array([cells.observe(c).area_m2 for c in range(cells.n_cells)])
+        self.areas_m2 = areas / start_scale**2  # at full size
+        cells.set_size_scale(start_scale)
         # the cells' interior pressure follows their surroundings over the time a cell takes to
         # move its own length, not the lattice's sound (REFERENCE_TRAVEL)
         relax = REFERENCE_TRAVEL * CELL_DIAMETER_M / (v["velocity_um_s"] * UM) / units.dt_s
@@ -284,11 +309,10 @@ class Suspension(Scene):
             cells, reach, k, (-0.5 * dx, wall_bottom), (nx * dx, ny * dx), (True, False)
         )
         self.walls = ChannelWalls(cells, wall_bottom, wall_top, Contact(reach, k))
-        self.areas_m2 = np.array([cells.observe(c).area_m2 for c in range(cells.n_cells)])
         for term in (self.contact, self.walls):
             sim.add_force(term)
         self.pressure = pressure_push(v, sim, g)
-        self.rest_area = self.areas_m2.copy()
+        self.rest_area = self.areas_m2.copy()  # full size
         self.units, self.nx, self.ny = units, nx, ny
         self.max_steps = plan.max_steps
         travel_s = v["width_um"] * UM / (v["velocity_um_s"] * UM)  # one channel width at U_0
@@ -296,18 +320,19 @@ class Suspension(Scene):
         ring = networks[0].positions_m[: networks[0].n_membrane]
         self.start_layout = "rows" if np.ptp(ring[:, 0]) > np.ptp(ring[:, 1]) else "columns"
         develop = v["develop"] if v["develop"] is not None else DEVELOP_WIDTHS[self.start_layout]
-        self.develop_s = develop * travel_s
+        growth_s = GROWTH_WIDTHS * travel_s if start_scale < 1.0 else 0.0
+        self.growth = Growth(start_scale, int(math.ceil(growth_s / units.dt_s)))
+        self.develop_s = growth_s + develop * travel_s
         self.window_s = v["window"] * travel_s
         self.expected_steps = min(
             self.max_steps, int((self.develop_s + 2 * self.window_s) / units.dt_s)
         )
         self.sample_every = max(1, self.expected_steps // 600)
         self.view = walled_view(v, nx, ny, dx, "suspension")
-        tube = float(self.areas_m2.sum() / (nx * ny * dx * dx))
         self.derived = {
             **lattice_summary(flow, nx, ny),
             "length_um": nx * dx / UM,
-            "tube_haematocrit": tube,
+            "tube_haematocrit": float(self.areas_m2.sum() / (nx * ny * dx * dx)),
             "body_force_lu": g,
             "plasma_mean_velocity_lu": self.plasma_mean_lu,
             "plasma_mean_velocity_target_lu": self.u0_target_lu,
@@ -317,6 +342,8 @@ class Suspension(Scene):
             "contact_stiffness_limit_n_m": stiffness_limit(gamma, units.dt_s),
             "min_gap_allowed_nodes": MIN_GAP_NODES,
             "start_layout": self.start_layout,
+            "start_scale": start_scale,
+            "growth_s": growth_s,
             "develop_s": self.develop_s,
             "window_s": self.window_s,
             "max_steps": self.max_steps,
@@ -343,6 +370,16 @@ class Suspension(Scene):
         if self.pressure is not None:
             self.pressure.set(pressure_gradient_pa_m(self.units, self.body_force_lu * scale))
 
+    def next_event_step(self) -> int | None:
+        """The next change of a packed start's size (None once grown)."""
+        return self.growth.next_step_after(self.sim.steps)
+
+    def before_chunk(self) -> None:
+        """Give the cells the size the growth has reached (a packed start)."""
+        size = self.growth.size_at(self.sim.steps)
+        if size != self.sim.cells.size_scale:
+            self.sim.cells.set_size_scale(size)
+
     # ------------------------------------------------------------------ observables
     def sample(self) -> dict:
         sim = self.sim
@@ -360,7 +397,8 @@ class Suspension(Scene):
         covered_m2 = np.bincount(covered[covered >= 0], minlength=cells.n_cells) * dx * dx
         plasma_u = self.plasma_mean_lu * to_si * self.drive_scale
         flow = suspension_flow(fluid_u, to_si, dx, area_now, centroid_u, plasma_u, covered_m2)
-        ratio = area_now / self.rest_area  # the cell farthest from its rest area is reported
+        # against the rest area the cells have now (a packed start's grows)
+        ratio = area_now / (self.rest_area * self.growth.size_at(sim.steps) ** 2)
         gap = self.contact.min_gap_since_m() / dx
         self.contact.reset_min_gap()
         return {
@@ -450,6 +488,7 @@ class Suspension(Scene):
             "tube_haematocrit": self.derived["tube_haematocrit"],
             "cells": self.values["cells"],
             "start_layout": self.start_layout,
+            "start_scale": self.growth.start_scale,
             "width_um": self.values["width_um"],
             **cell_summary(self.values),
         }

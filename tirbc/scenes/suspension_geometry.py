@@ -10,6 +10,10 @@ from tirbc.cell.network import Placement
 
 TILT_RAD = 0.3
 """The cells start tilted by up to this angle, at random (less where that does not fit)."""
+START_SCALES = (0.9, 0.8, 0.7, 0.6, 0.5)
+"""Sizes, against the rest cell, at which cells that do not fit at full size are tried in turn;
+below half the size the links and the bending are four times stiffer (the cell time step's
+limit, docs/cell_model.md)."""
 SUBSAMPLE = 8
 """Points per membrane segment where the cell-free layer looks for the membrane."""
 
@@ -42,13 +46,19 @@ def place_cells(n, length_m, width_m, ring_m, gap_m, rng, tilt_rad=TILT_RAD):
         c, s = math.cos(p.angle_rad), math.sin(p.angle_rad)
         return ring_m @ np.array([[c, s], [-s, c]]) + np.array(p.center_m)
 
+    reach = 2.0 * float(np.linalg.norm(ring_m, axis=1).max()) + gap_m  # farther: no test needed
+
     def fits(p, placed):
         ring = outline(p)
         if ring[:, 1].min() < gap_m or ring[:, 1].max() > width_m - gap_m:
             return False
         for q in placed:
-            other = outline(q)
+            other = None
             for shift in (-length_m, 0.0, length_m):
+                dx = q.center_m[0] + shift - p.center_m[0]
+                if math.hypot(dx, q.center_m[1] - p.center_m[1]) > reach:
+                    continue
+                other = outline(q) if other is None else other
                 if polygon_gap(ring, other + np.array([shift, 0.0])) < gap_m:
                     return False
         return True
@@ -97,6 +107,26 @@ def place_cells(n, length_m, width_m, ring_m, gap_m, rng, tilt_rad=TILT_RAD):
             )
         )
     return arrange(spots, 0.5 * math.pi)
+
+
+def packed_start(n, length_m, width_m, ring_m, gap_m, rng, scales=START_SCALES):
+    """:func:`place_cells` at full size, or else at the largest of ``scales`` at which the cells,
+    shrunk about their centres, fit (to be grown to full size in the flow: the start of a
+    suspension denser than rigid cells can be placed). Shrunk cells are tried only where one cell
+    at full size, lying along the flow, clears both walls and its own periodic image by
+    ``gap_m``: narrower or shorter channels cannot hold the grown cells. Returns (placements,
+    scale), or (None, None) when they do not fit."""
+    placed = place_cells(n, length_m, width_m, ring_m, gap_m, rng)
+    if placed is not None:
+        return placed, 1.0
+    thickness = float(np.ptp(ring_m[:, 1]))
+    if thickness + 2.0 * gap_m > width_m or thickness + gap_m > length_m:
+        return None, None
+    for scale in scales:
+        placed = place_cells(n, length_m, width_m, ring_m * scale, gap_m, rng)
+        if placed is not None:
+            return placed, scale
+    return None, None
 
 
 def _mean_finite(values: np.ndarray) -> float:
