@@ -13,7 +13,7 @@ import pytest
 
 from tirbc import runtime
 from tirbc.cell.model import CellModel
-from tirbc.cell.network import cell_network, grown, rbc_rest_positions
+from tirbc.cell.network import Placement, cell_network, grown, rbc_rest_positions
 from tirbc.cell.params import Dynamics, Integrator
 from tirbc.scenes import suspension_geometry
 from tirbc.scenes.building import cell_params
@@ -106,15 +106,15 @@ def test_a_size_scale_that_is_not_a_positive_number_is_refused(params):
     assert model.size_scale == 1.0
 
 
-def _start(**changes):
+def _placements(**changes):
     v = values(**changes)
     plan = Suspension.plan(v)
-    return Suspension.start(v, plan, cell_params(v, plan.flow))
+    return Suspension.placements(v, plan, cell_params(v, plan.flow))
 
 
 def test_cells_that_fit_at_rest_shape_start_full_size():
-    placements, scale = _start()
-    assert scale == 1.0 and len(placements) == DEFAULTS["cells"]
+    placements = _placements()
+    assert len(placements) == DEFAULTS["cells"] and {p.size for p in placements} == {1.0}
 
 
 def test_the_start_takes_the_largest_size_at_which_the_cells_fit(monkeypatch):
@@ -125,15 +125,16 @@ def test_the_start_takes_the_largest_size_at_which_the_cells_fit(monkeypatch):
     def place(n, length, width, ring, gap, rng):
         size = float(np.ptp(ring[:, 0]))
         tried.append(round(size, 12))
-        return ["placed"] * n if size <= 0.75 + 1e-12 else None
+        return [Placement(center_m=(k, 0.0)) for k in range(n)] if size <= 0.75 + 1e-12 else None
 
     monkeypatch.setattr(suspension_geometry, "place_cells", place)
     ring = np.array([[-0.5, -0.1], [0.5, -0.1], [0.5, 0.1], [-0.5, 0.1]])  # 1 x 0.2
-    placed, scale = suspension_geometry.packed_start(3, 10.0, 10.0, ring, 0.1, None)
-    assert scale == 0.7 and placed == ["placed"] * 3 and tried == [1.0, 0.9, 0.8, 0.7]
+    placed = suspension_geometry.packed_start(3, 10.0, 10.0, ring, 0.1, None)
+    assert tried == [1.0, 0.9, 0.8, 0.7]
+    assert placed == [Placement(center_m=(k, 0.0), size=0.7) for k in range(3)]
     # a channel that one full-size cell and the gap on both sides do not fit: not shrunk at all
     tried.clear()
-    assert suspension_geometry.packed_start(3, 10.0, 0.35, ring, 0.1, None) == (None, None)
+    assert suspension_geometry.packed_start(3, 10.0, 0.35, ring, 0.1, None) is None
     assert tried == [1.0]
 
 
@@ -166,7 +167,7 @@ def test_a_channel_too_narrow_for_one_grown_cell_is_refused_naming_the_flags():
     """Shrunk cells would fit a 4 µm channel, but a full-size cell and the contact's range on both
     sides would not: refused before Taichi starts, not left to fail as the cells grow."""
     with pytest.raises(SceneInputError, match="--haematocrit=0.45, --cells=8, --width-um=4"):
-        _start(cells=8, width_um=4.0, haematocrit=0.45)
+        _placements(cells=8, width_um=4.0, haematocrit=0.45)
 
 
 def test_a_packed_suspension_grows_its_cells_to_full_size_in_the_flow(monkeypatch):

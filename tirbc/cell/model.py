@@ -267,7 +267,7 @@ class CellModel(CellHostSide, ResistanceSolve):
         ``rest_positions_m``: another stress-free shape for all of them (see
         :func:`~tirbc.cell.network.cell_network`)."""
         networks = [
-            cell_network(params, p.center_m, p.angle_rad, p.velocity_m_s, rest_positions_m)
+            cell_network(params, p.center_m, p.angle_rad, p.velocity_m_s, rest_positions_m, p.size)
             for p in placements
         ]
         return cls(networks, dynamics, check_stability=check_stability)

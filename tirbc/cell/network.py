@@ -243,11 +243,14 @@ class Network:
 @dataclass(frozen=True)
 class Placement:
     """Where a cell starts: its centre [m], the angle of its diameter from the x axis (counter-
-    clockwise) [rad], and the velocity of all its particles [m/s]."""
+    clockwise) [rad], the velocity of all its particles [m/s], and its size against its rest shape
+    (below 1: its particles shrunk about the centre, its rest shape the full one; a packed start
+    grows it back, ``CellModel.set_size_scale``)."""
 
     center_m: tuple[float, float] = (0.0, 0.0)
     angle_rad: float = 0.0
     velocity_m_s: tuple[float, float] = (0.0, 0.0)
+    size: float = 1.0
 
 
 def rbc_rest_positions(params: CellParams) -> np.ndarray:
@@ -297,9 +300,11 @@ def cell_network(
     angle_rad: float = 0.0,
     velocity_m_s=(0.0, 0.0),
     rest_positions_m: np.ndarray | None = None,
+    size: float = 1.0,
 ) -> Network:
     """A red cell at rest shape, its body frame rotated by ``angle_rad`` and centred at
-    ``center_m``, every particle moving at ``velocity_m_s``.
+    ``center_m``, every particle moving at ``velocity_m_s``; with ``size`` < 1 its particles start
+    that much closer to the centre (the rest lengths, area and angles are still the rest shape's).
 
     Membrane ring links get (Ks, Av) of the membrane, all other links those of the cytosol. Membrane
     particles carry the drag 3 pi eta d_p; cytosol particles none (the seed: the fluid acts on the
@@ -313,7 +318,9 @@ def cell_network(
     topo = rbc_topology(rest, params.n_membrane)
     if rest_positions_m is not None:
         rest = _array(rest_positions_m, rest.shape, "rest_positions_m")
-    pos = place(rest, center_m, angle_rad)
+    if not (math.isfinite(size) and 0.0 < size <= 1.0):
+        raise ValueError(f"size={size!r}: must be in (0, 1]")
+    pos = place(rest if size == 1.0 else rest * size, center_m, angle_rad)
     i, j = topo.links.T
     rest_length = np.linalg.norm(rest[j] - rest[i], axis=1)
     membrane = topo.kinds == LinkKind.MEMBRANE

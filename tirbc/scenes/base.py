@@ -219,10 +219,10 @@ class Scene:
     @classmethod
     def start_networks(cls, values: dict, plan: Plan, params: CellParams) -> tuple:
         """The networks the cells start as: one per :meth:`placements`, of the
-        :meth:`rest_positions` shape."""
+        :meth:`rest_positions` shape, at each placement's size."""
         rest = cls.rest_positions(values, params)
         return tuple(
-            cell_network(params, p.center_m, p.angle_rad, p.velocity_m_s, rest)
+            cell_network(params, p.center_m, p.angle_rad, p.velocity_m_s, rest, p.size)
             for p in cls.placements(values, plan, params)
         )
 

@@ -58,7 +58,7 @@ import numpy as np
 from tirbc.cell.contact import MIN_GAP_NODES, CellContact, relaxed_stiffness, stiffness_limit
 from tirbc.cell.geometry import polygon_area
 from tirbc.cell.model import CellModel
-from tirbc.cell.network import cell_network, rbc_rest_positions
+from tirbc.cell.network import rbc_rest_positions
 from tirbc.cell.wall import ChannelWalls, Contact
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
@@ -81,7 +81,7 @@ from tirbc.scenes.building import (
     walled_channel,
     walled_view,
 )
-from tirbc.scenes.growth import Growth, shrunk, shrunk_too_stiff, start_size
+from tirbc.scenes.growth import Growth, shrunk_too_stiff, start_size
 from tirbc.scenes.params import (
     COMMON,
     PRESSURE_PUSH,
@@ -234,14 +234,13 @@ class Suspension(Scene):
         )
 
     @classmethod
-    def start(cls, v, plan, params) -> tuple:
-        """(placements, size): where the cells start and at what size against the rest cell, or
-        SceneInputError naming the flags when they do not fit even at the smallest size."""
+    def placements(cls, v, plan, params) -> list:
+        """Where the cells start, each at its size (below 1: a packed start), or SceneInputError
+        naming the flags when they do not fit even at the smallest size."""
         dx, ring = plan.flow.units.dx_m, rest_ring_m(params)
         gap = max(START_GAP_NODES * dx, contact_range_m(v, dx))
-        placements, scale = packed_start(v["cells"], plan.nx * dx, plan.ny * dx,
-                                         ring - ring.mean(axis=0), gap,
-                                         np.random.default_rng(v["seed"]))  # fmt: skip
+        placements = packed_start(v["cells"], plan.nx * dx, plan.ny * dx, ring - ring.mean(axis=0),
+                                  gap, np.random.default_rng(v["seed"]))  # fmt: skip
         if placements is None:
             raise SceneInputError(
                 f"--haematocrit={v['haematocrit']:g}, --cells={v['cells']}, --width-um="
@@ -251,18 +250,7 @@ class Suspension(Scene):
                 f"even shrunk to {min(START_SCALES):g} of their size; lower the haematocrit or "
                 "widen the channel"
             )
-        return placements, scale
-
-    @classmethod
-    def start_networks(cls, v, plan, params) -> tuple:
-        """The rest cells, placed at the start's size (:meth:`start`): a packed start's particles
-        shrunk about each centre, its rest shape the full one (the scene shrinks that too, by
-        ``set_size_scale``, before the first step)."""
-        placements, scale = cls.start(v, plan, params)
-        return tuple(
-            shrunk(cell_network(params, p.center_m, p.angle_rad, p.velocity_m_s), p.center_m, scale)
-            for p in placements
-        )
+        return placements
 
     @classmethod
     def check_cell(cls, values, plan, params, net) -> None:

@@ -3,6 +3,7 @@ and what is measured of them (the cell-free layers, the flux of fluid and cells)
 SI units; :mod:`tirbc.scenes.suspension` is the scene."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -114,19 +115,19 @@ def packed_start(n, length_m, width_m, ring_m, gap_m, rng, scales=START_SCALES):
     shrunk about their centres, fit (to be grown to full size in the flow: the start of a
     suspension denser than rigid cells can be placed). Shrunk cells are tried only where one cell
     at full size, lying along the flow, clears both walls and its own periodic image by
-    ``gap_m``: narrower or shorter channels cannot hold the grown cells. Returns (placements,
-    scale), or (None, None) when they do not fit."""
+    ``gap_m``: narrower or shorter channels cannot hold the grown cells. Returns the placements,
+    each with its ``size``, or None when they do not fit."""
     placed = place_cells(n, length_m, width_m, ring_m, gap_m, rng)
     if placed is not None:
-        return placed, 1.0
+        return placed
     thickness = float(np.ptp(ring_m[:, 1]))
     if thickness + 2.0 * gap_m > width_m or thickness + gap_m > length_m:
-        return None, None
+        return None
     for scale in scales:
         placed = place_cells(n, length_m, width_m, ring_m * scale, gap_m, rng)
         if placed is not None:
-            return placed, scale
-    return None, None
+            return [replace(p, size=scale) for p in placed]
+    return None
 
 
 def _mean_finite(values: np.ndarray) -> float:
