@@ -170,14 +170,29 @@ def test_a_channel_too_narrow_for_one_grown_cell_is_refused_naming_the_flags():
         _placements(cells=8, width_um=4.0, haematocrit=0.45)
 
 
-def test_a_packed_suspension_grows_its_cells_to_full_size_in_the_flow(monkeypatch):
+def _advance(scene, until: int, sizes=None) -> None:
+    """Step ``scene`` to step ``until`` as the runner does: at most 100 steps at a time, never
+    past the scene's next event, the scene called before each stretch."""
+    sim = scene.sim
+    while sim.steps < until:
+        scene.before_chunk()
+        if sizes is not None:
+            sizes.append(sim.cells.size_scale)
+        event = scene.next_event_step()
+        sim.step(min(100, until - sim.steps, (event if event is not None else 10**9) - sim.steps))
+        sim.check_health()
+
+
+def test_a_packed_suspension_grows_its_cells_to_full_size_in_the_flow(monkeypatch, tmp_path):
     """Four cells at H_T 0.45 in a 10 µm channel start shrunk (0.6) and grow over one channel
     width of travel (GROWTH_WIDTHS shortened from 5 for the test's cost), stepped as the runner
     steps, stopping at each of the scene's events: they end at full size, with the rest cell's
     rest lengths exactly, their membranes never closer than the moving boundary allows, and their
     areas within 0.5% of the rest area 2000 steps later (measured: 0.989 at the end of the growth,
     0.996 2000 steps on, 0.9975 after 8000, the area penalty's give under the crowd's
-    pressure)."""
+    pressure). A checkpoint taken a third of the way through the growth and resumed in a second
+    scene is at full size at the growth's end, in the same state to the bit."""
+    from tirbc import checkpoint
     from tirbc.cell.contact import MIN_GAP_NODES
     from tirbc.scenes import suspension
 
@@ -190,15 +205,25 @@ def test_a_packed_suspension_grows_its_cells_to_full_size_in_the_flow(monkeypatc
     sim, growth = scene.sim, scene.growth
     assert growth.grows and growth.start_scale == 0.6 and sim.cells.size_scale == 0.6
     sizes = []
-    while sim.steps < growth.steps + 2000:
-        scene.before_chunk()
-        sizes.append(sim.cells.size_scale)
-        event = scene.next_event_step()
-        sim.step(min(100, (event if event is not None else 10**9) - sim.steps))
-        sim.check_health()
+    _advance(scene, growth.steps // 3, sizes)
+    checkpoint.save(tmp_path / "mid.npz", sim)
+    mid = sim.cells.size_scale
+    _advance(scene, growth.steps, sizes)
+    grown_state = {
+        name: getattr(sim.cells, name).to_numpy()
+        for name in ("position", "rest_length", "rest_area", "bend_k")
+    }
+    _advance(scene, growth.steps + 2000, sizes)
     assert sizes[-1] == 1.0 and np.all(np.diff(sizes) >= 0)
     assert len(set(sizes)) == growth.increments + 1  # every increment was taken
     np.testing.assert_array_equal(sim.cells.rest_length.to_numpy(), sim.cells.layout.rest_length_m)
     assert scene.contact.min_gap_since_m() / plan.flow.units.dx_m > MIN_GAP_NODES
     areas = np.array([sim.cells.observe(c).area_m2 for c in range(sim.cells.n_cells)])
     np.testing.assert_allclose(areas / scene.rest_area, 1.0, atol=0.005)
+
+    resumed = Suspension(v, plan, networks)
+    checkpoint.load(tmp_path / "mid.npz", resumed.sim)
+    assert resumed.sim.cells.size_scale == mid < 1.0
+    _advance(resumed, growth.steps)
+    for name, value in grown_state.items():
+        np.testing.assert_array_equal(getattr(resumed.sim.cells, name).to_numpy(), value, name)
