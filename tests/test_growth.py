@@ -8,6 +8,8 @@ where grown cells can fit the channel; and a packed suspension grows its cells t
 flow, the contact keeping their membranes apart.
 """
 
+import math
+
 import numpy as np
 import pytest
 
@@ -204,6 +206,13 @@ def test_a_packed_suspension_grows_its_cells_to_full_size_in_the_flow(monkeypatc
     scene = Suspension(v, plan, networks)
     sim, growth = scene.sim, scene.growth
     assert growth.grows and growth.start_scale == 0.6 and sim.cells.size_scale == 0.6
+    # the moving boundary's window is sized for the grown cells: their rest extent, with the
+    # coupling's room to deform (window_growth 1.6) and the 4 nodes of margin, as at full size
+    # (along the periodic x axis never more than the channel's length)
+    dx = plan.flow.units.dx_m
+    extent = max(float(np.ptp(net.positions_m[: net.n_membrane], axis=0).max()) for net in networks)
+    need = math.ceil(extent / 0.6 / dx * 1.6 - 1e-9) + 4
+    assert sim.boundary.window[1] >= need and sim.boundary.window[0] >= min(need, plan.nx)
     sizes = []
     _advance(scene, growth.steps // 3, sizes)
     checkpoint.save(tmp_path / "mid.npz", sim)

@@ -287,7 +287,9 @@ class Suspension(Scene):
         # the cells' interior pressure follows their surroundings over the time a cell takes to
         # move its own length, not the lattice's sound (REFERENCE_TRAVEL)
         relax = REFERENCE_TRAVEL * CELL_DIAMETER_M / (v["velocity_um_s"] * UM) / units.dt_s
-        coupling = replace(coupling_config(v), reference_relaxation_steps=relax)
+        coupling = coupling_config(v)  # a packed start's window is sized for the grown cells
+        coupling = replace(coupling, reference_relaxation_steps=relax,
+                           window_growth=coupling.window_growth / start_scale)  # fmt: skip
         self.sim = sim = build_simulation(v, fluid, cells, units, coupling)
         gamma = cells.least_membrane_drag()  # the coupling's drag, as set
         k = relaxed_stiffness(gamma, units.dt_s)
