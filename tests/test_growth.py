@@ -15,11 +15,11 @@ import pytest
 
 from tirbc import runtime
 from tirbc.cell.model import CellModel
-from tirbc.cell.network import Placement, cell_network, grown, rbc_rest_positions
+from tirbc.cell.network import Placement, cell_network, grown, placed_size, rbc_rest_positions
 from tirbc.cell.params import Dynamics, Integrator
 from tirbc.scenes import suspension_geometry
 from tirbc.scenes.building import cell_params
-from tirbc.scenes.growth import Growth, start_size
+from tirbc.scenes.growth import Growth
 from tirbc.scenes.params import SceneInputError
 from tirbc.scenes.suspension import Suspension
 
@@ -148,10 +148,10 @@ def test_a_dense_suspension_starts_shrunk_with_its_cells_apart(cells, width_um):
     plan = Suspension.plan(v)
     networks = Suspension.start_networks(v, plan, cell_params(v, plan.flow))
     full = cell_network(cell_params(v, plan.flow))
-    scale = start_size(networks[0])
+    scale = placed_size(networks[0])
     assert scale in suspension_geometry.START_SCALES and len(networks) == cells
     for net in networks:
-        assert start_size(net) == scale
+        assert placed_size(net) == scale
         np.testing.assert_array_equal(net.rest_length_m, full.rest_length_m)
     dx = plan.flow.units.dx_m
     length = plan.nx * dx

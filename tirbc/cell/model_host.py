@@ -61,12 +61,25 @@ class CellHostSide:
             raise ValueError(f"cell={cell!r}: this model has {self.n_cells} cell(s)")
 
     def set_time_step(self, dt_s: float, check_stability: bool = True) -> None:
-        """Change dt (same integrator and strain-rate kind), checked like the first one."""
+        """Change dt (same integrator and strain-rate kind), checked like the first one, at the
+        cells' drag, stiffness and size now."""
         dynamics = replace(self.dynamics, dt_s=dt_s)
         if check_stability:
-            check_time_step(self.networks, dynamics)
+            check_time_step(self._networks_as(), dynamics)
         self.dynamics = dynamics
         self.time_step[None] = dynamics.dt_s
+
+    def _networks_as(self, stiffness=None, size=None) -> list:
+        """The networks as the model steps them: at the drag the particles now have, the
+        stiffness scale and the size scale (each the model's own unless given)."""
+        stiffness = self.stiffness_scale if stiffness is None else stiffness
+        size = self.size_scale if size is None else size
+        return [
+            replace(
+                grown(net, size), ks_n=net.ks_n * stiffness, drag_n_s_m=self.drag_n_s_m[s.particles]
+            )
+            for net, s in zip(self.networks, self.slices, strict=True)
+        ]
 
     def set_stiffness_scale(self, scale: float, check_stability: bool = True) -> None:
         """Multiply every link's Ks by ``scale`` (> 0) against the Ks the model was built with,
@@ -77,12 +90,7 @@ class CellHostSide:
         if not (np.isfinite(scale) and scale > 0):
             raise ValueError(f"stiffness scale={scale!r}: must be a finite number > 0")
         if check_stability:
-            drag = self.drag_n_s_m
-            scaled = [
-                replace(net, ks_n=net.ks_n * scale, drag_n_s_m=drag[s.particles])
-                for net, s in zip(self.networks, self.slices, strict=True)
-            ]
-            check_time_step(scaled, self.dynamics)
+            check_time_step(self._networks_as(stiffness=scale), self.dynamics)
         self.ks.from_numpy((self.layout.ks_n * scale).astype(self._np_real))
         self.stiffness_scale = scale
 
@@ -98,13 +106,7 @@ class CellHostSide:
         if not (np.isfinite(factor) and factor > 0):
             raise ValueError(f"size scale={factor!r}: must be a finite number > 0")
         if check_stability and factor < self.size_scale:
-            drag = self.drag_n_s_m
-            scaled = [
-                replace(grown(net, factor), ks_n=net.ks_n * self.stiffness_scale,
-                        drag_n_s_m=drag[s.particles])
-                for net, s in zip(self.networks, self.slices, strict=True)
-            ]  # fmt: skip
-            check_time_step(scaled, self.dynamics)
+            check_time_step(self._networks_as(size=factor), self.dynamics)
         lay, real = self.layout, self._np_real
         self.rest_length.from_numpy((lay.rest_length_m * factor).astype(real))
         if self.has_shape_terms:

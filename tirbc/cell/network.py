@@ -371,6 +371,14 @@ def grown(net: Network, factor: float) -> Network:
     )
 
 
+def placed_size(net: Network) -> float:
+    """The size a cell was placed at against its rest shape (``cell_network``'s ``size``): the
+    square root of its membrane ring's area over the rest area, rounded to 9 digits (1 for a cell
+    placed at rest shape)."""
+    ring = net.positions_m[: net.n_membrane]
+    return round(math.sqrt(polygon_area(ring) / net.rest_area_m2), 9)
+
+
 @dataclass(frozen=True, eq=False)
 class Layout:
     """Several bodies as flat arrays with global particle indices (what a model's fields hold).

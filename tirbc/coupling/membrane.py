@@ -27,6 +27,7 @@ import numpy as np
 import taichi as ti
 
 from tirbc import runtime
+from tirbc.cell.network import placed_size
 from tirbc.coupling.config import CouplingConfig, Refill
 from tirbc.coupling.geometry import following
 from tirbc.coupling.membrane_errors import ERROR_TEXT, FAST, LOST, WALL, WINDOW
@@ -109,13 +110,15 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         """The nodes (along x, y) of each cell's region: its bounding box grown by one node on
         each side, rounded outwards. A cell may turn or fold, so along either axis it may reach
         its largest rest extent, but along a periodic axis never more than the domain (each node
-        once); a cell that outgrows the window is stopped by the per-step check."""
+        once); a cell that outgrows the window is stopped by the per-step check. A cell placed
+        shrunk (``Placement.size`` < 1) is taken at the rest size it grows to."""
         sizes = []
         for c, net in enumerate(cells.networks):
             if net.n_membrane == 0:
                 raise ValueError(f"body {c} has no membrane ring: it cannot bound the fluid")
             ring = net.positions_m[: net.n_membrane] * self.inv_dx
-            sizes.append(np.ptp(ring, axis=0))
+            size = placed_size(net)
+            sizes.append(np.ptp(ring, axis=0) / (size if size < 1.0 else 1.0))
         own = np.max(sizes, axis=0) * config.window_growth
         largest = float(np.max(sizes)) * config.window_growth
         window = []

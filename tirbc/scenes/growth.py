@@ -10,8 +10,7 @@ grows linearly in time, in ``increments`` equal steps, from the start's scale to
 import math
 from dataclasses import dataclass
 
-from tirbc.cell.geometry import polygon_area
-from tirbc.cell.network import grown
+from tirbc.cell.network import grown, placed_size
 from tirbc.cell.stability import stability_limit
 
 GROWTH_INCREMENTS = 50
@@ -64,19 +63,12 @@ class Growth:
         return max(step + 1, math.ceil((k + 1) * self.steps / self.increments))
 
 
-def start_size(net) -> float:
-    """The size of a cell's membrane ring against its rest ring: the square root of their areas'
-    ratio, rounded to 9 digits (a network placed at a ``size`` gives back that size)."""
-    ring = net.positions_m[: net.n_membrane]
-    return round(math.sqrt(polygon_area(ring) / net.rest_area_m2), 9)
-
-
 def shrunk_too_stiff(net, dynamics, substeps: int) -> str | None:
-    """Why a shrunk start of ``net`` (:func:`start_size` < 1) cannot be stepped at
+    """Why a shrunk start of ``net`` (:func:`~tirbc.cell.network.placed_size` < 1) cannot be stepped at
     ``dynamics``' time step (its links and shape terms stiffer by the shrinking,
     :func:`~tirbc.cell.network.grown`), or None: checked before the run, as the rest cell's own
     stability is."""
-    scale = start_size(net)
+    scale = placed_size(net)
     if scale >= 1.0:
         return None
     limit = stability_limit(grown(net, scale), dynamics.integrator)

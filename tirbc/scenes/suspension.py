@@ -58,7 +58,7 @@ import numpy as np
 from tirbc.cell.contact import MIN_GAP_NODES, CellContact, relaxed_stiffness, stiffness_limit
 from tirbc.cell.geometry import polygon_area
 from tirbc.cell.model import CellModel
-from tirbc.cell.network import rbc_rest_positions
+from tirbc.cell.network import placed_size, rbc_rest_positions
 from tirbc.cell.wall import ChannelWalls, Contact
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
@@ -81,7 +81,7 @@ from tirbc.scenes.building import (
     walled_channel,
     walled_view,
 )
-from tirbc.scenes.growth import Growth, shrunk_too_stiff, start_size
+from tirbc.scenes.growth import Growth, shrunk_too_stiff
 from tirbc.scenes.params import (
     COMMON,
     PRESSURE_PUSH,
@@ -280,16 +280,14 @@ class Suspension(Scene):
         u[:, :, 0] = 6.0 * self.u0_target_lu * y * (ny - y) / ny**2
         fluid.initialize(u=u)
         cells = CellModel(networks, cell_dynamics(v, units.dt_s))
-        start_scale = start_size(networks[0])  # a packed start's cells grow in the flow
+        start_scale = placed_size(networks[0])  # a packed start's cells grow in the flow
         areas = np.array([cells.observe(c).area_m2 for c in range(cells.n_cells)])
         self.areas_m2 = areas / start_scale**2  # at full size
         cells.set_size_scale(start_scale)
         # the cells' interior pressure follows their surroundings over the time a cell takes to
         # move its own length, not the lattice's sound (REFERENCE_TRAVEL)
         relax = REFERENCE_TRAVEL * CELL_DIAMETER_M / (v["velocity_um_s"] * UM) / units.dt_s
-        coupling = coupling_config(v)  # a packed start's window is sized for the grown cells
-        coupling = replace(coupling, reference_relaxation_steps=relax,
-                           window_growth=coupling.window_growth / start_scale)  # fmt: skip
+        coupling = replace(coupling_config(v), reference_relaxation_steps=relax)
         self.sim = sim = build_simulation(v, fluid, cells, units, coupling)
         gamma = cells.least_membrane_drag()  # the coupling's drag, as set
         k = relaxed_stiffness(gamma, units.dt_s)
