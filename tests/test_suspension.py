@@ -298,3 +298,12 @@ def test_a_contact_range_the_lattice_cannot_hold_is_refused_naming_the_flag():
     with pytest.raises(SceneInputError, match=r"--contact-range-um=0\.8: below the 1\.14 µm"):
         suspension.contact_range_m(v, dx)
     assert suspension.contact_range_m(values(contact_range_um=2.0), dx) == pytest.approx(2e-6)
+
+
+def test_squeeze_films_beyond_the_contact_range_are_refused_before_taichi_starts():
+    """The films find the nearest membranes through the contact's bins, which reach its range:
+    1.75 nodes at the default resolution is the longest film range accepted."""
+    Suspension.plan(values(lubrication_nodes=suspension.CONTACT_RANGE_NODES))
+    with pytest.raises(SceneInputError, match=r"--lubrication-nodes=2: .* beyond the contact"):
+        Suspension.plan(values(lubrication_nodes=2.0))
+    Suspension.plan(values(lubrication_nodes=2.0, contact_range_um=1.4))

@@ -169,7 +169,8 @@ class CellContact:
         return index
 
     @ti.func
-    def _sort(self):
+    def sort_func(self):
+        """Sort the membrane particles into the bins."""
         cells = self.cells
         ti.loop_config(serialize=self.serial)
         for b in range(self.bins[0] * self.bins[1]):
@@ -183,6 +184,60 @@ class CellContact:
                 self.bin_items[b, slot] = i
             else:
                 ti.atomic_add(self.overflow[None], 1)
+
+    @ti.func
+    def _around(self, home, ox, oy):
+        """The bin at offset (ox, oy) from bin ``home`` (wrapped along a periodic axis), and
+        whether it exists."""
+        b = home + ti.Vector([ox, oy])
+        inside = True
+        for a in ti.static(range(2)):
+            if ti.static(self.periodic[a]):
+                b[a] = (b[a] + self.bins[a]) % self.bins[a]
+            elif b[a] < 0 or b[a] >= self.bins[a]:
+                inside = False
+        return b, inside
+
+    @ti.func
+    def _to_segment(self, p, j):
+        """From the segment that starts at ring particle j to the point p [m]: (t, r), t the
+        fraction along the segment of its point nearest p and r the vector from that point to
+        p (the nearest image along a periodic axis)."""
+        cells = self.cells
+        a0 = cells.position[j]
+        e = cells.position[cells.ring_next[j]] - a0
+        d = p - a0
+        for a in ti.static(range(2)):
+            if ti.static(self.periodic[a]):
+                d[a] -= self.size[None][a] * ti.round(d[a] / self.size[None][a])
+        t = ti.min(ti.max(d.dot(e) / ti.max(e.dot(e), COINCIDENT_M**2), 0.0), 1.0)
+        return t, d - t * e
+
+    @ti.func
+    def nearest_segment(self, i):
+        """The membrane segment of another cell nearest particle i, among those the bins reach
+        (the bins must be sorted this step): (distance [m], the segment's first particle j or -1,
+        t, r) as :meth:`_to_segment` gives them; the bins' reach and j = -1 when none is in
+        reach."""
+        cells = self.cells
+        p = cells.position[i]
+        own = cells.cell_of[i]
+        home = self._bin_of(p)
+        best = ti.cast(self.reach_m, cells.position.dtype)
+        best_j = -1
+        best_t = ti.cast(0.0, cells.position.dtype)
+        best_r = ti.Vector([0.0, 0.0], dt=cells.position.dtype)
+        for ox, oy in ti.static(self._offsets()):
+            b, inside = self._around(home, ox, oy)
+            if inside:
+                for s in range(ti.min(self.bin_count[b], self.capacity)):
+                    j = self.bin_items[b, s]
+                    if cells.cell_of[j] != own:
+                        t, r = self._to_segment(p, j)
+                        dist = r.norm()
+                        if dist < best:
+                            best, best_j, best_t, best_r = dist, j, t, r
+        return best, best_j, best_t, best_r
 
     @ti.func
     def _sweep(self, record: ti.template()):
@@ -200,28 +255,13 @@ class CellContact:
             home = self._bin_of(p)
             push = ti.Vector([0.0, 0.0], dt=cells.position.dtype)
             for ox, oy in ti.static(self._offsets()):
-                b = home + ti.Vector([ox, oy])
-                inside = True
-                for a in ti.static(range(2)):
-                    if ti.static(self.periodic[a]):
-                        b[a] = (b[a] + self.bins[a]) % self.bins[a]
-                    elif b[a] < 0 or b[a] >= self.bins[a]:
-                        inside = False
+                b, inside = self._around(home, ox, oy)
                 if inside:
                     for s in range(ti.min(self.bin_count[b], self.capacity)):
                         j = self.bin_items[b, s]
                         if cells.cell_of[j] != own:
                             nxt = cells.ring_next[j]
-                            a0 = cells.position[j]
-                            e = cells.position[nxt] - a0
-                            d = p - a0
-                            for a in ti.static(range(2)):
-                                if ti.static(self.periodic[a]):
-                                    d[a] -= self.size[None][a] * ti.round(d[a] / self.size[None][a])
-                            t = ti.min(
-                                ti.max(d.dot(e) / ti.max(e.dot(e), COINCIDENT_M**2), 0.0), 1.0
-                            )
-                            r = d - t * e
+                            t, r = self._to_segment(p, j)
                             dist = r.norm()
                             ti.atomic_min(self.min_gap[None], dist)
                             if dist < R:
@@ -243,13 +283,13 @@ class CellContact:
     @ti.func
     def add_func(self):
         if ti.static(self.n_members > 0):
-            self._sort()
+            self.sort_func()
             self._sweep(False)
 
     @ti.kernel
     def _list(self):
         self.listed[None] = 0
-        self._sort()
+        self.sort_func()
         self._sweep(True)
 
     # ------------------------------------------------------------------ numpy side

@@ -74,20 +74,81 @@ def cylinder_force(viscosity_pa_s, speed_m_s, radius_m, gap_m, depth_m=1.0):
     )
 
 
-def _check_range(range_m, min_gap_m):
-    """The floor of the gap for h_c = ``range_m`` (ValueError unless 0 < floor < h_c)."""
+def check_range(range_m, min_gap_m, owner="WallLubrication"):
+    """The floor of the gap for h_c = ``range_m`` (ValueError, naming ``owner``'s argument,
+    unless 0 < floor < h_c)."""
     if not (range_m > 0) or not math.isfinite(range_m):
-        raise ValueError(f"WallLubrication.range_m={range_m!r}: must be a finite number > 0")
+        raise ValueError(f"{owner}.range_m={range_m!r}: must be a finite number > 0")
     floor = MIN_GAP_FRACTION * range_m if min_gap_m is None else min_gap_m
     if not (0 < floor < range_m):
         raise ValueError(
-            f"WallLubrication.min_gap_m={min_gap_m!r}: must be > 0 and below range_m={range_m!r}"
+            f"{owner}.min_gap_m={min_gap_m!r}: must be > 0 and below range_m={range_m!r}"
         )
     return floor
 
 
 @data_oriented
-class WallLubrication:
+class ReynoldsFilm:
+    """The film solve the squeeze films share (a mixin; the module docstring gives the scheme).
+
+    The class using it holds ``gap`` (in units of h_c while a film is solved), ``settings``
+    (h_c [m], the floor / h_c, 12 μ d, END_FLOOR), the scratch fields ``_forward`` and
+    ``_width``, and three functions: ``_end_distance`` and ``_spacing`` (distances along the
+    film in h_c) and ``_take(i, r)``, which receives particle i's resistance r [N s/m].
+    """
+
+    @ti.func
+    def _solve_film(self, p0, m, outside, start, stop):
+        """Solve the film of ring positions start .. stop-1 for a unit approach at its real gaps
+        (system A) and at gap h_c (system B); add R = (p_A - p_B) w 12 μ d to the resistance."""
+        d_left = self._end_distance(p0, m, outside, start, start - 1)
+        d_right = self._end_distance(p0, m, outside, stop - 1, stop)
+        g_prev_a = 0.0  # conductance of the face before the node, systems A and B
+        g_prev_b = 0.0
+        dx_prev = d_left
+        cp_a, dp_a, cp_b, dp_b = 0.0, 0.0, 0.0, 0.0
+        for t in range(start, stop):
+            s = p0 + t - start
+            i = p0 + (outside + t) % m
+            h = self.gap[i]
+            if t == start:
+                g_prev_a = (0.5 * (1.0 + h)) ** 3 / d_left
+                g_prev_b = 1.0 / d_left
+            dx_next = d_right
+            h_next = 1.0
+            if t < stop - 1:
+                j = p0 + (outside + t + 1) % m
+                dx_next = self._spacing(i, j)
+                h_next = self.gap[j]
+            g_next_a = (0.5 * (h + h_next)) ** 3 / dx_next
+            g_next_b = 1.0 / dx_next
+            width = 0.5 * (dx_prev + dx_next)
+            upper_a = -g_next_a if t < stop - 1 else 0.0
+            upper_b = -g_next_b if t < stop - 1 else 0.0
+            lower_a = -g_prev_a if t > start else 0.0
+            lower_b = -g_prev_b if t > start else 0.0
+            denom_a = g_prev_a + g_next_a - lower_a * cp_a
+            denom_b = g_prev_b + g_next_b - lower_b * cp_b
+            cp_a = upper_a / denom_a
+            dp_a = (width - lower_a * dp_a) / denom_a
+            cp_b = upper_b / denom_b
+            dp_b = (width - lower_b * dp_b) / denom_b
+            self._forward[s] = ti.Vector([cp_a, dp_a, cp_b, dp_b])
+            self._width[s] = width
+            g_prev_a, g_prev_b, dx_prev = g_next_a, g_next_b, dx_next
+        p_a, p_b = 0.0, 0.0
+        for back in range(stop - start):
+            t = stop - 1 - back
+            s = p0 + t - start
+            f = self._forward[s]
+            p_a = f[1] - f[0] * p_a
+            p_b = f[3] - f[2] * p_b
+            r = ti.max(p_a - p_b, 0.0) * self._width[s] * self.settings[2]
+            self._take(p0 + (outside + t) % m, r)
+
+
+@data_oriented
+class WallLubrication(ReynoldsFilm):
     """The sub-grid squeeze film between every membrane and flat walls (module docstring).
 
     Args:
@@ -122,7 +183,7 @@ class WallLubrication:
         for name, value in (("viscosity_pa_s", viscosity_pa_s), ("depth_m", depth_m)):
             if not (value > 0) or not math.isfinite(value):
                 raise ValueError(f"WallLubrication.{name}={value!r}: must be a finite number > 0")
-        _check_range(range_m, min_gap_m)
+        check_range(range_m, min_gap_m)
         cells.use_resistance()
         self.cells = cells
         self.n_walls = len(walls)
@@ -142,7 +203,7 @@ class WallLubrication:
 
     def set_range(self, range_m: float, min_gap_m: float | None = None) -> None:
         """Change h_c (and the floor; None: ``MIN_GAP_FRACTION`` of it) between steps."""
-        min_gap_m = _check_range(range_m, min_gap_m)
+        min_gap_m = check_range(range_m, min_gap_m)
         self.range_m, self.min_gap_m = float(range_m), float(min_gap_m)
         twelve_mu_d = 12.0 * self.viscosity_pa_s * self.depth_m
         values = [range_m, min_gap_m / range_m, twelve_mu_d, END_FLOOR]
@@ -195,56 +256,14 @@ class WallLubrication:
         return ti.max(dx * (1.0 - gi) / (go - gi), self.settings[3])
 
     @ti.func
-    def _solve_film(self, p0, m, outside, start, stop):
-        """Solve the film of ring positions start .. stop-1 for a unit approach at its real gaps
-        (system A) and at gap h_c (system B); add R = (p_A - p_B) w 12 μ d to the resistance."""
+    def _spacing(self, i, j):
+        """Distance along the wall between particles i and j [h_c], at least END_FLOOR."""
         cells = self.cells
-        h_c = self.settings[0]
-        d_left = self._end_distance(p0, m, outside, start, start - 1)
-        d_right = self._end_distance(p0, m, outside, stop - 1, stop)
-        g_prev_a = 0.0  # conductance of the face before the node, systems A and B
-        g_prev_b = 0.0
-        dx_prev = d_left
-        cp_a, dp_a, cp_b, dp_b = 0.0, 0.0, 0.0, 0.0
-        for t in range(start, stop):
-            s = p0 + t - start
-            i = p0 + (outside + t) % m
-            h = self.gap[i]
-            if t == start:
-                g_prev_a = (0.5 * (1.0 + h)) ** 3 / d_left
-                g_prev_b = 1.0 / d_left
-            dx_next = d_right
-            h_next = 1.0
-            if t < stop - 1:
-                j = p0 + (outside + t + 1) % m
-                dx_next = ti.max(
-                    ti.abs(cells.position[j][0] - cells.position[i][0]) / h_c, self.settings[3]
-                )
-                h_next = self.gap[j]
-            g_next_a = (0.5 * (h + h_next)) ** 3 / dx_next
-            g_next_b = 1.0 / dx_next
-            width = 0.5 * (dx_prev + dx_next)
-            upper_a = -g_next_a if t < stop - 1 else 0.0
-            upper_b = -g_next_b if t < stop - 1 else 0.0
-            lower_a = -g_prev_a if t > start else 0.0
-            lower_b = -g_prev_b if t > start else 0.0
-            denom_a = g_prev_a + g_next_a - lower_a * cp_a
-            denom_b = g_prev_b + g_next_b - lower_b * cp_b
-            cp_a = upper_a / denom_a
-            dp_a = (width - lower_a * dp_a) / denom_a
-            cp_b = upper_b / denom_b
-            dp_b = (width - lower_b * dp_b) / denom_b
-            self._forward[s] = ti.Vector([cp_a, dp_a, cp_b, dp_b])
-            self._width[s] = width
-            g_prev_a, g_prev_b, dx_prev = g_next_a, g_next_b, dx_next
-        p_a, p_b = 0.0, 0.0
-        for back in range(stop - start):
-            t = stop - 1 - back
-            s = p0 + t - start
-            f = self._forward[s]
-            p_a = f[1] - f[0] * p_a
-            p_b = f[3] - f[2] * p_b
-            r = ti.max(p_a - p_b, 0.0) * self._width[s] * self.settings[2]
-            i = p0 + (outside + t) % m
-            self.film_resistance[i] += r
-            self.cells.resistance[i][1, 1] += r
+        dx = ti.abs(cells.position[j][0] - cells.position[i][0])
+        return ti.max(dx / self.settings[0], self.settings[3])
+
+    @ti.func
+    def _take(self, i, r):
+        """Particle i's share r of the film [N s/m]: a resistance along the wall's normal."""
+        self.film_resistance[i] += r
+        self.cells.resistance[i][1, 1] += r

@@ -81,6 +81,7 @@ from tirbc.scenes.building import (
     walled_channel,
     walled_view,
 )
+from tirbc.scenes.films import LUBRICATION, add_films, check_film_range
 from tirbc.scenes.growth import Growth, shrunk_too_stiff
 from tirbc.scenes.params import (
     COMMON,
@@ -203,6 +204,7 @@ class Suspension(Scene):
         positive("max_time_ms", 1200.0, "ms", "stop after this physical time if not settled"),
         Param("seed", 1, "-", "seed of the cells' random tilts at the start", low=0),
         positive("contact_range_um", None, "µm", "range of the cell–cell and cell–wall repulsion (default: 1.14, or 1.75 nodes where the lattice is coarser than 12 nodes per diameter)", kind=float),
+        LUBRICATION,
     )  # fmt: skip
     COLUMNS = (
         "step",
@@ -224,6 +226,8 @@ class Suspension(Scene):
         flow = flow_scaling(v, v["velocity_um_s"] * UM, "--velocity-um-s")
         dx = flow.units.dx_m
         length = channel_length_m(v, cell_area_m2(v, flow))
+        if v["lubrication_nodes"] > 0:  # the contact's own range is checked when it is built
+            check_film_range(v, dx, contact_range_m(v, dx))
         return Plan(
             flow=flow,
             nx=max(int(round(length / dx)), 8),
@@ -299,6 +303,7 @@ class Suspension(Scene):
         self.walls = ChannelWalls(cells, wall_bottom, wall_top, Contact(reach, k))
         for term in (self.contact, self.walls):
             sim.add_force(term)
+        add_films(v, sim, self.contact, ((wall_bottom, 1), (wall_top, -1)), flow)
         self.pressure = pressure_push(v, sim, g)
         self.rest_area = self.areas_m2.copy()  # full size
         self.units, self.nx, self.ny = units, nx, ny
