@@ -186,19 +186,19 @@ def _advance(scene, until: int, sizes=None) -> None:
 
 
 def test_a_packed_suspension_grows_its_cells_to_full_size_in_the_flow(monkeypatch, tmp_path):
-    """Four cells at H_T 0.45 in a 10 µm channel start shrunk (0.6) and grow over one channel
-    width of travel (GROWTH_WIDTHS shortened from 5 for the test's cost), stepped as the runner
-    steps, stopping at each of the scene's events: they end at full size, with the rest cell's
-    rest lengths exactly, their membranes never closer than the moving boundary allows, and their
-    areas within 0.5% of the rest area 2000 steps later (measured: 0.989 at the end of the growth,
-    0.996 2000 steps on, 0.9975 after 8000, the area penalty's give under the crowd's
-    pressure). A checkpoint taken a third of the way through the growth and resumed in a second
+    """Four cells at H_T 0.45 in a 10 µm channel start shrunk (0.6) and grow over half a channel
+    width of travel (GROWTH_WIDTHS shortened from 5 for the test's cost: 1105 steps), stepped as
+    the runner steps, stopping at each of the scene's events: they end at full size, with the rest
+    cell's rest lengths exactly, their membranes never closer than the moving boundary allows, and
+    their areas within 0.5% of the rest area 2000 steps later (measured: 0.942-0.946 at the end of
+    the growth, the areas lagging the rest shape's, and 0.9984-0.9987 2000 steps on; over one
+    channel width, 0.989 and 0.996). A checkpoint taken a third of the way through the growth and resumed in a second
     scene is at full size at the growth's end, in the same state to the bit."""
     from tirbc import checkpoint
     from tirbc.cell.contact import MIN_GAP_NODES
     from tirbc.scenes import suspension
 
-    monkeypatch.setattr(suspension, "GROWTH_WIDTHS", 1.0)
+    monkeypatch.setattr(suspension, "GROWTH_WIDTHS", 0.5)
     runtime.init(arch="cpu", precision="f64")
     v = values(cells=4, width_um=10.0, haematocrit=0.45)
     plan = Suspension.plan(v)

@@ -243,7 +243,13 @@ def test_a_config_file_sets_parameters_and_the_command_line_overrides_it(tmp_pat
     assert result.returncode == 2 and "no_such_parameter" in result.stderr
 
 
+_IMPACT_RUNS = {}
+"""(E_min, E_max, noise) of each (Ks, Av) run so far: the two sweeps share a cell."""
+
+
 def _impact(tmp_path, ks, av):
+    if (ks, av) in _IMPACT_RUNS:
+        return _IMPACT_RUNS[ks, av]
     out = tmp_path / f"impact_{ks:g}_{av:g}"
     cell = ["--model", "seed", "--ks-membrane", str(ks), "--ks-cytosol", str(ks)]
     cell += ["--av-membrane", str(av), "--av-cytosol", str(av)]
@@ -256,7 +262,8 @@ def _impact(tmp_path, ks, av):
     tail = area[-max(10, len(area) // 10) :]
     mean = sum(tail) / len(tail)
     noise = (sum((a - mean) ** 2 for a in tail) / len(tail)) ** 0.5
-    return summary["E_min"], summary["E_max"], noise
+    _IMPACT_RUNS[ks, av] = summary["E_min"], summary["E_max"], noise
+    return _IMPACT_RUNS[ks, av]
 
 
 @pytest.mark.slow
