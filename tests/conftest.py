@@ -18,3 +18,12 @@ def taichi_runtime():
     # which Taichi's advanced optimisations raise by about a fifth (the scenes the tests start
     # as subprocesses run with them, as users do)
     return runtime.init(arch="cpu", precision=precision, offline_cache=True, optimize=False)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Files that hold slow tests first, each file's tests in their own order: the workers
+    (``-n auto --dist loadfile``, one file at a time) then start the long files early and end on
+    short ones, instead of one worker running a long file alone at the end. A stable sort, the
+    same in every worker, as pytest-xdist requires."""
+    slow_files = {item.path for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.path not in slow_files)

@@ -77,8 +77,9 @@ def test_the_fit_recovers_the_multiplier_the_data_was_made_with(tmp_path):
     calibration fits it; DI, set by the bending here, moved by 0.4% between multipliers 1 and 2).
     Model: the same scene swept at multipliers 1 and 2.
     The fitted multiplier must be 1.4 within 10%: linear interpolation in log(multiplier) over a
-    factor of 2 and in velocity over steps of 1.29-1.4 (the synthetic test above measures ~1%
-    at 1.4x steps; 10% allows for the wider steps and the settle tolerance of 1% in DI)."""
+    factor of 2 (the synthetic test above measures ~1% at 1.4x steps; 10% allows for the wider
+    step and the settle tolerance of 1% in DI). One data point, at a velocity the model runs
+    share, so that no interpolation in velocity enters: measured 1.413."""
     red = MODELS["red-cell"]
     truth = 1.4
 
@@ -88,7 +89,7 @@ def test_the_fit_recovers_the_multiplier_the_data_was_made_with(tmp_path):
             "membrane_viscosity": m * red.membrane_viscosity_n_s_m,
         }
 
-    data_u = [600.0, 800.0]
+    data_u = [700.0]
     data = run_sweep(
         [Case("channel", {**TINY_CHANNEL, **ring(truth), "velocity_um_s": u}) for u in data_u],
         tmp_path / "data", progress=False,

@@ -40,6 +40,7 @@ def counted(monkeypatch):
     return made
 
 
+@pytest.mark.slow  # a coupled scene run in the test's process: 20-50 s
 @pytest.mark.parametrize("name", sorted(registry.SCENES))
 def test_a_run_makes_one_plan_and_one_network_per_cell(name, tmp_path, counted):
     entry = registry.SCENES[name]

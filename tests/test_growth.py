@@ -185,6 +185,7 @@ def _advance(scene, until: int, sizes=None) -> None:
         sim.check_health()
 
 
+@pytest.mark.slow  # a coupled scene run in the test's process: 20-50 s
 def test_a_packed_suspension_grows_its_cells_to_full_size_in_the_flow(monkeypatch, tmp_path):
     """Four cells at H_T 0.45 in a 10 µm channel start shrunk (0.6) and grow over half a channel
     width of travel (GROWTH_WIDTHS shortened from 5 for the test's cost: 1105 steps), stepped as

@@ -16,6 +16,7 @@ def released(**values):
     return scene
 
 
+@pytest.mark.slow  # a coupled scene run in the test's process: 20-50 s
 def test_a_drive_coefficient_fixes_the_push_and_keeps_the_launchs_shares():
     """And the squeeze film (``--lubrication-nodes``) is listed only when asked, its range in
     nodes; it acts on the free cell only, so the launch it leaves alone measures the same drag."""
