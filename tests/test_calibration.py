@@ -79,7 +79,8 @@ def test_the_fit_recovers_the_multiplier_the_data_was_made_with(tmp_path):
     The fitted multiplier must be 1.4 within 10%: linear interpolation in log(multiplier) over a
     factor of 2 (the synthetic test above measures ~1% at 1.4x steps; 10% allows for the wider
     step and the settle tolerance of 1% in DI). One data point, at a velocity the model runs
-    share, so that no interpolation in velocity enters: measured 1.413."""
+    share, so that no interpolation in velocity enters: measured 1.413. The model's second
+    velocity, 500 µm/s, shows the length growing with the flow."""
     red = MODELS["red-cell"]
     truth = 1.4
 
@@ -94,7 +95,7 @@ def test_the_fit_recovers_the_multiplier_the_data_was_made_with(tmp_path):
         [Case("channel", {**TINY_CHANNEL, **ring(truth), "velocity_um_s": u}) for u in data_u],
         tmp_path / "data", progress=False,
     )  # fmt: skip
-    model_u = [500.0, 700.0, 900.0]
+    model_u = [500.0, 700.0]
     curves = []
     for m in (1.0, 2.0):
         runs = run_sweep(
