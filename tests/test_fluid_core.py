@@ -22,6 +22,7 @@ from tirbc.fluid import (
     rectangle,
 )
 from tirbc.fluid import numpy_reference as npref
+from tirbc.fluid.buffers import PAGE_BYTES
 from tirbc.fluid.cases import run_to_steady
 from tirbc.fluid.rasterize import BOUNDARY, PRESCRIBED, SOLID
 from tirbc.fluid.solver import FluidSolver
@@ -273,3 +274,15 @@ def test_a_forced_lattice_takes_a_body_force_set_later_and_an_unforced_one_refus
     plain = FluidSolver(FluidConfig(nx=8, ny=8, tau=0.8))
     with pytest.raises(ValueError, match="built without forcing"):
         plain.set_body_force(1e-5, 0.0)
+
+
+@pytest.mark.parametrize("nx, ny", [(256, 256), (64, 32), (37, 11)])
+def test_population_arrays_start_on_different_lines_of_a_page(nx, ny):
+    """The 18 population arrays (9 directions x 2 buffers) must not share an offset within a
+    4 KiB page: laid end to end at 256^2 they all did, and the step ran at half speed
+    (docs/performance.md). Read from Taichi's own layout, not from the padding arithmetic."""
+    solver = FluidSolver(FluidConfig(nx=nx, ny=ny, tau=1.0))
+    solver.step()
+    lines = solver.buffers.array_offsets().ravel() % PAGE_BYTES // 64
+    assert len(set(lines.tolist())) == 18, lines
+    assert np.array_equal(solver.populations().shape, (nx, ny, 9))
