@@ -6,9 +6,33 @@ precision of runs, in a process of its own."""
 
 import os
 
+import file_order
 import pytest
 
 from tirbc import runtime
+
+
+def pytest_addoption(parser):
+    parser.addoption(
+        "--record-file-seconds",
+        metavar="PATH",
+        default=None,
+        help="write each test file's seconds to PATH (JSON): the times tests/file_order.py "
+        "orders the files by",
+    )
+
+
+def pytest_configure(config):
+    if hasattr(config.option, "loadscopereorder"):
+        # the files reach pytest-xdist in the order they should run (tests/file_order.py)
+        config.option.loadscopereorder = False
+    path = config.getoption("--record-file-seconds")
+    if path and not hasattr(config, "workerinput"):  # the controller sees every report
+        config.pluginmanager.register(file_order.Recorder(path), "file-seconds-recorder")
+
+
+def pytest_collection_modifyitems(config, items):
+    items[:] = file_order.longest_first(items, file_order.load_times())
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -17,4 +41,8 @@ def taichi_runtime():
     # the suite compiles many small set-ups and runs each for few steps: compile time dominates,
     # which Taichi's advanced optimisations raise by about a fifth (the scenes the tests start
     # as subprocesses run with them, as users do)
-    return runtime.init(arch="cpu", precision=precision, offline_cache=True, optimize=False)
+    # one thread: pytest-xdist already runs a worker per core, and more threads than cores spend
+    # the time they would save waiting on one another
+    return runtime.init(
+        arch="cpu", precision=precision, offline_cache=True, optimize=False, threads=1
+    )
