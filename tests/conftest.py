@@ -35,6 +35,12 @@ def pytest_collection_modifyitems(config, items):
     items[:] = file_order.longest_first(items, file_order.load_times())
 
 
+# the scenes the tests start as processes of their own compile as the session does (one thread,
+# no advanced optimisations) unless a test says otherwise: a tenth less time for the scene tests
+os.environ[runtime.OPTIMIZE_ENV] = "0"
+os.environ[runtime.THREADS_ENV] = "1"
+
+
 @pytest.fixture(scope="session", autouse=True)
 def taichi_runtime():
     precision = os.environ.get("TIRBC_TEST_PRECISION", "f64")

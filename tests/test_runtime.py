@@ -92,3 +92,16 @@ def test_a_stale_lock_does_not_keep_a_run_from_caching_its_kernels(tmp_path):
     assert "Lock" not in run.stderr, run.stderr
     assert list(cache.glob("*.tic")), sorted(p.name for p in cache.iterdir())
     assert not (cache / "ticache.lock").exists()
+
+
+def test_what_init_is_not_told_comes_from_the_environment(monkeypatch):
+    monkeypatch.delenv(runtime.OPTIMIZE_ENV, raising=False)
+    monkeypatch.delenv(runtime.THREADS_ENV, raising=False)
+    assert runtime.settings_from_env(None, None) == (True, None)  # a user's default
+    monkeypatch.setenv(runtime.OPTIMIZE_ENV, "0")
+    monkeypatch.setenv(runtime.THREADS_ENV, "1")
+    assert runtime.settings_from_env(None, None) == (False, 1)
+    assert runtime.settings_from_env(True, 2) == (True, 2)  # what init is told wins
+    monkeypatch.setenv(runtime.THREADS_ENV, "two")
+    with pytest.raises(ValueError, match="TIRBC_THREADS='two'"):
+        runtime.settings_from_env(None, None)

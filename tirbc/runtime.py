@@ -76,25 +76,48 @@ _TI_ARCH = {
 }
 
 
+OPTIMIZE_ENV = "TIRBC_TAICHI_OPTIMIZE"
+"""``0``: :func:`init` compiles without Taichi's advanced optimisations unless told otherwise."""
+THREADS_ENV = "TIRBC_THREADS"
+"""A thread count: what :func:`init` uses where it is given none."""
+
+
+def settings_from_env(optimize: bool | None, threads: int | None) -> tuple[bool, int | None]:
+    """(optimize, threads) with what :func:`init` was not told taken from ``TIRBC_TAICHI_OPTIMIZE``
+    and ``TIRBC_THREADS``; a thread count there that is not an integer >= 1 is refused."""
+    if optimize is None:
+        optimize = os.environ.get(OPTIMIZE_ENV, "1") != "0"
+    value = os.environ.get(THREADS_ENV, "")
+    if threads is None and value:
+        if not value.isdigit() or int(value) < 1:
+            raise ValueError(f"{THREADS_ENV}={value!r}: must be an integer >= 1")
+        threads = int(value)
+    return optimize, threads
+
+
 def init(
     arch: str | Arch = "cpu",
     precision: str | Precision = "f32",
     threads: int | None = None,
     debug: bool = False,
     offline_cache: bool = True,
-    optimize: bool = True,
+    optimize: bool | None = None,
 ) -> RuntimeInfo:
     """Start Taichi once for this process and report what runs.
 
     Args:
         arch: "cpu", "cuda", "vulkan" or "auto" (a GPU if one works, else the CPU).
         precision: "f32" or "f64" for every real field.
-        threads: CPU worker threads (>= 1); None lets Taichi use every core.
+        threads: CPU worker threads (>= 1); None: the environment variable ``TIRBC_THREADS`` if
+            set, else every core.
         debug: Taichi's debug mode (bounds checks in kernels; slow).
         offline_cache: keep compiled kernels on disk between runs.
         optimize: Taichi's advanced IR optimisations. Off, a kernel compiles in about a fifth less
             time and runs slower, with the same arithmetic: for the test suite, whose runs are
-            short and whose kernels are many.
+            short and whose kernels are many. None: on, unless the environment variable
+            ``TIRBC_TAICHI_OPTIMIZE`` is ``0``.
+        The two variables let the test suite start scenes as processes of their own with its own
+        settings, so that they share its compiled kernels (Taichi's cache keys a kernel by both).
 
     Returns:
         The :class:`RuntimeInfo` of the running backend.
@@ -104,6 +127,7 @@ def init(
         RuntimeError: Taichi was already started with different settings.
     """
     global _info
+    optimize, threads = settings_from_env(optimize, threads)
     arch = _parse(Arch, arch, "arch")
     precision = _parse(Precision, precision, "precision")
     if threads is not None and (not isinstance(threads, int) or threads < 1):
