@@ -36,7 +36,8 @@ def pytest_collection_modifyitems(config, items):
 
 
 # the scenes the tests start as processes of their own compile as the session does (one thread,
-# no advanced optimisations) unless a test says otherwise: a tenth less time for the scene tests
+# no advanced optimisations) unless a test says otherwise (tests/test_scenes.py from an empty
+# cache: 242 s instead of 268 s, one run each)
 os.environ[runtime.OPTIMIZE_ENV] = "0"
 os.environ[runtime.THREADS_ENV] = "1"
 
@@ -45,8 +46,7 @@ os.environ[runtime.THREADS_ENV] = "1"
 def taichi_runtime():
     precision = os.environ.get("TIRBC_TEST_PRECISION", "f64")
     # the suite compiles many small set-ups and runs each for few steps: compile time dominates,
-    # which Taichi's advanced optimisations raise by about a fifth (the scenes the tests start
-    # as subprocesses run with them, as users do)
+    # which Taichi's advanced optimisations raise by about a fifth
     # one thread: pytest-xdist already runs a worker per core, and more threads than cores spend
     # the time they would save waiting on one another
     return runtime.init(

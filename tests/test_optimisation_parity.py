@@ -1,7 +1,7 @@
-"""The test session compiles without Taichi's advanced optimisations (tests/conftest.py), the
-scenes with them: both must compute the same flow and cell. A small coupled set-up, a cell in a
-uniform stream, is stepped here and in a process started with the optimisations, and the two
-states compared to f64 round-off."""
+"""The test session, and the scenes it starts, compile without Taichi's advanced optimisations
+(tests/conftest.py); users' runs compile with them: both must compute the same flow and cell. A
+small coupled set-up, a cell in a uniform stream, is stepped here and in a process started with
+the optimisations, and the two states compared to f64 round-off."""
 
 import json
 import os

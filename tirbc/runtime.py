@@ -116,8 +116,8 @@ def init(
             time and runs slower, with the same arithmetic: for the test suite, whose runs are
             short and whose kernels are many. None: on, unless the environment variable
             ``TIRBC_TAICHI_OPTIMIZE`` is ``0``.
-        The two variables let the test suite start scenes as processes of their own with its own
-        settings, so that they share its compiled kernels (Taichi's cache keys a kernel by both).
+        The two variables let the test suite start scenes as processes of their own that compile
+        with its settings.
 
     Returns:
         The :class:`RuntimeInfo` of the running backend.
