@@ -52,3 +52,16 @@ def taichi_runtime():
     return runtime.init(
         arch="cpu", precision=precision, offline_cache=True, optimize=False, threads=1
     )
+
+
+@pytest.fixture(autouse=True)
+def fresh_taichi(request, taichi_runtime):
+    """Taichi starts again before each slow test. Those tests build their own coupled set-ups or
+    scenes, often the ones an earlier test built; after a restart a set-up built as an earlier one
+    was finds its kernels in the offline cache instead of compiling them again
+    (:func:`tirbc.runtime.restart`): test_coupling.py and test_checkpoint.py from an empty cache,
+    one process, 441 s without the restarts, 357 s with them. A restart ends every Taichi field
+    made before, so a module with slow tests shares no Taichi set-up between its tests (a
+    module-scoped fixture holding one fails there, loudly)."""
+    if request.node.get_closest_marker("slow") is not None:
+        runtime.restart()

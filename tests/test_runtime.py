@@ -6,6 +6,7 @@ import sys
 import time
 
 import pytest
+import taichi as ti
 
 from tirbc import runtime
 
@@ -105,3 +106,56 @@ def test_what_init_is_not_told_comes_from_the_environment(monkeypatch):
     monkeypatch.setenv(runtime.THREADS_ENV, "two")
     with pytest.raises(ValueError, match="TIRBC_THREADS='two'"):
         runtime.settings_from_env(None, None)
+
+
+@ti.kernel
+def _double(a: ti.template()):
+    for i in a:
+        a[i] = 2.0 * a[i] + 1.0
+
+
+def _cached_kernels(path) -> int:
+    return sum(1 for p in path.rglob("*") if p.is_file() and p.suffix != ".lock")
+
+
+def _run_double(fields: int) -> float:
+    """Make ``fields`` fields of 8 reals, run the kernel on the last one: its value at 0."""
+    made = [ti.field(ti.f64, shape=8) for _ in range(fields)]
+    made[-1].fill(1.0)
+    _double(made[-1])
+    return float(made[-1][0])
+
+
+def test_a_restart_keeps_the_settings_and_a_set_up_built_again_loads_its_kernel_from_the_cache(
+    taichi_runtime, tmp_path, monkeypatch
+):
+    """The offline cache keys a kernel by the SNodes it touches: after a restart the same field
+    built again has the SNode id it had after the last start, so its kernel is not compiled
+    again (nothing new in the cache); the same kernel on a field made second is a new entry."""
+    cache = tmp_path / "cache"
+    monkeypatch.setitem(runtime._settings, "offline_cache_file_path", str(cache))
+    threads = ti.lang.impl.current_cfg().cpu_max_num_threads
+    try:
+        assert runtime.restart() is taichi_runtime
+        assert ti.lang.impl.current_cfg().cpu_max_num_threads == threads
+        assert _run_double(1) == 3.0
+        runtime.restart()  # writes the kernels compiled since the last start
+        cached = _cached_kernels(cache)
+        assert cached > 0
+        first_id = ti.field(ti.f64, shape=8).snode._id
+        runtime.restart()
+        assert ti.field(ti.f64, shape=8).snode._id == first_id
+        runtime.restart()
+        assert _run_double(1) == 3.0
+        runtime.restart()
+        assert _cached_kernels(cache) == cached  # loaded, not compiled
+        assert _run_double(2) == 3.0
+        runtime.restart()
+        assert _cached_kernels(cache) > cached  # another field: compiled and written
+        dead = ti.field(ti.f64, shape=8)
+        runtime.restart()
+        with pytest.raises(IndexError):  # a field made before a restart is gone
+            dead[0] = 1.0
+    finally:
+        monkeypatch.undo()
+        runtime.restart()  # back to the session's cache

@@ -61,6 +61,8 @@ class RuntimeInfo:
 
 
 _info: RuntimeInfo | None = None
+_settings: dict = {}
+"""The arguments :func:`init` gave ``ti.init``, for :func:`restart`."""
 
 OFFLINE_CACHE_BYTES = 1 << 30
 """Size the kernel cache may reach before Taichi removes its least recently used kernels. The
@@ -163,6 +165,8 @@ def init(
     if offline_cache:
         clear_stale_cache_lock()
     ti.init(**kwargs)
+    _settings.clear()
+    _settings.update(kwargs)
     running = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
     _info = RuntimeInfo(
         arch=running, requested=arch.value, precision=precision.value, threads=threads
@@ -170,6 +174,27 @@ def init(
     if arch not in (Arch.AUTO,) and not _matches(arch, running):
         log.warning("asked for the %s backend, but Taichi runs on %s", arch.value, running)
     log.info("Taichi backend %s, precision %s", running, precision.value)
+    return _info
+
+
+def restart() -> RuntimeInfo:
+    """Start Taichi again in this process with the settings :func:`init` gave it.
+
+    Every Taichi field and compiled kernel of the process is gone afterwards: nothing built
+    before may be used again. What it gains: Taichi numbers the fields' SNodes from 0 again at a
+    start, and its offline cache keys a kernel by the SNodes it touches, so a set-up built after
+    a restart as an earlier one was built after its start loads that one's kernels from the
+    cache instead of compiling them again (a 120-step channel scene at 11 nodes a diameter, the
+    same scene run a second time in one process: 20.5 s, then 8.2 s after a restart).
+
+    Raises:
+        RuntimeError: Taichi is not started.
+    """
+    info()
+    ti.reset()  # writes the kernels compiled since the start to the offline cache
+    if _settings.get("offline_cache"):
+        clear_stale_cache_lock()
+    ti.init(**_settings)
     return _info
 
 
