@@ -129,6 +129,7 @@ class CellContact:
         self.capacity = min(BIN_CAPACITY, max(self.n_members, 1))
         self.serial = self.n_members < PARALLEL_FROM
         real = runtime.real()
+        self._nearest = ti.types.struct(dist=real, j=ti.i32, t=real, r=ti.types.vector(2, real))
         self.members = ti.field(ti.i32, shape=max(self.n_members, 1))
         self.bin_count = ti.field(ti.i32, shape=self.bins)
         self.bin_items = ti.field(ti.i32, shape=(*self.bins, self.capacity))
@@ -214,19 +215,15 @@ class CellContact:
         return t, d - t * e
 
     @ti.func
-    def nearest_segment(self, i):
-        """The membrane segment of another cell nearest particle i, among those the bins reach
-        (the bins must be sorted this step): (distance [m], the segment's first particle j or -1,
-        t, r) as :meth:`_to_segment` gives them; the bins' reach and j = -1 when none is in
-        reach."""
+    def _fold_near(self, i, visit: ti.template(), acc):
+        """``acc = visit(acc, i, j, t, r)`` for each membrane segment j of another cell in the
+        bins around particle i (the bins must be sorted this step), (t, r) as
+        :meth:`_to_segment` gives them; the last ``acc``."""
         cells = self.cells
         p = cells.position[i]
         own = cells.cell_of[i]
         home = self._bin_of(p)
-        best = ti.cast(self.reach_m, cells.position.dtype)
-        best_j = -1
-        best_t = ti.cast(0.0, cells.position.dtype)
-        best_r = ti.Vector([0.0, 0.0], dt=cells.position.dtype)
+        out = acc
         for ox, oy in ti.static(self._offsets()):
             b, inside = self._around(home, ox, oy)
             if inside:
@@ -234,10 +231,60 @@ class CellContact:
                     j = self.bin_items[b, s]
                     if cells.cell_of[j] != own:
                         t, r = self._to_segment(p, j)
-                        dist = r.norm()
-                        if dist < best:
-                            best, best_j, best_t, best_r = dist, j, t, r
-        return best, best_j, best_t, best_r
+                        out = visit(out, i, j, t, r)
+        return out
+
+    @ti.func
+    def _nearer(self, best, i, j, t, r):
+        out = best
+        dist = r.norm()
+        if dist < best.dist:
+            out = self._nearest(dist=dist, j=j, t=t, r=r)
+        return out
+
+    @ti.func
+    def nearest_segment(self, i):
+        """The membrane segment of another cell nearest particle i, among those the bins reach
+        (the bins must be sorted this step): (distance [m], the segment's first particle j or -1,
+        t, r) as :meth:`_to_segment` gives them; the bins' reach and j = -1 when none is in
+        reach."""
+        none = self._nearest(dist=self.reach_m, j=-1, t=0.0, r=ti.Vector([0.0, 0.0]))
+        best = self._fold_near(i, self._nearer, none)
+        return best.dist, best.j, best.t, best.r
+
+    @ti.func
+    def _within(self, r):
+        """The distance |r| and whether the pair it separates acts (within R, not coincident);
+        the pair counted and the least gap taken."""
+        dist = r.norm()
+        ti.atomic_min(self.min_gap[None], dist)
+        acts = dist < self.range[None] and dist > COINCIDENT_M
+        if acts:
+            ti.atomic_add(self.pair_count[None], 1)
+        return dist, acts
+
+    @ti.func
+    def _push(self, push, i, j, t, r):
+        """The pair's force on particle i added to ``push``; its opposite given to segment j."""
+        out = push
+        dist, acts = self._within(r)
+        if acts:
+            R = self.range[None]
+            f = self.stiffness[None] * (R - dist) / dist * r
+            out += f
+            cells = self.cells
+            ti.atomic_sub(cells.external_force[j], (1.0 - t) * f)
+            ti.atomic_sub(cells.external_force[cells.ring_next[j]], t * f)
+        return out
+
+    @ti.func
+    def _record(self, listed, i, j, t, r):
+        _, acts = self._within(r)
+        if acts:
+            slot = ti.atomic_add(self.listed[None], 1)
+            if slot < self.pair_list.shape[0]:
+                self.pair_list[slot] = ti.Vector([i, j])
+        return listed
 
     @ti.func
     def _sweep(self, record: ti.template()):
@@ -246,38 +293,14 @@ class CellContact:
         cells = self.cells
         self.pair_count[None] = 0
         self.min_gap[None] = self.reach_m
-        R, k = self.range[None], self.stiffness[None]
         ti.loop_config(serialize=self.serial)
         for m in range(self.n_members):
             i = self.members[m]
-            p = cells.position[i]
-            own = cells.cell_of[i]
-            home = self._bin_of(p)
-            push = ti.Vector([0.0, 0.0], dt=cells.position.dtype)
-            for ox, oy in ti.static(self._offsets()):
-                b, inside = self._around(home, ox, oy)
-                if inside:
-                    for s in range(ti.min(self.bin_count[b], self.capacity)):
-                        j = self.bin_items[b, s]
-                        if cells.cell_of[j] != own:
-                            nxt = cells.ring_next[j]
-                            t, r = self._to_segment(p, j)
-                            dist = r.norm()
-                            ti.atomic_min(self.min_gap[None], dist)
-                            if dist < R:
-                                if dist > COINCIDENT_M:
-                                    ti.atomic_add(self.pair_count[None], 1)
-                                    if ti.static(record):
-                                        slot = ti.atomic_add(self.listed[None], 1)
-                                        if slot < self.pair_list.shape[0]:
-                                            self.pair_list[slot] = ti.Vector([i, j])
-                                    else:
-                                        f = k * (R - dist) / dist * r
-                                        push += f
-                                        ti.atomic_sub(cells.external_force[j], (1.0 - t) * f)
-                                        ti.atomic_sub(cells.external_force[nxt], t * f)
-            if ti.static(not record):
-                ti.atomic_add(cells.external_force[i], push)
+            if ti.static(record):
+                self._fold_near(i, self._record, 0)
+            else:
+                zero = ti.Vector([0.0, 0.0], dt=cells.position.dtype)
+                ti.atomic_add(cells.external_force[i], self._fold_near(i, self._push, zero))
         ti.atomic_min(self.min_gap_since[None], self.min_gap[None])
 
     @ti.func
