@@ -364,17 +364,20 @@ class Simulation:
             link = int(
                 np.flatnonzero(bad)[np.argmax(np.nan_to_num(np.abs(strain[bad]), nan=np.inf))]
             )
+            fix = "lower the driving, raise the link stiffness or the resolution"
             if limit[link] < MAX_LINK_STRAIN:
                 why = (
                     f"the {cells.ring_law.value} law's checked strain {limit[link]:.3g} (the "
                     "cell's time step is not known to be stable beyond it"
                 )
+                # a link driven there by a growing oscillation of the cell's step: more cell
+                # steps a lattice step mended the one case measured (docs/accuracy.md)
+                fix += ", or raise --cell-substeps (more cell steps a lattice step)"
             else:
                 why = f"+-{MAX_LINK_STRAIN} (the cell folded or tore"
             self._cell_failure(
                 int(cells.layout.links[link][0]),
-                f"link {link} has strain {strain[link]:.3g}, beyond {why}: lower the driving, "
-                "raise the link stiffness or the resolution)",
+                f"link {link} has strain {strain[link]:.3g}, beyond {why}: {fix})",
                 int(bad.sum()),
             )
         fast = self._fast_membrane() if self.check_stability else None
