@@ -213,3 +213,29 @@ def test_momentum_exchange_on_halfway_links_is_refused():
 
     with pytest.raises(ValueError, match="HALFWAY"):
         CouplingConfig(force=CellForce.MOMENTUM_EXCHANGE, boundary=Interpolation.HALFWAY)
+
+
+def test_a_link_past_its_checked_strain_names_more_cell_substeps_and_a_torn_one_does_not(
+    monkeypatch,
+):
+    """The strain check's two failures and their remedies: a link beyond its law's checked strain
+    (where the cell's step is not known to be stable) names raising --cell-substeps, which mended
+    the suspension at a quarter of its Reynolds number (docs/accuracy.md); a link beyond
+    MAX_LINK_STRAIN (folded or torn) does not. The strains are set by hand, the cell at rest."""
+    from tirbc.simulation import MAX_LINK_STRAIN
+
+    sim = coupled(48, 24, 10, (24.3, 12.2), channel=True)
+    cells = sim.cells
+    strain = np.zeros(len(cells.layout.links))
+    strain[3] = 0.3
+    monkeypatch.setattr(cells, "link_strains", lambda: strain)
+    monkeypatch.setattr(cells, "checked_strains", lambda: np.full_like(strain, 0.25))
+    with pytest.raises(
+        CouplingError, match=r"link 3 has strain 0\.3, beyond the .*--cell-substeps"
+    ):
+        sim.check_health()
+    strain[3] = 1.5 * MAX_LINK_STRAIN
+    monkeypatch.setattr(cells, "checked_strains", lambda: np.full_like(strain, MAX_LINK_STRAIN))
+    with pytest.raises(CouplingError, match="folded or tore") as torn:
+        sim.check_health()
+    assert "--cell-substeps" not in str(torn.value)
