@@ -162,11 +162,7 @@ def init(
         kwargs["cpu_max_num_threads"] = threads
     os.environ.setdefault("TI_ENABLE_TORCH", "0")
     remember_source_positions()
-    if offline_cache:
-        clear_stale_cache_lock()
-    ti.init(**kwargs)
-    _settings.clear()
-    _settings.update(kwargs)
+    _start(kwargs)
     running = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
     _info = RuntimeInfo(
         arch=running, requested=arch.value, precision=precision.value, threads=threads
@@ -192,10 +188,18 @@ def restart() -> RuntimeInfo:
     """
     info()
     ti.reset()  # writes the kernels compiled since the start to the offline cache
-    if _settings.get("offline_cache"):
-        clear_stale_cache_lock()
-    ti.init(**_settings)
+    _start(dict(_settings))
     return _info
+
+
+def _start(kwargs: dict) -> None:
+    """``ti.init(**kwargs)``, a stale lock on the kernel cache cleared first; the arguments kept
+    for :func:`restart`."""
+    if kwargs.get("offline_cache"):
+        clear_stale_cache_lock()
+    ti.init(**kwargs)
+    _settings.clear()
+    _settings.update(kwargs)
 
 
 STALE_LOCK_S = 60.0
