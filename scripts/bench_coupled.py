@@ -1,6 +1,7 @@
 """Time the coupled channel step (fluid + red cells) against the fluid alone on the same grid.
 
     python scripts/bench_coupled.py [--steps 2000] [--repeat 5] [--threads 1 2] [--precision f32]
+                                    [--streaming auto|pull|aa]
 
 The grid and the cell are the channel scene's defaults (``scenes/channel.py``: 20 nodes per cell
 diameter, a 9.3 µm channel, four diameters long, periodic, driven by a body force). Timed per
@@ -54,12 +55,14 @@ STAGE_CELLS = 128
 """Cells in the large channel of the ``stages`` table."""
 
 
-def channel_values(large: bool) -> dict:
-    """The channel scene's defaults; ``large``: its lattice stretched to LARGE_GRID."""
+def channel_values(large: bool, streaming: str = "auto") -> dict:
+    """The channel scene's defaults; ``large``: its lattice stretched to LARGE_GRID;
+    ``streaming``: the lattice's (``--streaming``)."""
     from tirbc.scenes.base import CELL_DIAMETER_M
     from tirbc.scenes.channel import Channel
 
     values = {p.name: p.default for p in Channel.PARAMS}
+    values["streaming"] = streaming
     if large:
         dx_um = CELL_DIAMETER_M / values["resolution"] * 1e6
         values["length"] = LARGE_GRID[0] / values["resolution"]
@@ -68,7 +71,7 @@ def channel_values(large: bool) -> dict:
     return values
 
 
-def build(serial: bool | None, large: bool = False, n_cells: int = 1):
+def build(serial: bool | None, large: bool = False, n_cells: int = 1, streaming: str = "auto"):
     """The channel scene (at its defaults, or stretched to LARGE_GRID with ``n_cells`` cells),
     and a fluid-only solver of the same configuration."""
     import math
@@ -79,7 +82,7 @@ def build(serial: bool | None, large: bool = False, n_cells: int = 1):
     from tirbc.scenes.building import build_simulation, cell_dynamics, cell_params, coupling_config
     from tirbc.scenes.channel import Channel
 
-    values = channel_values(large)
+    values = channel_values(large, streaming)
     scene = Channel(values)
     sim = scene.sim
     if n_cells > 1:  # the scene's lattice and flow, with the cells in columns of 4
@@ -221,7 +224,9 @@ def worker(args) -> dict:
     other_serial = None
     everything = ("fluid_only", "coupled", "fluid_pass", "cell_pass")
     for mode in ("default", "other"):
-        sim, plain = build(None if mode == "default" else not other_serial)
+        sim, plain = build(
+            None if mode == "default" else not other_serial, streaming=args.streaming
+        )
         timed = timed_stages(
             sim, plain, everything, args.steps, args.repeat, folder / f"{mode}.npz"
         )
@@ -237,7 +242,7 @@ def worker(args) -> dict:
         steps = max(1, args.steps // 4)
         large = {}
         for n in CELL_COUNTS:
-            sim, plain = build(None, large=True, n_cells=n)
+            sim, plain = build(None, large=True, n_cells=n, streaming=args.streaming)
             names = ("fluid_only", "coupled", "fluid_pass") if n == 1 else ("coupled", "fluid_pass")
             timed = timed_stages(sim, plain, names, steps, args.repeat, folder / f"large{n}.npz")
             timed["cell_us_per_cell"] = (
@@ -275,6 +280,12 @@ def main(argv=None) -> int:
         help="CPU thread counts to compare (default: 1 and all cores)",
     )
     parser.add_argument("--precision", choices=("f32", "f64"), default="f32")
+    parser.add_argument(
+        "--streaming",
+        choices=("auto", "pull", "aa"),
+        default="auto",
+        help="the lattice's streaming (the scenes' --streaming)",
+    )
     parser.add_argument("--arch", choices=("cpu", "cuda"), default="cpu")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -294,7 +305,7 @@ def main(argv=None) -> int:
     for n in counts if args.arch == "cpu" else [cores]:
         cmd = [sys.executable, __file__, "--worker", "--threads", str(n)]
         cmd += ["--steps", str(args.steps), "--repeat", str(args.repeat)]
-        cmd += ["--precision", args.precision, "--arch", args.arch]
+        cmd += ["--precision", args.precision, "--arch", args.arch, "--streaming", args.streaming]
         cmd += [] if args.large else ["--no-large"]
         print(f"timing with {n} thread(s) ...", file=sys.stderr, flush=True)
         proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -348,6 +359,7 @@ def main(argv=None) -> int:
     summary = {
         "grid": [nx, ny],
         "precision": args.precision,
+        "streaming": args.streaming,
         "arch": first["arch"],
         "threads": max(runs),
         "steps_per_s": 1e3 / default["coupled_ms"],

@@ -5,10 +5,13 @@
 
 Measures MLUPS (million lattice-node updates per second) of ``FluidSolver.step()`` on a fully
 periodic n x n lattice at rest with a small perturbation (tau = 0.8), in f32 and f64, each
-precision in a process of its own (Taichi fixes it at start-up).
+precision in a process of its own (Taichi fixes it at start-up): the default in-place (AA)
+step (``mlups_*``, ``ratio_vs_lbmpy*``) and the two-array pull step beside it
+(``mlups_pull_*``, ``ratio_pull_vs_lbmpy*``).
 
 The bound. A node update reads 9 populations and writes 9: 72 bytes in f32, 144 in f64 (two
-buffers). The bound is the fastest pure data movement measured in the same run, converted to
+buffers; in place, the same bytes on one array, whose writes land on lines just read, so an
+in-place step can pass this bound). The bound is the fastest pure data movement measured in the same run, converted to
 updates per second by those byte counts:
 
 * ``C copy``: a copy loop in C (compiled here with the system's C compiler, ``-O3 -march=native
@@ -91,8 +94,9 @@ class Worker:
         self.ti = ti
         self.info = runtime.init(arch, precision, threads=threads)
         self.precision = precision
-        self.solvers = {n: self._solver(n) for n in sizes}
-        self.stream_only = {n: self._stream_only_kernel(s) for n, s in self.solvers.items()}
+        self.solvers = {n: self._solver(n, "aa") for n in sizes}
+        self.pull = {n: self._solver(n, "pull") for n in sizes}
+        self.stream_only = {n: self._stream_only_kernel(s) for n, s in self.pull.items()}
         count = COPY_BYTES // (4 if precision == "f32" else 8)
         self.a = ti.field(runtime.real(), shape=count)
         self.b = ti.field(runtime.real(), shape=count)
@@ -110,22 +114,23 @@ class Worker:
         self.host_copy = not self.info.is_gpu  # numpy's copy bounds a CPU run only
         for n in sizes:  # compile and touch every page once
             self.time_step(n)
+            self.time_step(n, pull=True)
             self.time_stream_only(n)
         self.time_copy()
 
-    def _solver(self, n: int):
+    def _solver(self, n: int, streaming: str):
         from tirbc.fluid import FluidConfig
         from tirbc.fluid.solver import FluidSolver
         from tirbc.lattice import W
 
-        solver = FluidSolver(FluidConfig(nx=n, ny=n, tau=0.8))
+        solver = FluidSolver(FluidConfig(nx=n, ny=n, tau=0.8, streaming=streaming))
         rng = np.random.default_rng(0)
         f = W[None, None, :] * (1.0 + 1e-3 * rng.standard_normal((n, n, 9)))
         solver.set_populations(f)
         return solver
 
     def _stream_only_kernel(self, solver):
-        """The fused step's loops, reads and writes with no collision between them."""
+        """The two-array step's loops, reads and writes with no collision between them."""
         ti = self.ti
         from tirbc.fluid.kernels import pulled
 
@@ -156,8 +161,8 @@ class Worker:
 
         return stream_rows if solver.row_loops else stream_nodes
 
-    def time_step(self, n: int) -> float:
-        solver, steps = self.solvers[n], _steps(n)
+    def time_step(self, n: int, pull: bool = False) -> float:
+        solver, steps = (self.pull if pull else self.solvers)[n], _steps(n)
 
         def run():
             solver.step(steps)
@@ -198,6 +203,7 @@ class Worker:
             if words[0] == "time":
                 n = int(words[1])
                 reply = {"n": n, "mlups": self.time_step(n)}
+                reply["pull_mlups"] = self.time_step(n, pull=True)
                 reply["stream_mlups"] = self.time_stream_only(n)
             elif words[0] == "copy":
                 reply = self.time_copy()
@@ -328,7 +334,7 @@ def measure(precision: str, args, peer: Path | None) -> dict:
                  "--simd", simd],
                 f"lbmpy {name}",
             )  # fmt: skip
-        keys = ["mlups", "stream_mlups", "c_copy_gb_s"]
+        keys = ["mlups", "pull_mlups", "stream_mlups", "c_copy_gb_s"]
         keys += [f"{k}_{s}" for s in peers for k in ("peer", "peer_kernel")]
         samples = {k: {n: [] for n in sizes} for k in keys}
         copies = []
@@ -338,6 +344,7 @@ def measure(precision: str, args, peer: Path | None) -> dict:
             for n in sizes:
                 got = ours.ask(f"time {n}")
                 samples["mlups"][n].append(got["mlups"])
+                samples["pull_mlups"][n].append(got["pull_mlups"])
                 samples["stream_mlups"][n].append(got["stream_mlups"])
                 if c_copy is not None:
                     samples["c_copy_gb_s"][n].append(c_copy.gb_s(n))
@@ -407,7 +414,7 @@ def main(argv=None) -> int:
             f"{p}: {per_update} B per update; 512 MiB copies: Taichi {r['copy_gb_s']:.1f} GB/s, "
             f"numpy {r['numpy_copy_gb_s']:.1f} GB/s"
         )
-        columns = ["tirbc", "bound", "% bound", "C copy", "stream", "512MiB"]
+        columns = ["tirbc", "pull", "bound", "% bound", "C copy", "stream", "512MiB"]
         columns += [c for s in r["peer_info"] for c in (f"lbmpy {s}", "ratio")]
         print(f"{'size':>8}" + "".join(f"{c:>13}" for c in columns) + "   [MLUPS]")
         summary[f"copy_gb_s_{p}"] = r["copy_gb_s"]
@@ -417,8 +424,10 @@ def main(argv=None) -> int:
             c_gb_s = r["c_copy_gb_s"].get(n)
             c_copy = c_gb_s * 1e3 / per_update if c_gb_s else 0.0
             bound = max(stream, big_copy, c_copy)
-            cells = [m, bound, 100 * m / bound, c_copy, stream, big_copy]
+            pull = r["pull_mlups"][n]
+            cells = [m, pull, bound, 100 * m / bound, c_copy, stream, big_copy]
             summary[f"mlups_{p}_{n}"] = m
+            summary[f"mlups_pull_{p}_{n}"] = pull
             summary[f"bound_mlups_{p}_{n}"] = bound
             summary[f"fraction_of_bound_{p}_{n}"] = m / bound
             summary[f"stream_only_mlups_{p}_{n}"] = stream
@@ -431,6 +440,7 @@ def main(argv=None) -> int:
                 summary[f"lbmpy{tag}_mlups_{p}_{n}"] = theirs
                 summary[f"lbmpy{tag}_kernel_only_mlups_{p}_{n}"] = r[f"peer_kernel_{streaming}"][n]
                 summary[f"ratio_vs_lbmpy{tag}_{p}_{n}"] = m / theirs
+                summary[f"ratio_pull_vs_lbmpy{tag}_{p}_{n}"] = pull / theirs
             print(f"{n:>6}^2" + "".join(f"{c:13.2f}" if c < 10 else f"{c:13.1f}" for c in cells))
         for streaming, hello in r["peer_info"].items():
             summary[f"peer_{streaming}_{p}"] = {k: v for k, v in hello.items() if k != "ready"}

@@ -1,6 +1,7 @@
 """Validate the fluid solver against analytic flows and the Schaefer-Turek 2D-1 cylinder.
 
     python scripts/validate_fluid.py [--out results/validate_fluid] [--cylinder-diameter 20]
+                                     [--streaming auto|pull|aa]
 
 Cases (lattice units; formulas in shared/reference/analytic_formulas.md):
   * Couette flow between a fixed and a moving half-way wall (exact for BGK bounce-back);
@@ -51,6 +52,12 @@ def main(argv=None) -> int:
         help="channel widths (nodes) for the order studies",
     )
     parser.add_argument("--skip-cylinder", action="store_true", help="analytic cases only")
+    parser.add_argument(
+        "--streaming",
+        choices=("auto", "pull", "aa"),
+        default="auto",
+        help="the lattices' streaming (FluidConfig.streaming)",
+    )
     parser.add_argument("--arch", default="cpu", help="cpu, cuda, vulkan or auto")
     args = parser.parse_args(argv)
     try:
@@ -76,20 +83,21 @@ def main(argv=None) -> int:
         print(f"{name:<44} {value:>14.6g}  {note}", flush=True)
 
     print(f"backend {info.arch}, precision f64")
-    couette = cases.couette()
+    stream = {"streaming": args.streaming}
+    couette = cases.couette(**stream)
     report(
         "couette max rel err",
         couette["max_rel_err"],
         "half-way walls, tau=0.8, exact up to round-off",
     )
 
-    tg = {tau: cases.taylor_green(64, tau) for tau in (0.6, 0.8, 1.0)}
+    tg = {tau: cases.taylor_green(64, tau, **stream) for tau in (0.6, 0.8, 1.0)}
     for tau, r in tg.items():
         report(f"taylor-green nu rel err (64^2, tau={tau})", r["nu_rel_err"])
     tg_err = max(r["nu_rel_err"] for r in tg.values())
 
     sizes = sorted(args.sizes)
-    halfway = [cases.poiseuille_halfway(n)["l2_rel_err"] for n in sizes]
+    halfway = [cases.poiseuille_halfway(n, **stream)["l2_rel_err"] for n in sizes]
     halfway_order = cases.observed_order(sizes, halfway)
     report(
         "poiseuille half-way order",
@@ -100,7 +108,7 @@ def main(argv=None) -> int:
     bouzidi = {}
     for interp in (Interpolation.LINEAR, Interpolation.QUADRATIC):
         for q in (0.2, 0.5, 0.8):
-            errors = [cases.poiseuille_bouzidi(n, q, interp)["l2_rel_err"] for n in sizes]
+            errors = [cases.poiseuille_bouzidi(n, q, interp, **stream)["l2_rel_err"] for n in sizes]
             order = cases.observed_order(sizes, errors)
             bouzidi[f"{interp.value}_q{q}"] = {"errors": errors, "order": order}
             report(
@@ -122,6 +130,7 @@ def main(argv=None) -> int:
                 if t % 20000 == 0
                 else None
             ),
+            **stream,
         )
         report("cylinder c_D", cylinder["cd"], "benchmark [5.5700, 5.5900]")
         report("cylinder c_L", cylinder["cl"], "benchmark [0.0104, 0.0110]")
@@ -138,6 +147,7 @@ def main(argv=None) -> int:
         "cylinder_resolution": args.cylinder_diameter if cylinder else None,
         "cylinder_u_mean_lu": args.cylinder_velocity if cylinder else None,
         "cylinder_steps": cylinder["steps"] if cylinder else None,
+        "streaming": args.streaming,
         "seconds": seconds,
     }
     detail = dict(

@@ -28,12 +28,14 @@ def coupled(
     tau: float = 0.8,
     coupling: CouplingConfig | None = None,
     stiffness: float = 1.0,
+    streaming: str = "auto",
 ) -> Simulation:
     """One red cell in a periodic box (``channel=False``) or a channel with walls at the bottom and
     top, periodic in x, driven by the body force of a Poiseuille flow of ``peak_velocity_lu``.
 
     The lattice is set up for a 1 mm/s flow over one cell diameter at 0.02 lattice velocity and
-    ``tau`` (similarity scaling), the cell scaled with it; ``stiffness`` multiplies Ks and Av.
+    ``tau`` (similarity scaling), the cell scaled with it; ``stiffness`` multiplies Ks and Av;
+    ``streaming`` is the fluid's (:class:`~tirbc.fluid.config.FluidConfig`).
     The fluid starts at rest, or as a uniform stream ``stream_lu`` along x, or as the Poiseuille
     profile.
     """
@@ -58,10 +60,12 @@ def coupled(
         nu = nu_from_tau(tau)
         g = 8.0 * nu * peak_velocity_lu / ny**2
         boundaries = (Periodic(Axis.X), Wall(Side.BOTTOM), Wall(Side.TOP))
-        config = FluidConfig(nx=nx, ny=ny, tau=tau, boundaries=boundaries, body_force=(g, 0.0))
+        config = FluidConfig(
+            nx=nx, ny=ny, tau=tau, boundaries=boundaries, body_force=(g, 0.0), streaming=streaming
+        )
     else:
         boundaries = (Periodic(Axis.X), Periodic(Axis.Y))
-        config = FluidConfig(nx=nx, ny=ny, tau=tau, boundaries=boundaries)
+        config = FluidConfig(nx=nx, ny=ny, tau=tau, boundaries=boundaries, streaming=streaming)
     fluid = FluidSolver(config)
     u = np.zeros((nx, ny, 2))
     if channel:

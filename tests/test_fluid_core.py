@@ -1,6 +1,8 @@
 """The fluid kernels against numpy oracles, the fused path against the reference path, and the
 invariants they must keep (tests run in f64, so 'exact' means round-off)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -37,7 +39,7 @@ def random_populations(nx, ny, seed=0, amplitude=0.01):
 
 
 def test_streaming_matches_np_roll():
-    solver = FluidSolver(FluidConfig(nx=7, ny=5, tau=1.0))
+    solver = FluidSolver(FluidConfig(nx=7, ny=5, tau=1.0, streaming="pull"))
     f = random_populations(7, 5)
     solver.set_populations(f)
     solver._stream(solver.cur)
@@ -94,11 +96,20 @@ COMPLEX_BOUNDARIES = [
 
 
 @pytest.mark.parametrize(
-    "boundaries", COMPLEX_BOUNDARIES, ids=["neq-pressure", "eq-convective", "periodic"]
+    "boundaries, streaming",
+    [(b, "aa") for b in COMPLEX_BOUNDARIES] + [(COMPLEX_BOUNDARIES[0], "pull")],
+    ids=["neq-pressure-aa", "eq-convective-aa", "periodic-aa", "neq-pressure-pull"],
 )
-def test_fused_step_matches_reference_step(boundaries):
-    config = FluidConfig(nx=24, ny=13, tau=0.8, boundaries=boundaries, body_force=(2e-6, 0.0))
-    fused, ref = FluidSolver(config), FluidSolver(config)
+def test_fused_step_matches_reference_step(boundaries, streaming):
+    """The fused step, in place or by two arrays, against the staged two-array reference. In
+    place, a solid node's slots take what its fluid neighbours stream into the wall, so its
+    populations are not compared (nothing reads them). Both streamings share every link rule, so
+    the two-array step needs one configuration here; the coupled scenes' tests run it too."""
+    config = FluidConfig(
+        nx=24, ny=13, tau=0.8, boundaries=boundaries, body_force=(2e-6, 0.0), streaming=streaming
+    )
+    fused = FluidSolver(config)
+    ref = FluidSolver(dataclasses.replace(config, streaming="pull"))
     f = random_populations(24, 13, seed=2, amplitude=0.02)
     fused.set_populations(f)
     ref.set_populations(f)
@@ -106,7 +117,10 @@ def test_fused_step_matches_reference_step(boundaries):
     for _ in range(20):
         fused.step()
         ref.step_reference()
-    np.testing.assert_allclose(fused.populations(), ref.populations(), rtol=0, atol=ROUND_OFF)
+    fluid = fused.raster.flag != SOLID
+    np.testing.assert_allclose(
+        fused.populations()[fluid], ref.populations()[fluid], rtol=0, atol=ROUND_OFF
+    )
     np.testing.assert_allclose(fused.velocity(), ref.velocity(), rtol=0, atol=ROUND_OFF)
     np.testing.assert_allclose(
         fused.obstacle_force(0), ref.obstacle_force(0), rtol=1e-9, atol=ROUND_OFF
@@ -276,13 +290,14 @@ def test_a_forced_lattice_takes_a_body_force_set_later_and_an_unforced_one_refus
         plain.set_body_force(1e-5, 0.0)
 
 
+@pytest.mark.parametrize("streaming, arrays", [("pull", 18), ("aa", 9)])
 @pytest.mark.parametrize("nx, ny", [(256, 256), (64, 32), (37, 11)])
-def test_population_arrays_start_on_different_lines_of_a_page(nx, ny):
-    """The 18 population arrays (9 directions x 2 buffers) must not share an offset within a
-    4 KiB page: laid end to end at 256^2 they all did, and the step ran at half speed
+def test_population_arrays_start_on_different_lines_of_a_page(nx, ny, streaming, arrays):
+    """The population arrays (9 directions x 2 buffers, or 9 in place) must not share an offset
+    within a 4 KiB page: laid end to end at 256^2 they all did, and the step ran at half speed
     (docs/performance.md). Read from Taichi's own layout, not from the padding arithmetic."""
-    solver = FluidSolver(FluidConfig(nx=nx, ny=ny, tau=1.0))
+    solver = FluidSolver(FluidConfig(nx=nx, ny=ny, tau=1.0, streaming=streaming))
     solver.step()
     lines = solver.buffers.array_offsets().ravel() % PAGE_BYTES // 64
-    assert len(set(lines.tolist())) == 18, lines
+    assert lines.size == arrays and len(set(lines.tolist())) == arrays, lines
     assert np.array_equal(solver.populations().shape, (nx, ny, 9))

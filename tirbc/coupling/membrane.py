@@ -81,7 +81,7 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         "transfer_force weight".split()
     )
     """The Taichi fields a checkpoint holds."""
-    REBUILT_FIELDS = ("dirs", "opposite")
+    REBUILT_FIELDS = ("dirs", "opposite", "row_in")
     """Fields a checkpoint leaves out: scratch, or constants made again at construction."""
 
     def __init__(self, fluid: FluidSolver, cells, dx_m: float, dt_s: float, config: CouplingConfig):
@@ -173,6 +173,9 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         self.row_t = ti.field(real, shape=(cap, 9))
         self.row_uw = ti.Vector.field(2, real, shape=(cap, 9))
         self.row_ends = ti.Vector.field(2, ti.i32, shape=(cap, 9))
+        # in place: each row's incoming populations across the membrane and its fixed links,
+        # found before the step overwrites what their rules read
+        self.row_in = ti.field(real, shape=(cap, 9) if self.fluid.in_place else (1, 1))
 
         self.error_count = ti.field(ti.i32, shape=len(ERROR_TEXT))
         self.error_where = ti.Vector.field(3, ti.i32, shape=len(ERROR_TEXT))  # cell, x, y
@@ -477,9 +480,16 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         fluid = self.fluid
         src, dst = ti.static(fluid.buffers.pair(s))
         fluid.clear_owner_forces()
-        fluid.bulk_rows(src, dst)
+        rows = ti.min(self.n_rows[None], self.capacity)
+        if ti.static(fluid.in_place):
+            # every rule reads the state before the step, which the bulk then overwrites
+            self.links_before(src, rows)
+            fluid.before_in_place(src)
+            fluid.in_place_rows(s)
+        else:
+            fluid.bulk_rows(src, dst)
         ti.loop_config(serialize=self.serial)
-        for r in range(ti.min(self.n_rows[None], self.capacity)):
+        for r in range(rows):
             x, y = self.row_xy[r][0], self.row_xy[r][1]
             if fluid.flag[x, y] == MOVING_BOUNDARY:
                 self._moving_node(src, dst, x, y)

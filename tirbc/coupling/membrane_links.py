@@ -9,6 +9,8 @@ from tirbc.coupling.membrane_nodes import NOT_A_CELL_LINK
 from tirbc.fluid.kernels import bouzidi_linear, bouzidi_quadratic
 from tirbc.fluid.rasterize import (
     BOUNCE,
+    MOVING_BOUNDARY,
+    PULL,
     QUADRATIC,
     SOLID,
 )
@@ -27,10 +29,11 @@ class MembraneLinks:
     @ti.func
     def _moving_node(self, src: ti.template(), dst: ti.template(), x, y):
         """Stream and collide a node next to a membrane: membrane links by interpolated
-        bounce-back, the node's fixed links (if any) by their own rule, the rest by pulling.
-        The membrane links are a run-time loop over the directions: unrolled, with the
-        interpolation inlined eight times, they were two thirds of the fluid pass's compile
-        time (4 of 6.4 s), for the few nodes along the membranes."""
+        bounce-back, the node's fixed links (if any) by their own rule, the rest by pulling (in
+        place, the first two as :meth:`_moving_links` found them before the step). The membrane
+        links are a run-time loop over the directions: unrolled, with the interpolation inlined
+        eight times, they were two thirds of the fluid pass's compile time (4 of 6.4 s), for the
+        few nodes along the membranes."""
         fluid = self.fluid
         r = self.row_of[x, y]
         fixed = fluid.b_index[x, y]
@@ -39,7 +42,10 @@ class MembraneLinks:
             e = self.dirs[d]
             code = self.row_code[r, d]
             if code != NOT_A_CELL_LINK:
-                f[d] = self._membrane_link(src, r, x, y, d, e, code)
+                if ti.static(fluid.in_place):
+                    f[d] = self.row_in[r, d]
+                else:
+                    f[d] = self._membrane_link(src, r, x, y, d, e, code)
             else:
                 sx, sy = fluid.wrap_node(x - e[0], y - e[1])
                 f[d] = src[sx, sy][d]
@@ -47,8 +53,38 @@ class MembraneLinks:
             if fixed >= 0:
                 for d in ti.static(range(1, 9)):
                     if self.row_code[r, d] == NOT_A_CELL_LINK:
-                        f[d] = fluid.incoming(src, fixed, x, y, d)
+                        if ti.static(fluid.in_place):
+                            if fluid.b_code[fixed, d] != PULL:
+                                f[d] = self.row_in[r, d]
+                        else:
+                            f[d] = fluid.incoming(src, fixed, x, y, d)
         fluid.collide_store(dst, x, y, f)
+
+    @ti.func
+    def links_before(self, src: ti.template(), rows):
+        """In place, before the step: :meth:`_moving_links` for each of the ``rows`` rows."""
+        ti.loop_config(serialize=self.serial)
+        for r in range(rows):
+            x, y = self.row_xy[r][0], self.row_xy[r][1]
+            if self.fluid.flag[x, y] == MOVING_BOUNDARY:
+                self._moving_links(src, r, x, y)
+
+    @ti.func
+    def _moving_links(self, src: ti.template(), r, x, y):
+        """In place, before the step: the populations row r's node (x, y) receives across the
+        membrane and over its fixed links, by their rules from the state ``src``, into
+        ``row_in`` (the momentum they give is counted here, once)."""
+        fluid = self.fluid
+        for d in range(1, 9):
+            code = self.row_code[r, d]
+            if code != NOT_A_CELL_LINK:
+                self.row_in[r, d] = self._membrane_link(src, r, x, y, d, self.dirs[d], code)
+        if ti.static(fluid.n_boundary > 0):
+            fixed = fluid.b_index[x, y]
+            if fixed >= 0:
+                for d in ti.static(range(1, 9)):
+                    if self.row_code[r, d] == NOT_A_CELL_LINK and fluid.b_code[fixed, d] != PULL:
+                        self.row_in[r, d] = fluid.incoming(src, fixed, x, y, d)
 
     @ti.func
     def _membrane_link(self, src: ti.template(), r, x, y, d, e, code):

@@ -278,7 +278,7 @@ class MembraneNodes:
                     n_sum += 1
             rho_mean = rho_sum / n_sum if n_sum > 0 else RHO0
             f = feq(rho_mean, uw[0], uw[1])
-        src[x, y] = f
+        self.fluid.put(src, x, y, f)
         rho = density(f)
         m = node_momentum(f)
         # the fluid gains the refilled node's momentum; the membrane gives it

@@ -52,7 +52,9 @@ def observed_order(sizes, errors) -> float:
     return float(-np.polyfit(np.log(sizes), np.log(errors), 1)[0])
 
 
-def couette(ny: int = 16, wall_velocity: float = 0.05, tau: float = 0.8) -> dict:
+def couette(
+    ny: int = 16, wall_velocity: float = 0.05, tau: float = 0.8, streaming: str = "auto"
+) -> dict:
     """Plane Couette flow: fixed bottom wall, top wall moving at ``wall_velocity``.
     Exact profile u = U (y + 1/2) / ny with half-way walls at y = -1/2 and ny - 1/2."""
     config = FluidConfig(
@@ -60,6 +62,7 @@ def couette(ny: int = 16, wall_velocity: float = 0.05, tau: float = 0.8) -> dict
         ny=ny,
         tau=tau,
         boundaries=(Periodic("x"), Wall(Side.BOTTOM), MovingWall(Side.TOP, wall_velocity)),
+        streaming=streaming,
     )
     solver = FluidSolver(config)
     steps = run_to_steady(solver, rtol=1e-11)
@@ -69,7 +72,11 @@ def couette(ny: int = 16, wall_velocity: float = 0.05, tau: float = 0.8) -> dict
 
 
 def poiseuille_halfway(
-    ny: int, tau: float = 0.8, peak_velocity: float = 0.05, rtol: float = 1e-11
+    ny: int,
+    tau: float = 0.8,
+    peak_velocity: float = 0.05,
+    rtol: float = 1e-11,
+    streaming: str = "auto",
 ) -> dict:
     """Body-force-driven channel between half-way bounce-back walls (H = ny).
     u(y) = F/(2 nu) s (H - s), s = y + 1/2, peak F H^2 / (8 nu). ``rtol``: the steady-state
@@ -82,6 +89,7 @@ def poiseuille_halfway(
         tau=tau,
         boundaries=(Periodic("x"), Wall(Side.BOTTOM), Wall(Side.TOP)),
         body_force=(force, 0.0),
+        streaming=streaming,
     )
     solver = FluidSolver(config)
     steps = run_to_steady(solver, rtol=rtol)
@@ -103,6 +111,7 @@ def poiseuille_bouzidi(
     interpolation: Interpolation = Interpolation.LINEAR,
     tau: float = 0.8,
     peak_velocity: float = 0.05,
+    streaming: str = "auto",
 ) -> dict:
     """Body-force channel whose walls cut the links at fraction ``q``.
 
@@ -126,6 +135,7 @@ def poiseuille_bouzidi(
         tau=tau,
         boundaries=(Periodic("x"), Periodic("y")) + walls,
         body_force=(force, 0.0),
+        streaming=streaming,
     )
     solver = FluidSolver(config)
     y = np.arange(ny, dtype=float)
@@ -139,7 +149,9 @@ def poiseuille_bouzidi(
     return {"l2_rel_err": _l2(u, exact[1 : n + 1]), "steps": steps, "height": height}
 
 
-def taylor_green(n: int = 32, tau: float = 0.8, u0: float = 0.02, decay: float = 0.5) -> dict:
+def taylor_green(
+    n: int = 32, tau: float = 0.8, u0: float = 0.02, decay: float = 0.5, streaming: str = "auto"
+) -> dict:
     """Decaying Taylor-Green vortex in an n x n periodic box.
 
     The kinetic energy decays as exp(-4 nu k^2 t), k = 2 pi / n. The measured viscosity is the decay
@@ -149,7 +161,7 @@ def taylor_green(n: int = 32, tau: float = 0.8, u0: float = 0.02, decay: float =
     x, y = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
     u = np.stack([-u0 * np.cos(k * x) * np.sin(k * y), u0 * np.sin(k * x) * np.cos(k * y)], -1)
     rho = 1.0 - 3.0 * (u0**2 / 4) * (np.cos(2 * k * x) + np.cos(2 * k * y))
-    config = FluidConfig(nx=n, ny=n, tau=tau)
+    config = FluidConfig(nx=n, ny=n, tau=tau, streaming=streaming)
     solver = FluidSolver(config)
     solver.initialize(rho=rho, u=u)
     nu = nu_from_tau(tau)
@@ -175,6 +187,7 @@ def cylinder_2d1(
     rtol: float = 1e-6,
     max_steps: int = 400_000,
     progress=None,
+    streaming: str = "auto",
 ) -> dict:
     """Schaefer-Turek 2D-1: steady flow past a cylinder at Re = 20 in a 2.2 x 0.41 channel.
 
@@ -202,6 +215,7 @@ def cylinder_2d1(
             Wall(Side.TOP),
             Obstacle(Circle(center, d / 2.0), interpolation, "cylinder"),
         ),
+        streaming=streaming,
     )
     solver = FluidSolver(config)
     start = time.perf_counter()

@@ -23,6 +23,14 @@ from tirbc.fluid.boundaries import (
 from tirbc.fluid.stability import check_flow_speed
 from tirbc.units import CS2, MAX_MACH, check_mach, check_tau, nu_from_tau
 
+STREAMING = ("auto", "aa", "pull")
+"""The streaming patterns of :class:`FluidConfig` (``streaming``)."""
+
+IN_PLACE_FROM_NODES = 65536
+"""``streaming="auto"`` streams in place from this many nodes (256^2) on. Below it the lattice
+sits in cache, in place gains nothing and its kernels take twice as long to compile
+(docs/performance.md, "In-place streaming (AA)")."""
+
 MIN_NODES = 3
 """Fewest nodes along an axis (inlet, one fluid node, outlet)."""
 
@@ -45,6 +53,12 @@ class FluidConfig:
         max_mach: refusal limit on |u|/cs for prescribed and estimated velocities.
         check_stability: also refuse prescribed velocities beyond the BGK linear stability bound
             at this tau (:mod:`tirbc.fluid.stability`); switch off only to demonstrate the bound.
+        streaming: ``"aa"``, one population array streamed in place (the AA pattern: the same
+            bytes moved in half the memory), ``"pull"``, two arrays, each step pulling from one
+            into the other (the reference), or ``"auto"`` (the default): in place from
+            :data:`IN_PLACE_FROM_NODES` nodes on, else two arrays. Both give the same flow to
+            round-off (:mod:`tirbc.fluid.buffers`). The config holds the choice made, never
+            ``"auto"``.
     """
 
     nx: int
@@ -58,12 +72,18 @@ class FluidConfig:
     forced: bool = False
     max_mach: float = MAX_MACH
     check_stability: bool = True
+    streaming: str = "auto"
 
     def __post_init__(self):
+        if self.streaming not in STREAMING:
+            raise ValueError(f"streaming={self.streaming!r}: must be one of {', '.join(STREAMING)}")
         for name in ("nx", "ny"):
             n = getattr(self, name)
             if not isinstance(n, int) or isinstance(n, bool) or n < MIN_NODES:
                 raise ValueError(f"{name}={n!r}: must be an integer >= {MIN_NODES}")
+        if self.streaming == "auto":
+            large = self.nx * self.ny >= IN_PLACE_FROM_NODES
+            object.__setattr__(self, "streaming", "aa" if large else "pull")
         check_tau(self.tau)
         if not (0 < self.max_mach <= 1):
             raise ValueError(f"max_mach={self.max_mach!r}: must lie in (0, 1]")

@@ -18,6 +18,13 @@ OP = tuple(int(o) for o in OPP)
 def pulled(src: ti.template(), i: ti.template(), x, y, xm, xp, ym, yp):
     """Population i streaming into node (x, y) from src: that of node x - e_i, given the wrapped
     neighbour columns xm = x - 1, xp = x + 1 and rows ym = y - 1, yp = y + 1."""
+    sx, sy = upstream(i, x, y, xm, xp, ym, yp)
+    return src[sx, sy][i]
+
+
+@ti.func
+def upstream(i: ti.template(), x, y, xm, xp, ym, yp):
+    """Node x - e_i, given the wrapped neighbour columns and rows as :func:`pulled`."""
     sx, sy = x, y
     if ti.static(EX[i] == 1):
         sx = xm
@@ -27,7 +34,7 @@ def pulled(src: ti.template(), i: ti.template(), x, y, xm, xp, ym, yp):
         sy = ym
     elif ti.static(EY[i] == -1):
         sy = yp
-    return src[sx, sy][i]
+    return sx, sy
 
 
 @ti.func

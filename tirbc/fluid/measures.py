@@ -35,7 +35,7 @@ class FluidMeasures:
         count, first = self._health.to_numpy()
         if count:
             x, y = divmod(int(first), self.ny)
-            f = self.f[self.cur, x, y].to_numpy()
+            f = self.populations()[x, y]
             finite = np.all(np.isfinite(f))
             what = "density is <= 0" if finite else "a population is NaN or infinite"
             raise DivergenceError(
@@ -164,7 +164,7 @@ class FluidMeasures:
         shift = ti.Vector([WT[i] * delta for i in range(9)], dt=src.dtype)  # rounded as before
         for x, y in self.flag:
             if self.flag[x, y] != SOLID:
-                src[x, y] = src[x, y] + shift
+                self.put(src, x, y, src[x, y] + shift)
 
     def add_mass(self, mass: float, nodes: int | None = None) -> None:
         """Spread ``mass`` (lattice units) evenly over the non-solid nodes, as a density change

@@ -33,6 +33,7 @@ from tirbc.fieldcopy import write_fields
 from tirbc.fluid.buffers import Populations
 from tirbc.fluid.config import FluidConfig
 from tirbc.fluid.diagnostics import DivergenceError, run_checked
+from tirbc.fluid.in_place import InPlaceStep
 from tirbc.fluid.kernels import (
     EX,
     EY,
@@ -42,21 +43,17 @@ from tirbc.fluid.kernels import (
     bouzidi_linear,
     bouzidi_quadratic,
     density,
-    feq,
     momentum,
     pulled,
 )
 from tirbc.fluid.measures import FluidMeasures
+from tirbc.fluid.prescribed import PrescribedNodes
 from tirbc.fluid.rasterize import (
     BOUNCE,
     BOUNDARY,
     EXTRAPOLATE,
     FLUID,
-    INLET_EQ,
-    INLET_NEQ,
     LINEAR,
-    OUTLET_CONVECTIVE,
-    OUTLET_PRESSURE,
     PRESCRIBED,
     PULL,
     QUADRATIC,
@@ -73,16 +70,19 @@ not the local density, keeps a closed moving lid exactly mass-neutral (the corne
 
 
 @data_oriented
-class FluidSolver(FluidState, StagedStep, FluidMeasures):
+class FluidSolver(FluidState, StagedStep, FluidMeasures, InPlaceStep, PrescribedNodes):
     """A D2Q9 BGK fluid on an nx x ny lattice (lattice units throughout).
 
     Args:
         config: the :class:`~tirbc.fluid.config.FluidConfig`; checked when it was built.
 
     Attributes:
-        f: both population buffers, ``ti.Vector.field(9)`` of shape (2, nx, ny) (``f[cur, x, y]``
-            is node (x, y) of the current one), stored as a structure of arrays with x fastest.
-        cur: the index (0 or 1) of the current buffer.
+        f: the population buffers, ``ti.Vector.field(9)`` stored as a structure of arrays with x
+            fastest: with ``streaming="pull"`` of shape (2, nx, ny) (``f[cur, x, y]`` is node
+            (x, y) of the current buffer), in place of shape (1, nx, ny), in the order of
+            :mod:`tirbc.fluid.buffers` (:meth:`populations` gives them in node order).
+        cur: the index (0 or 1) of the current buffer; in place, the parity of the state.
+        in_place: one array streamed in place (``config.streaming == "aa"``).
         relaxation: omega = 1/tau, a 0-d field read by the kernels at run time
             (:meth:`set_tau`).
         rho: density, shape (nx, ny), as of step ``moments_time`` (:meth:`density` and
@@ -107,7 +107,7 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures):
         "vel".split()
     )
     """The Taichi fields a checkpoint holds."""
-    REBUILT_FIELDS = ("_health", "_health_speed2", "_sums")
+    REBUILT_FIELDS = ("_health", "_health_speed2", "_sums", "b_in", "p_prev")
     """Fields a checkpoint leaves out: scratch, or constants made again at construction."""
 
     def __init__(self, config: FluidConfig):
@@ -119,6 +119,7 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures):
         self.nx, self.ny = config.nx, config.ny
         self.serial = runtime.serial_below(self.nx * self.ny)
         self.row_loops = not runtime.info().is_gpu  # GPUs want a thread per node, not per row
+        self.in_place = config.streaming == "aa"
         self.raster = rasterize(config)
         r = self.raster
         # with every node FLUID (and no moving body to change that) the bulk loop skips the flag
@@ -153,7 +154,7 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures):
         # structure of arrays, x fastest: the bulk loop's inner x loop then reads and writes
         # nine contiguous rows, which LLVM turns into SIMD code (docs/performance.md)
         soa = {"order": "ji", "layout": ti.Layout.SOA}
-        self.buffers = Populations(self.nx, self.ny, real)
+        self.buffers = Populations(self.nx, self.ny, real, buffers=1 if self.in_place else 2)
         self.f = self.buffers.field
         self.relaxation = ti.field(real, shape=())
         self.rho = ti.field(real, shape=shape, order="ji")
@@ -168,6 +169,9 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures):
         self.b_q = ti.field(real, shape=(nb, 9))
         self.b_uw = ti.Vector.field(2, real, shape=(nb, 9))
         self.b_owner = ti.field(ti.i32, shape=(nb, 9))
+        # in place: each wall link's incoming population, found before the step overwrites the
+        # values its rule reads
+        self.b_in = ti.field(real, shape=(nb, 9) if self.in_place else (1, 1))
         self.b_index = ti.field(ti.i32, shape=shape)  # row of a node in the boundary list, or -1
         self.p_xy = ti.Vector.field(2, ti.i32, shape=npres)
         self.p_nb = ti.Vector.field(2, ti.i32, shape=npres)
@@ -175,6 +179,9 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures):
         self.p_kind = ti.field(ti.i32, shape=npres)
         self.p_u = ti.Vector.field(2, real, shape=npres)
         self.p_rho = ti.field(real, shape=npres)
+        # in place: a prescribed node's populations before the step (the convective outlet's
+        # own previous values)
+        self.p_prev = ti.Vector.field(9, real, shape=npres if self.in_place else 1)
         self.inlet_scale = ti.field(real, shape=())
         self.owner_force = ti.Vector.field(2, real, shape=self.n_owners)
         self.owner_torque = ti.field(real, shape=self.n_owners)
@@ -291,7 +298,7 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures):
     def collide_store(self, dst: ti.template(), x, y, f):
         fx, fy = self._node_force(x, y)
         out, _, _, _ = bgk_guo(f, fx, fy, self.relaxation[None], self.with_force)
-        dst[x, y] = out
+        self.put(dst, x, y, out)
 
     @ti.func
     def _body_force(self):
@@ -319,42 +326,49 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures):
     def incoming(self, src: ti.template(), k, x, y, i: ti.template()):
         """Population i arriving at boundary node k = (x, y), by the link's rule."""
         code = self.b_code[k, i]
+        o = ti.static(OP[i])
         value = 0.0
         if code == PULL:
             sx, sy = self.wrap_node(x - EX[i], y - EY[i])
-            value = src[sx, sy][i]
+            value = src[sx, sy, i]
         elif ti.static(EXTRAPOLATE in self.rules) and code == EXTRAPOLATE:
             # zero-gradient outlet: take what the next node inward receives in this direction
             sx, sy = x - EX[i], y - EY[i]
             ix = 1 if sx < 0 else (-1 if sx >= self.nx else 0)  # inward normal of the outlet
             iy = 1 if sy < 0 else (-1 if sy >= self.ny else 0)
             sx, sy = self.wrap_node(sx + ix, sy + iy)
-            value = src[sx, sy][i]
+            value = src[sx, sy, i]
         else:
-            o = ti.static(OP[i])
-            here = src[x, y]
+            # each population read on its own: in place, a node's 9 cost 17 loads
+            out_here = src[x, y, o]
             uw = self.b_uw[k, i]
             q = self.b_q[k, i]
             wall = 6.0 * WT[i] * RHO0 * (EX[i] * uw[0] + EY[i] * uw[1])
-            value = here[o] + wall  # BOUNCE
+            value = out_here + wall  # BOUNCE
             if ti.static(LINEAR in self.rules or QUADRATIC in self.rules):
                 if code != BOUNCE:
                     x1, y1 = self.wrap_node(x + EX[i], y + EY[i])
-                    behind = src[x1, y1]
+                    out_behind, in_here = src[x1, y1, o], src[x, y, i]
                     if ti.static(LINEAR in self.rules):
                         if code == LINEAR:
-                            value = bouzidi_linear(q, here[o], behind[o], here[i], wall)
+                            value = bouzidi_linear(q, out_here, out_behind, in_here, wall)
                     if ti.static(QUADRATIC in self.rules):
                         if code == QUADRATIC:
                             x2, y2 = self.wrap_node(x + 2 * EX[i], y + 2 * EY[i])
                             value = bouzidi_quadratic(
-                                q, here[o], behind[o], src[x2, y2][o], here[i], behind[i], wall
+                                q,
+                                out_here,
+                                out_behind,
+                                src[x2, y2, o],
+                                in_here,
+                                src[x1, y1, i],
+                                wall,
                             )
             owner = self.b_owner[k, i]
             if owner >= 0:
                 # momentum given to the wall: (e_o - u_w) f_o - (e_i - u_w) f_i, e_o = -e_i
-                fxw = (-EX[i] - uw[0]) * here[o] - (EX[i] - uw[0]) * value
-                fyw = (-EY[i] - uw[1]) * here[o] - (EY[i] - uw[1]) * value
+                fxw = (-EX[i] - uw[0]) * out_here - (EX[i] - uw[0]) * value
+                fyw = (-EY[i] - uw[1]) * out_here - (EY[i] - uw[1]) * value
                 ti.atomic_add(self.owner_force[owner], ti.Vector([fxw, fyw]))
                 rx = x - q * EX[i] - self.owner_ref[owner][0]
                 ry = y - q * EY[i] - self.owner_ref[owner][1]
@@ -433,7 +447,11 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures):
     def _fused_step(self, s: ti.i32):
         src, dst = ti.static(self.buffers.pair(s))
         self.clear_owner_forces()
-        self.bulk_rows(src, dst)
+        if ti.static(self.in_place):
+            self.before_in_place(src)
+            self.in_place_rows(s)
+        else:
+            self.bulk_rows(src, dst)
         if ti.static(self.n_boundary > 0):
             self.boundary_nodes(src, dst, False)
         if ti.static(self.n_prescribed > 0):
@@ -451,33 +469,16 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures):
                     continue
             f = ti.Vector([0.0] * 9)
             for i in ti.static(range(9)):
-                f[i] = self.incoming(src, k, x, y, i)
+                if ti.static(self.in_place):
+                    # the pulled links from the state before; the others found before the bulk
+                    if self.b_code[k, i] == PULL:
+                        sx, sy = self.wrap_node(x - EX[i], y - EY[i])
+                        f[i] = src[sx, sy, i]
+                    else:
+                        f[i] = self.b_in[k, i]
+                else:
+                    f[i] = self.incoming(src, k, x, y, i)
             self.collide_store(dst, x, y, f)
-
-    @ti.func
-    def prescribed_nodes(self, src: ti.template(), dst: ti.template()):
-        ti.loop_config(serialize=self.serial)
-        for k in range(self.n_prescribed):
-            x, y = self.p_xy[k][0], self.p_xy[k][1]
-            nx_, ny_ = self.p_nb[k][0], self.p_nb[k][1]
-            fn = dst[nx_, ny_]
-            rho_n, ux_n, uy_n = self.node_moments(dst, nx_, ny_)
-            u_n = ti.Vector([ux_n, uy_n])
-            kind = self.p_kind[k]
-            out = fn
-            if kind == INLET_EQ or kind == INLET_NEQ:
-                u = self.p_u[k] * self.inlet_scale[None]
-                rho_in = self.p_rho[k] if self.p_rho[k] > 0 else rho_n
-                out = feq(rho_in, u[0], u[1])
-                if kind == INLET_NEQ:
-                    out += fn - feq(rho_n, u_n[0], u_n[1])
-            elif kind == OUTLET_PRESSURE:
-                out = feq(self.p_rho[k], u_n[0], u_n[1]) + fn - feq(rho_n, u_n[0], u_n[1])
-            elif kind == OUTLET_CONVECTIVE:
-                normal = ti.cast(self.p_normal[k], dst.dtype)
-                speed = ti.max(-(u_n[0] * normal[0] + u_n[1] * normal[1]), 0.0)
-                out = (src[x, y] + speed * fn) / (1.0 + speed)
-            dst[x, y] = out
 
 
 __all__ = ["FluidSolver", "DivergenceError"]

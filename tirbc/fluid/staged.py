@@ -21,7 +21,13 @@ class StagedStep:
     """The staged fluid step (module docstring)."""
 
     def step_reference(self, n: int = 1) -> None:
-        """Advance ``n`` steps with separate stream, boundary, collide and prescribed stages."""
+        """Advance ``n`` steps with separate stream, boundary, collide and prescribed stages
+        (two population arrays: a solver built with ``streaming="pull"``)."""
+        if self.in_place:
+            raise ValueError(
+                "step_reference: the staged step reads one array and writes the other; build "
+                'the solver with FluidConfig(streaming="pull")'
+            )
         for _ in range(n):
             self._stream(self.cur)
             if self.n_boundary:

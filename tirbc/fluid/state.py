@@ -45,6 +45,8 @@ class FluidState:
         dt = runtime.numpy_real()
         self.rho.from_numpy(rho.astype(dt))
         self.vel.from_numpy(u.astype(dt))
+        if self.in_place:
+            self.cur = 0  # the parity the equilibrium is written at
         self._init_equilibrium()
         self.time = 0
         self.moments_time = 0
@@ -54,14 +56,20 @@ class FluidState:
         f = np.asarray(f)
         if f.shape != (self.nx, self.ny, 9):
             raise ValueError(f"f of shape {f.shape}: expected {(self.nx, self.ny, 9)}")
-        both = self.f.to_numpy()
-        both[self.cur] = f
-        self.f.from_numpy(both)
+        held = self.f.to_numpy()
+        if self.in_place:
+            held[0] = self.buffers.to_memory(f.astype(held.dtype), self.cur)
+        else:
+            held[self.cur] = f
+        self.f.from_numpy(held)
         self.refresh_moments(force=True)
 
     def populations(self) -> np.ndarray:
         """Current (post-collision) populations, shape (nx, ny, 9)."""
-        return self.f.to_numpy()[self.cur]
+        held = self.f.to_numpy()
+        if self.in_place:
+            return self.buffers.to_state(held[0], self.cur)
+        return held[self.cur]
 
     def density(self) -> np.ndarray:
         """Density, shape (nx, ny)."""
@@ -85,8 +93,12 @@ class FluidState:
     def _init_equilibrium(self):
         for x, y in self.rho:
             e = feq(self.rho[x, y], self.vel[x, y][0], self.vel[x, y][1])
-            self.f[0, x, y] = e
-            self.f[1, x, y] = e
+            if ti.static(self.in_place):
+                start, _after = ti.static(self.buffers.pair(0))
+                self.put(start, x, y, e)
+            else:
+                self.f[0, x, y] = e
+                self.f[1, x, y] = e
 
     @ti.kernel
     def _moments(self, s: ti.i32):

@@ -68,9 +68,10 @@ def walled_channel(
     values: dict, nx: int, ny: int, body_force=None, obstacles=(), forced: bool = False
 ) -> FluidSolver:
     """The scenes' lattice: periodic along x, half-way walls at the bottom and the top, the
-    scene's tau; ``body_force`` (lattice units) turns Guo forcing on, as ``forced`` does for a
-    force set later; ``obstacles``: :class:`~tirbc.fluid.boundaries.Obstacle` s inside the
-    channel (a narrowing, a post)."""
+    scene's tau and streaming (``--streaming``; its default picks two arrays at the scenes' own
+    sizes, where in place gains nothing and compiles longer, docs/performance.md); ``body_force`` (lattice
+    units) turns Guo forcing on, as ``forced`` does for a force set later; ``obstacles``:
+    :class:`~tirbc.fluid.boundaries.Obstacle` s inside the channel (a narrowing, a post)."""
     return FluidSolver(
         FluidConfig(
             nx=nx,
@@ -79,6 +80,7 @@ def walled_channel(
             boundaries=(Periodic(Axis.X), Wall(Side.BOTTOM), Wall(Side.TOP), *obstacles),
             **({} if body_force is None else {"body_force": body_force}),
             forced=forced,
+            streaming=values["streaming"],
         )
     )
 

@@ -174,6 +174,7 @@ COMMON = (
     Param("integrator", "overdamped", "-", "time integration of the cell's particles", choices=("overdamped", "inertial")),
     positive("cell_mass_pg", 27.2, "pg", "mass of the cell, shared evenly by its particles (--integrator inertial only; kept as given in the similarity-scaled model, whose forces are 1/s of the physical ones, so the model's inertia is s times the real cell's)"),
     Param("cell_substeps", None, "-", "cell steps per lattice step (the cell's dt is the lattice's over this; default: the fewest the cell's stability limit allows)", low=1, high=64, kind=int),
+    Param("streaming", "auto", "-", "the lattice's streaming: pull (two population arrays), aa (one array, in place: faster on large lattices, slower to compile; the same flow to round-off) or auto (aa from 256^2 nodes on)", choices=("auto", "pull", "aa")),
 )  # fmt: skip
 """Parameters every scene takes."""
 
