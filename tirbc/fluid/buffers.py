@@ -81,7 +81,7 @@ class InPlace:
     def place(self, j: int, x, y, parity: int):
         """(component, x, y) where population j of node (x, y) lies at a compile-time parity."""
         if parity == 0:
-            return OPP_OF[j], x, y
+            return OP[j], x, y
         ex, ey = E_OF[j]
         return j, (x + ex + self.nx) % self.nx, (y + ey + self.ny) % self.ny
 
@@ -105,7 +105,6 @@ class InPlace:
         return ti.select(self.parity == 0, self._slot(j, x, y, 0), self._slot(j, x, y, 1))
 
 
-OPP_OF = OP
 E_OF = tuple(zip(EX, EY, strict=True))
 
 
@@ -186,18 +185,19 @@ class Populations:
     def to_state(self, memory: np.ndarray, parity: int) -> np.ndarray:
         """The post-collision populations (nx, ny, 9) held in the in-place array ``memory``
         (nx, ny, 9) at ``parity``."""
-        if parity == 0:
-            return memory[..., list(OPP_OF)]
-        out = np.empty_like(memory)
-        for j, (ex, ey) in enumerate(E_OF):
-            out[..., j] = np.roll(memory[..., j], (-ex, -ey), axis=(0, 1))
-        return out
+        return _rearranged(memory, parity, -1)
 
     def to_memory(self, state: np.ndarray, parity: int) -> np.ndarray:
         """Inverse of :meth:`to_state`."""
-        if parity == 0:
-            return state[..., list(OPP_OF)]
-        out = np.empty_like(state)
-        for j, (ex, ey) in enumerate(E_OF):
-            out[..., j] = np.roll(state[..., j], (ex, ey), axis=(0, 1))
-        return out
+        return _rearranged(state, parity, 1)
+
+
+def _rearranged(values: np.ndarray, parity: int, sign: int) -> np.ndarray:
+    """Parity 0: each population swapped with its opposite (its own inverse); parity 1: each
+    population j rolled by sign * e_j."""
+    if parity == 0:
+        return values[..., list(OP)]
+    out = np.empty_like(values)
+    for j, (ex, ey) in enumerate(E_OF):
+        out[..., j] = np.roll(values[..., j], (sign * ex, sign * ey), axis=(0, 1))
+    return out

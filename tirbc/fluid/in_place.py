@@ -55,15 +55,23 @@ class InPlaceStep:
         f = ti.Vector([0.0] * 9)
         for i in ti.static(range(9)):
             f[i] = self.f[0, x, y][i]
+        out = self._collide_in_place(f, x, y, g, omega, blend)
+        for i in ti.static(range(9)):
+            self.f[0, x, y][OP[i]] = out[i]
+
+    @ti.func
+    def _collide_in_place(self, f, x, y, g, omega, blend: ti.template()):
+        """Node (x, y)'s post-collision 9-vector from its incoming ``f``; with ``blend``, a node
+        that is not FLUID gets back what lies where each result goes (f of the opposite
+        direction, in either kind of step), so that it keeps its values."""
         fx, fy = self._node_force_with(g, x, y)
         out, _, _, _ = bgk_guo(f, fx, fy, omega, self.with_force)
         if ti.static(blend):
             keep = ti.Vector([0.0] * 9)
             for i in ti.static(range(9)):
-                keep[i] = f[OP[i]]  # what lies where out[i] goes
+                keep[i] = f[OP[i]]
             out = ti.select(self.flag[x, y] == FLUID, out, keep)
-        for i in ti.static(range(9)):
-            self.f[0, x, y][OP[i]] = out[i]
+        return out
 
     @ti.func
     def _neighbour_node(self, x, y, xm, xp, ym, yp, g, omega, blend: ti.template()):
@@ -74,13 +82,7 @@ class InPlaceStep:
         for i in ti.static(range(9)):
             sx, sy = upstream(i, x, y, xm, xp, ym, yp)
             f[i] = self.f[0, sx, sy][OP[i]]
-        fx, fy = self._node_force_with(g, x, y)
-        out, _, _, _ = bgk_guo(f, fx, fy, omega, self.with_force)
-        if ti.static(blend):
-            keep = ti.Vector([0.0] * 9)
-            for i in ti.static(range(9)):
-                keep[i] = f[OP[i]]
-            out = ti.select(self.flag[x, y] == FLUID, out, keep)
+        out = self._collide_in_place(f, x, y, g, omega, blend)
         for i in ti.static(range(9)):
             tx, ty = upstream(OP[i], x, y, xm, xp, ym, yp)  # x + e_i
             self.f[0, tx, ty][i] = out[i]
