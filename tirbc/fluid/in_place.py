@@ -19,6 +19,7 @@ class InPlaceStep:
         """Store the post-collision 9-vector f of node (x, y) in ``dst`` (a buffer, or in place
         the state after the step)."""
         if ti.static(self.in_place):
+            # the places of tirbc.fluid.buffers.InPlace.place, written out in Taichi scope
             if dst.parity == 0:
                 for j in ti.static(range(9)):
                     self.f[0, x, y][OP[j]] = f[j]
