@@ -132,14 +132,16 @@ def test_fused_step_matches_reference_step(boundaries, streaming):
     "boundaries", COMPLEX_BOUNDARIES, ids=["neq-pressure", "eq-convective", "periodic"]
 )
 def test_every_loop_schedule_of_the_fused_step_gives_the_same_flow(boundaries):
-    """The bulk rows on parallel threads (CPU default on large lattices), serialised (small
-    lattices) and a thread per node (the GPU schedule, forced on the CPU) compute the same
-    per-node arithmetic; only SIMD against scalar code may round differently."""
+    """The bulk rows on parallel threads (CPU default on large lattices; the 13 rows cut into
+    more parts than rows, as several threads have them: tirbc.runtime.parallel_parts),
+    serialised (small lattices) and a thread per node (the GPU schedule, forced on the CPU)
+    compute the same per-node arithmetic; only SIMD against scalar code may round differently."""
     config = FluidConfig(nx=24, ny=13, tau=0.8, boundaries=boundaries, body_force=(2e-6, 0.0))
     solvers = [FluidSolver(config) for _ in range(3)]
-    solvers[0].serial = False
+    solvers[0].serial = False  # these three are read when the kernels compile, at the first step
+    solvers[0].row_parts = lambda: 3 * 13 + 1
     solvers[1].serial = True
-    solvers[2].row_loops = False  # read when the kernels compile, at the first step
+    solvers[2].row_loops = False
     f = random_populations(24, 13, seed=4, amplitude=0.02)
     for solver in solvers:
         solver.set_populations(f)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import taichi as ti
+from taichi.lang import impl
 
 log = logging.getLogger(__name__)
 
@@ -356,3 +357,29 @@ back only from about 13000 nodes at 250 MLUPS per core (docs/performance.md)."""
 def serial_below(nodes: int) -> bool:
     """Whether a lattice of ``nodes`` nodes should run its per-node loops serially."""
     return not info().is_gpu and nodes < SERIAL_BELOW_NODES
+
+
+CPU_CHUNK_MIN = 512
+"""Taichi's CPU back end (1.7) cuts a parallel loop's iterations into one contiguous chunk per
+thread, and makes each chunk at least this many iterations long (its ``cpu_block_dim_adaptive``,
+on by default; ``ti.loop_config(block_dim=...)`` does not change it). A parallel loop over fewer
+iterations than this runs on one thread: a lattice's 256 rows did (docs/performance.md)."""
+
+
+def parallel_parts(items: int, serial: bool = False) -> int:
+    """How many iterations a parallel CPU loop over ``items`` items (rows, say) should have so
+    that every thread gets a share of them: ``items`` where that is enough, else
+    ``CPU_CHUNK_MIN`` per thread, each iteration then taking the items from ``part * items //
+    parts`` up to the next part's (none, one or more). ``serial`` loops, and GPUs, keep
+    ``items``."""
+    if serial or info().is_gpu:
+        return items
+    threads = impl.current_cfg().cpu_max_num_threads
+    return max(items, CPU_CHUNK_MIN * threads) if threads > 1 else items
+
+
+@ti.func
+def part_range(part, parts, items):
+    """The items [lo, hi) that iteration ``part`` of a loop over ``parts`` parts takes, of
+    ``items`` in all (:func:`parallel_parts`)."""
+    return part * items // parts, (part + 1) * items // parts

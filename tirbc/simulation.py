@@ -263,12 +263,15 @@ class Simulation:
         src, _next = ti.static(self.fluid.buffers.pair(s))
         if ti.static(len(self.forces) > 0):
             self.forces.apply_func()
+        parts = ti.static(runtime.parallel_parts(cells.n_cells, boundary.serial))
         ti.loop_config(serialize=boundary.serial)
-        for c in range(cells.n_cells):
-            self.take_fluid(src, c)
-            for _ in ti.static(range(self.coupling.cell_substeps)):
-                cells.advance_cell(c)
-            boundary.prepare_cell(c, p, update, False)
+        for part in range(parts):
+            lo, hi = runtime.part_range(part, parts, cells.n_cells)
+            for c in range(lo, hi):
+                self.take_fluid(src, c)
+                for _ in ti.static(range(self.coupling.cell_substeps)):
+                    cells.advance_cell(c)
+                boundary.prepare_cell(c, p, update, False)
         boundary.classify(src, p, update, False)
         for observer in ti.static(self.observers):
             observer.observe_func()

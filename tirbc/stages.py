@@ -25,6 +25,7 @@ import time
 
 import taichi as ti
 
+from tirbc import runtime
 from tirbc.simulation import RESTORE_MASS_EVERY
 
 STAGES = ("forces", "fluid_to_cells", "cell_model", "prepare", "classify", "observers")
@@ -38,6 +39,7 @@ class StagedCellPass:
         self.sim = sim
         cells, boundary, fluid = sim.cells, sim.boundary, sim.fluid
         substeps = sim.coupling.cell_substeps
+        parts = runtime.parallel_parts(cells.n_cells, boundary.serial)
 
         @ti.kernel
         def forces():
@@ -48,21 +50,27 @@ class StagedCellPass:
         def fluid_to_cells(s: ti.i32):
             src, _next = ti.static(fluid.buffers.pair(s))
             ti.loop_config(serialize=boundary.serial)
-            for c in range(cells.n_cells):
-                sim.take_fluid(src, c)
+            for part in range(parts):
+                lo, hi = runtime.part_range(part, parts, cells.n_cells)
+                for c in range(lo, hi):
+                    sim.take_fluid(src, c)
 
         @ti.kernel
         def cell_model():
             ti.loop_config(serialize=boundary.serial)
-            for c in range(cells.n_cells):
-                for _ in ti.static(range(substeps)):
-                    cells.advance_cell(c)
+            for part in range(parts):
+                lo, hi = runtime.part_range(part, parts, cells.n_cells)
+                for c in range(lo, hi):
+                    for _ in ti.static(range(substeps)):
+                        cells.advance_cell(c)
 
         @ti.kernel
         def prepare(p: ti.i32, update: ti.i32):
             ti.loop_config(serialize=boundary.serial)
-            for c in range(cells.n_cells):
-                boundary.prepare_cell(c, p, update, False)
+            for part in range(parts):
+                lo, hi = runtime.part_range(part, parts, cells.n_cells)
+                for c in range(lo, hi):
+                    boundary.prepare_cell(c, p, update, False)
 
         @ti.kernel
         def classify(s: ti.i32, p: ti.i32, update: ti.i32):

@@ -5,6 +5,7 @@ place"; the layout in :mod:`tirbc.fluid.buffers`)."""
 
 import taichi as ti
 
+from tirbc import runtime
 from tirbc.fluid.kernels import EX, EY, OP, bgk_guo, upstream
 from tirbc.fluid.rasterize import BOUNDARY, FLUID, PULL
 from tirbc.oriented import data_oriented
@@ -98,25 +99,28 @@ class InPlaceStep:
         nx, ny = ti.static(self.nx, self.ny)
         blend = ti.static(not self.all_fluid)
         if ti.static(self.row_loops):
+            parts = ti.static(self.row_parts())
             ti.loop_config(serialize=self.serial)
-            for y in range(ny):
-                ym = (y + ny - 1) % ny
-                yp = (y + 1) % ny
-                g = self._body_force()
-                omega = self.relaxation[None]
-                if s == 1:
-                    if self._is_fluid(0, y):
-                        self._local_node(0, y, g, omega, False)
-                    for x in range(1, nx):
-                        self._local_node(x, y, g, omega, blend)
-                else:
-                    if self._is_fluid(0, y):
-                        self._neighbour_node(0, y, nx - 1, 1 % nx, ym, yp, g, omega, False)
-                    for x in range(1, nx - 1):
-                        self._neighbour_node(x, y, x - 1, x + 1, ym, yp, g, omega, blend)
-                    if ti.static(nx > 1):
-                        if self._is_fluid(nx - 1, y):
-                            self._neighbour_node(nx - 1, y, nx - 2, 0, ym, yp, g, omega, False)
+            for part in range(parts):
+                lo, hi = runtime.part_range(part, parts, ny)
+                for y in range(lo, hi):
+                    ym = (y + ny - 1) % ny
+                    yp = (y + 1) % ny
+                    g = self._body_force()
+                    omega = self.relaxation[None]
+                    if s == 1:
+                        if self._is_fluid(0, y):
+                            self._local_node(0, y, g, omega, False)
+                        for x in range(1, nx):
+                            self._local_node(x, y, g, omega, blend)
+                    else:
+                        if self._is_fluid(0, y):
+                            self._neighbour_node(0, y, nx - 1, 1 % nx, ym, yp, g, omega, False)
+                        for x in range(1, nx - 1):
+                            self._neighbour_node(x, y, x - 1, x + 1, ym, yp, g, omega, blend)
+                        if ti.static(nx > 1):
+                            if self._is_fluid(nx - 1, y):
+                                self._neighbour_node(nx - 1, y, nx - 2, 0, ym, yp, g, omega, False)
         else:
             for x, y in ti.ndrange(nx, ny):
                 if self._is_fluid(x, y):

@@ -411,6 +411,11 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures, InPlaceStep, Prescribed
             result = self.flag[x, y] == FLUID
         return result
 
+    def row_parts(self) -> int:
+        """Iterations of the parallel loop over the rows (:func:`tirbc.runtime.parallel_parts`):
+        each takes the rows from ``part * ny // parts`` up to the next part's."""
+        return runtime.parallel_parts(self.ny, self.serial)
+
     @ti.func
     def bulk_rows(self, src: ti.template(), dst: ti.template()):
         """Pull, collide and store every FLUID node. On the CPU a row per iteration of the
@@ -418,22 +423,25 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures, InPlaceStep, Prescribed
         wrap) and compiles to SIMD code. On a GPU a thread per node."""
         nx, ny = ti.static(self.nx, self.ny)
         if ti.static(self.row_loops):
+            parts = ti.static(self.row_parts())
             ti.loop_config(serialize=self.serial)
-            for y in range(ny):
-                ym = (y + ny - 1) % ny
-                yp = (y + 1) % ny
-                g = self._body_force()
-                omega = self.relaxation[None]
-                if self._is_fluid(0, y):
-                    self._bulk_node(src, dst, 0, y, nx - 1, 1 % nx, ym, yp, g, omega)
-                for x in range(1, nx - 1):
-                    if ti.static(self.all_fluid):
-                        self._bulk_node(src, dst, x, y, x - 1, x + 1, ym, yp, g, omega)
-                    else:
-                        self._bulk_blend(src, dst, x, y, x - 1, x + 1, ym, yp, g, omega)
-                if ti.static(nx > 1):
-                    if self._is_fluid(nx - 1, y):
-                        self._bulk_node(src, dst, nx - 1, y, nx - 2, 0, ym, yp, g, omega)
+            for part in range(parts):
+                lo, hi = runtime.part_range(part, parts, ny)
+                for y in range(lo, hi):
+                    ym = (y + ny - 1) % ny
+                    yp = (y + 1) % ny
+                    g = self._body_force()
+                    omega = self.relaxation[None]
+                    if self._is_fluid(0, y):
+                        self._bulk_node(src, dst, 0, y, nx - 1, 1 % nx, ym, yp, g, omega)
+                    for x in range(1, nx - 1):
+                        if ti.static(self.all_fluid):
+                            self._bulk_node(src, dst, x, y, x - 1, x + 1, ym, yp, g, omega)
+                        else:
+                            self._bulk_blend(src, dst, x, y, x - 1, x + 1, ym, yp, g, omega)
+                    if ti.static(nx > 1):
+                        if self._is_fluid(nx - 1, y):
+                            self._bulk_node(src, dst, nx - 1, y, nx - 2, 0, ym, yp, g, omega)
         else:
             for x, y in ti.ndrange(nx, ny):
                 if self._is_fluid(x, y):
