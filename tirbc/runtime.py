@@ -21,6 +21,8 @@ from pathlib import Path
 import taichi as ti
 from taichi.lang import impl
 
+from tirbc import pinning
+
 log = logging.getLogger(__name__)
 
 
@@ -49,12 +51,15 @@ class RuntimeInfo:
         requested: the backend asked for.
         precision: "f32" or "f64".
         threads: CPU threads Taichi uses (None: Taichi's default, all cores); ignored on GPUs.
+        pinned: how many of Taichi's CPU worker threads are pinned, each to a CPU of its own
+            (:mod:`tirbc.pinning`; 0 on one thread, on GPUs, or with ``TIRBC_PIN_THREADS=0``).
     """
 
     arch: str
     requested: str
     precision: str
     threads: int | None
+    pinned: int = 0
 
     @property
     def is_gpu(self) -> bool:
@@ -64,6 +69,8 @@ class RuntimeInfo:
 _info: RuntimeInfo | None = None
 _settings: dict = {}
 """The arguments :func:`init` gave ``ti.init``, for :func:`restart`."""
+_pinned: list[int] = []
+"""The thread ids of Taichi's CPU workers that the last start pinned."""
 
 OFFLINE_CACHE_BYTES = 1 << 30
 """Size the kernel cache may reach before Taichi removes its least recently used kernels. The
@@ -166,7 +173,11 @@ def init(
     _start(kwargs)
     running = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
     _info = RuntimeInfo(
-        arch=running, requested=arch.value, precision=precision.value, threads=threads
+        arch=running,
+        requested=arch.value,
+        precision=precision.value,
+        threads=threads,
+        pinned=len(_pinned),
     )
     if arch not in (Arch.AUTO,) and not _matches(arch, running):
         log.warning("asked for the %s backend, but Taichi runs on %s", arch.value, running)
@@ -198,9 +209,16 @@ def _start(kwargs: dict) -> None:
     for :func:`restart`."""
     if kwargs.get("offline_cache"):
         clear_stale_cache_lock()
+    before = pinning.thread_ids()
     ti.init(**kwargs)
     _settings.clear()
     _settings.update(kwargs)
+    _pinned.clear()
+    config = impl.current_cfg()
+    if str(config.arch).split(".")[-1] in ("x64", "arm64"):
+        _pinned.extend(
+            pinning.pin_workers(pinning.thread_ids() - before, config.cpu_max_num_threads)
+        )
 
 
 STALE_LOCK_S = 60.0
