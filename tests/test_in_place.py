@@ -110,20 +110,33 @@ def test_what_in_place_streaming_does_not_do_is_refused_by_name():
         solver.step_reference()
 
 
-def test_a_cell_in_a_channel_moves_the_same_in_place_as_with_two_arrays():
+def test_a_cell_in_a_channel_moves_the_same_in_place_on_threads_as_with_two_arrays_serially(
+    monkeypatch,
+):
     """The moving membrane's links, found before the step, and the refill of the nodes it
     uncovers, written where the parity keeps them: the cell crosses several nodes in 300 steps,
-    so nodes are covered and refilled, and both streamings must agree to round-off."""
+    so nodes are covered and refilled, and both streamings must agree to round-off. The in-place
+    run has its loops on threads (forced: the lattice is small enough to run them serially),
+    with the bulk's rows and the loop over the cells cut into more parts than items
+    (tirbc.runtime.parallel_parts); each node's and each cell's arithmetic is the same as the
+    serial loops', and only the order of the atomic sums over the membrane's links differs."""
     from coupled_cases import coupled
 
-    sims = [
-        coupled(48, 20, 10, (14.3, 9.1), channel=True, peak_velocity_lu=0.03, streaming=s)
-        for s in ("aa", "pull")
-    ]
-    start = sims[0].cells.positions().mean(axis=0)
-    for sim in sims:
-        sim.step(300)
-    aa, pull = sims
+    from tirbc import runtime
+
+    case = dict(channel=True, peak_velocity_lu=0.03)
+    pull = coupled(48, 20, 10, (14.3, 9.1), streaming="pull", **case)
+    start = pull.cells.positions().mean(axis=0)
+    pull.step(1)  # compiles, serial
+    # read when the set-up is built and when its kernels compile, at the first step
+    monkeypatch.setattr(runtime, "serial_below", lambda nodes: False)
+    monkeypatch.setattr(runtime, "parallel_parts", lambda items, serial=False: 4 * items + 3)
+    aa = coupled(48, 20, 10, (14.3, 9.1), streaming="aa", **case)
+    assert not aa.fluid.serial and not aa.boundary.serial
+    aa.step(1)
+    monkeypatch.undo()
+    for sim in (aa, pull):
+        sim.step(299)
     dx = aa.units.dx_m
     assert np.linalg.norm(aa.cells.positions().mean(axis=0) - start) > 2 * dx
     flag = aa.fluid.flag.to_numpy()
