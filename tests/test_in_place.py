@@ -7,6 +7,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from test_fluid_core import ROUND_OFF, random_populations
 
 from tirbc.fluid import (
     FluidConfig,
@@ -20,12 +21,7 @@ from tirbc.fluid.rasterize import SOLID
 from tirbc.fluid.solver import FluidSolver
 from tirbc.lattice import W
 
-ROUND_OFF = 1e-12  # f64 round-off over tens of steps on O(1) populations
-
-
-def random_populations(nx, ny, seed=0, amplitude=0.02):
-    rng = np.random.default_rng(seed)
-    return W[None, None, :] * (1.0 + amplitude * rng.standard_normal((nx, ny, 9)))
+AMPLITUDE = 0.02  # of the random perturbation of the populations
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +38,7 @@ def test_the_state_in_place_reads_back_in_node_order_at_either_parity(periodic, 
     solver = periodic
     solver.step(steps)
     assert solver.cur == solver.time % 2  # the parity alternates with the steps
-    f = random_populations(7, 5, seed=steps)
+    f = random_populations(7, 5, seed=steps, amplitude=AMPLITUDE)
     solver.set_populations(f)
     np.testing.assert_array_equal(solver.populations(), f)
     np.testing.assert_allclose(solver.density(), f.sum(axis=2), rtol=0, atol=ROUND_OFF)
@@ -55,7 +51,7 @@ def test_one_step_in_place_is_one_numpy_stream_and_collide_at_either_parity(peri
     step and the neighbour step each move every population to the right node."""
     pull = FluidSolver(dataclasses.replace(periodic.config, streaming="pull"))
     for _ in range(2):
-        f = random_populations(7, 5, seed=10 + periodic.cur)
+        f = random_populations(7, 5, seed=10 + periodic.cur, amplitude=AMPLITUDE)
         periodic.set_populations(f)
         pull.set_populations(f)
         periodic.step()
@@ -95,7 +91,7 @@ def test_mass_added_in_place_lands_on_every_node_once(periodic):
     """add_mass writes each node's populations where the parity keeps them: a slot written for
     the wrong node would leave the total right but move mass between nodes."""
     periodic.step()
-    f = random_populations(7, 5, seed=3)
+    f = random_populations(7, 5, seed=3, amplitude=AMPLITUDE)
     periodic.set_populations(f)
     periodic.add_mass(0.35)
     expected = f + W[None, None, :] * 0.35 / 35
@@ -167,7 +163,7 @@ def test_the_gpu_schedule_in_place_gives_the_flow_of_the_rows():
     )  # fmt: skip
     solvers = [FluidSolver(config) for _ in range(2)]
     solvers[1].row_loops = False  # read when the kernels compile, at the first step
-    f = random_populations(24, 13, seed=4)
+    f = random_populations(24, 13, seed=4, amplitude=AMPLITUDE)
     for solver in solvers:
         solver.set_populations(f)
         solver.step(21)

@@ -171,7 +171,7 @@ def init(
     os.environ.setdefault("TI_ENABLE_TORCH", "0")
     remember_source_positions()
     _start(kwargs)
-    running = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
+    running = _running_arch()
     _info = RuntimeInfo(
         arch=running,
         requested=arch.value,
@@ -214,11 +214,14 @@ def _start(kwargs: dict) -> None:
     _settings.clear()
     _settings.update(kwargs)
     _pinned.clear()
-    config = impl.current_cfg()
-    if str(config.arch).split(".")[-1] in ("x64", "arm64"):
-        _pinned.extend(
-            pinning.pin_workers(pinning.thread_ids() - before, config.cpu_max_num_threads)
-        )
+    if _running_arch() in ("x64", "arm64"):
+        threads = impl.current_cfg().cpu_max_num_threads
+        _pinned.extend(pinning.pin_workers(pinning.thread_ids() - before, threads))
+
+
+def _running_arch() -> str:
+    """The backend Taichi runs on ("x64", "arm64", "cuda", ...)."""
+    return str(impl.current_cfg().arch).split(".")[-1]
 
 
 STALE_LOCK_S = 60.0
