@@ -5,8 +5,9 @@ template argument, so each field has a copy kernel of its own, prepared and comp
 from the kernel cache) the first time. A checkpoint of the coupled simulation holds about a hundred
 fields: their copy kernels took 1.7 s of a warm start of the impact scene and 5.8 s of a cold
 one (docs/performance.md). A :class:`FieldCopier` copies a fixed set of fields through one flat
-numpy array per element type (f32, f64, i32, i64, ...), each filled or read by one kernel that
-loops over every field of that type in turn. Values are copied exactly: no field changes type.
+numpy array per element type (f32, f64, i32, i64, ...), each filled or read by kernels of one
+parallel loop over the cells of all the fields of that type. Values are copied exactly: no field
+changes type.
 """
 
 import numpy as np
@@ -15,7 +16,8 @@ from taichi.lang.util import to_numpy_type
 from taichi.types import primitive_types
 
 UNROLL_FIELDS = 32
-"""Fields per copy kernel at most."""
+"""Fields per copy kernel at most (each field is a branch of the kernel's loop, unrolled by Taichi,
+which warns beyond 32)."""
 
 
 class FieldCopier:
@@ -45,8 +47,6 @@ class FieldCopier:
             members.append((name, field, shape, offset, width))
             self.layout[name] = (dtype, offset, shape)
             self.sizes[dtype] = offset + int(np.prod(shape, dtype=np.int64))
-        # kernels of at most UNROLL_FIELDS fields each: each field is a loop of its own, which
-        # Taichi unrolls (and warns about beyond 32)
         self.kernels = {
             dtype: [
                 _kernels(members[k : k + UNROLL_FIELDS])
@@ -88,66 +88,77 @@ class FieldCopier:
 
 def _kernels(members):
     """(pack, unpack) kernels of one element type: every member field to and from one flat
-    array, row-major over the field's indices, then the vector's components."""
+    array, row-major over the field's indices, then the vector's components.
+
+    Each kernel is one parallel loop over the cells of all its fields together (a cell: one
+    index of a field, holding a scalar or a vector), each cell finding its field by its place in
+    that count. One loop compiles to one task, where a loop per field compiled to as many: the
+    tasks' code generation was most of what the copy kernels cost a start (docs/performance.md)."""
     count = len(members)
     fields = [m[1] for m in members]
     offsets = [m[3] for m in members]
     widths = [m[4] for m in members]
-    strides = []
-    for _, field, _, _, width in members:
-        dims = tuple(field.shape)
-        stride = [max(width, 1)] * len(dims)
-        for d in range(len(dims) - 2, -1, -1):
-            stride[d] = stride[d + 1] * dims[d + 1]
-        strides.append(tuple(stride))
-    ranks = [len(field.shape) for field in fields]
+    dims = [tuple(field.shape) for field in fields]
+    cells = [int(np.prod(d, dtype=np.int64)) for d in dims]
+    firsts = [int(sum(cells[:k])) for k in range(count)]
+    ranks = [len(d) for d in dims]
+    zeros = [[0] * r for r in ranks]  # an index of each field's rank
+    steps = [max(w, 1) for w in widths]  # numbers a cell holds
+    total = int(sum(cells))
     # Taichi tells a scalar element type by identity: a field's dtype is equal to ti.f64, say,
     # but not the same object
     element = next(t for t in primitive_types.all_types if t == fields[0].dtype)
     flat = ti.types.ndarray(dtype=element, ndim=1)
 
     @ti.func
-    def start(k: ti.template(), index):
-        at = offsets[k]
-        for d in ti.static(range(ranks[k])):
-            at += index[d] * strides[k][d]
-        return at
+    def index_of(k: ti.template(), cell):
+        """The index of a field's cell from its place in the field, row-major."""
+        index = ti.Vector(zeros[k], dt=ti.i32)
+        rest = cell
+        for d in ti.static(range(ranks[k] - 1, -1, -1)):
+            index[d] = rest % dims[k][d]
+            rest = rest // dims[k][d]
+        return index
 
     @ti.kernel
     def pack(out: flat):
-        for k in ti.static(range(count)):
-            if ti.static(ranks[k] == 0):
-                if ti.static(widths[k]):
-                    for c in ti.static(range(widths[k])):
-                        out[offsets[k] + c] = fields[k][None][c]
-                else:
-                    out[offsets[k]] = fields[k][None]
-            else:
-                for index in ti.grouped(fields[k]):
-                    at = start(k, index)
-                    if ti.static(widths[k]):
-                        for c in ti.static(range(widths[k])):
-                            out[at + c] = fields[k][index][c]
+        for i in range(total):
+            for k in ti.static(range(count)):
+                if firsts[k] <= i < firsts[k] + cells[k]:
+                    at = offsets[k] + (i - firsts[k]) * steps[k]
+                    if ti.static(ranks[k] == 0):
+                        if ti.static(widths[k]):
+                            for c in ti.static(range(widths[k])):
+                                out[at + c] = fields[k][None][c]
+                        else:
+                            out[at] = fields[k][None]
                     else:
-                        out[at] = fields[k][index]
+                        index = index_of(k, i - firsts[k])
+                        if ti.static(widths[k]):
+                            for c in ti.static(range(widths[k])):
+                                out[at + c] = fields[k][index][c]
+                        else:
+                            out[at] = fields[k][index]
 
     @ti.kernel
     def unpack(data: flat):
-        for k in ti.static(range(count)):
-            if ti.static(ranks[k] == 0):
-                if ti.static(widths[k]):
-                    for c in ti.static(range(widths[k])):
-                        fields[k][None][c] = data[offsets[k] + c]
-                else:
-                    fields[k][None] = data[offsets[k]]
-            else:
-                for index in ti.grouped(fields[k]):
-                    at = start(k, index)
-                    if ti.static(widths[k]):
-                        for c in ti.static(range(widths[k])):
-                            fields[k][index][c] = data[at + c]
+        for i in range(total):
+            for k in ti.static(range(count)):
+                if firsts[k] <= i < firsts[k] + cells[k]:
+                    at = offsets[k] + (i - firsts[k]) * steps[k]
+                    if ti.static(ranks[k] == 0):
+                        if ti.static(widths[k]):
+                            for c in ti.static(range(widths[k])):
+                                fields[k][None][c] = data[at + c]
+                        else:
+                            fields[k][None] = data[at]
                     else:
-                        fields[k][index] = data[at]
+                        index = index_of(k, i - firsts[k])
+                        if ti.static(widths[k]):
+                            for c in ti.static(range(widths[k])):
+                                fields[k][index][c] = data[at + c]
+                        else:
+                            fields[k][index] = data[at]
 
     return pack, unpack
 

@@ -50,14 +50,45 @@ def equilibrium_jacobian(u) -> np.ndarray:
     return f0[:, None] + dfeq_du @ du_df
 
 
-def amplification_radius(tau: float, u, samples: int = K_SAMPLES) -> float:
-    """Largest |eigenvalue| of G(k) over a samples x samples grid of k, for flow velocity u (2,)."""
+@functools.lru_cache(maxsize=8)
+def _phases(samples: int) -> np.ndarray:
+    """exp(-i k . e_i) for one wavevector k of each pair (k, -k) of the samples x samples grid,
+    shape (modes, 9). G(-k) is the complex conjugate of G(k) (the collision matrix is real), so
+    both have eigenvalues of the same moduli and one of each pair is enough."""
+    m = np.arange(samples)
+    mx, my = (a.ravel() for a in np.meshgrid(m, m, indexing="ij"))
+    flat = mx * samples + my
+    mirror = ((-mx) % samples) * samples + (-my) % samples
+    keep = flat <= mirror
+    k = 2 * np.pi / samples
+    kx, ky = k * mx[keep], k * my[keep]
+    return np.exp(-1j * (kx[:, None] * _E[None, :, 0] + ky[:, None] * _E[None, :, 1]))
+
+
+def _mode_radii(tau: float, u, phases: np.ndarray) -> np.ndarray:
+    """Largest |eigenvalue| of G(k) for each row of ``phases`` (see :func:`_phases`)."""
     omega = 1.0 / tau
     collide = np.eye(9) - omega * (np.eye(9) - equilibrium_jacobian(u))
-    k = 2 * np.pi * np.arange(samples) / samples
-    kx, ky = (a.ravel() for a in np.meshgrid(k, k, indexing="ij"))
-    phase = np.exp(-1j * (kx[:, None] * _E[None, :, 0] + ky[:, None] * _E[None, :, 1]))
-    return float(np.abs(np.linalg.eigvals(phase[:, :, None] * collide[None])).max())
+    return np.abs(np.linalg.eigvals(phases[:, :, None] * collide[None])).max(axis=1)
+
+
+def amplification_radius(tau: float, u, samples: int = K_SAMPLES) -> float:
+    """Largest |eigenvalue| of G(k) over a samples x samples grid of k, for flow velocity u (2,)."""
+    return float(_mode_radii(tau, u, _phases(samples)).max())
+
+
+HOT_MODES = 32
+"""Wavevectors a bisection tries first: the least stable ones of its last full evaluation. One of
+them past the bound settles an unstable speed without the rest of the grid."""
+
+
+def _stable(tau: float, u, phases: np.ndarray, hot: np.ndarray) -> tuple[bool, np.ndarray]:
+    """(every mode within the unit disc, the modes to try first next time). The verdict is that
+    of the whole grid: a speed is unstable as soon as one mode is, stable only when all are."""
+    if hot.size and _mode_radii(tau, u, phases[hot]).max() > 1 + RADIUS_TOLERANCE:
+        return False, hot
+    radii = _mode_radii(tau, u, phases)
+    return bool(radii.max() <= 1 + RADIUS_TOLERANCE), np.argsort(radii)[-HOT_MODES:]
 
 
 def _direction(deg: float) -> np.ndarray:
@@ -81,10 +112,12 @@ def max_stable_speed(
     if direction_deg is None:
         return min(max_stable_speed(tau, d, samples) for d in DIRECTIONS_DEG)
     d = _direction(direction_deg)
+    phases, hot = _phases(samples), np.arange(0)
     lo, hi = 0.0, 0.7
     while hi - lo > 1e-4:
         mid = 0.5 * (lo + hi)
-        if amplification_radius(tau, mid * d, samples) <= 1 + RADIUS_TOLERANCE:
+        stable, hot = _stable(tau, mid * d, phases, hot)
+        if stable:
             lo = mid
         else:
             hi = mid
