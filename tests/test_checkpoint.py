@@ -119,13 +119,16 @@ def _rows(path):
 
 def test_a_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
     """The impact at 8 nodes per diameter is released from its launch at step 58; the run is cut
-    at step 40 and resumed to 120, across the release."""
+    at step 40 and resumed to 120, across the release. The cut run's frames are deleted before it
+    resumes: it finishes with the frames left, and says so."""
     whole, cut = tmp_path / "whole", tmp_path / "cut"
     first = run_scene("impact", *IMPACT, "--max-steps", "120", "--out", str(whole))
     ended_as_it_says(first, whole)
     part = run_scene("impact", *IMPACT, "--max-steps", "40", "--out", str(cut))
     assert ended_as_it_says(part, cut) == "not_developed"
     assert json.loads((cut / "summary.json").read_text())["outputs"]["checkpoint"]
+    for png in (cut / "frames").glob("*.png"):
+        png.unlink()
     rest = run_scene(
         "impact", *IMPACT, "--max-steps", "120", "--out", str(cut),
         "--resume", str(cut / "checkpoint.npz"),
@@ -146,6 +149,10 @@ def test_a_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
     summary_a = json.loads((whole / "summary.json").read_text())
     summary_b = json.loads((cut / "summary.json").read_text())
     assert summary_a["E_min"] == summary_b["E_min"] and summary_a["steps"] == summary_b["steps"]
+    assert "frames drawn before the checkpoint were missing" in summary_b["message"]
+    frames = sorted((cut / "frames").glob("frame_*.png"))
+    assert 0 < len(frames) == summary_b["outputs"]["frames"] < summary_a["outputs"]["frames"]
+    assert summary_b["outputs"]["gif"] == "impact.gif" and (cut / "impact.gif").stat().st_size > 0
 
 
 def test_resuming_with_other_physical_parameters_exits_2(tmp_path):
@@ -209,24 +216,6 @@ def test_ctrl_c_writes_a_checkpoint_and_resuming_it_gives_the_uninterrupted_summ
     for key in ("status", "steps", "E_min", "E_max", "t_E_min_s", "E_final"):
         assert a[key] == b[key], key
     assert b["outputs"]["frames"] == a["outputs"]["frames"]  # the animation covers the whole run
-
-
-def test_resuming_after_the_frames_were_deleted_finishes_with_the_frames_left(tmp_path):
-    out = tmp_path / "run"
-    part = run_scene("impact", *IMPACT, "--max-steps", "40", "--out", str(out))
-    ended_as_it_says(part, out)
-    for png in (out / "frames").glob("*.png"):
-        png.unlink()
-    rest = run_scene(
-        "impact", *IMPACT, "--max-steps", "120", "--resume", str(out / "checkpoint.npz")
-    )
-    ended_as_it_says(rest, out)
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["steps"] == 120
-    assert "frames drawn before the checkpoint were missing" in summary["message"]
-    frames = sorted((out / "frames").glob("frame_*.png"))
-    assert len(frames) == summary["outputs"]["frames"] > 0
-    assert summary["outputs"]["gif"] == "impact.gif" and (out / "impact.gif").stat().st_size > 0
 
 
 def test_ctrl_c_at_the_terminal_still_leaves_the_animations(tmp_path):

@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 from coupled_cases import cell_velocity_lu, centroid_lu, coupled
 
+from tirbc import runtime
 from tirbc.coupling import CellForce, CouplingConfig, Refill
 from tirbc.simulation import CouplingError
 
@@ -92,18 +93,21 @@ def test_mass_drift_while_a_cell_crosses_a_channel_is_bounded_by_its_cover_and_r
 
 def test_galilean_invariance_dragged_cell_and_cell_held_in_a_stream_feel_the_same_force():
     u = 0.01
-    dragged = in_box()
-    dragged.cells.hold(0, (u * dragged.units.dx_m / dragged.units.dt_s, 0.0))
-    held = in_box(u)
-    held.cells.hold(0, (0.0, 0.0))
-    f_dragged, f_held = [], []
-    for k in range(600):
-        dragged.step()
-        held.step()
-        if k >= 200:
-            f_dragged.append(dragged.momentum_exchange_force(0))
-            f_held.append(held.momentum_exchange_force(0))
-    f_dragged, f_held = np.mean(f_dragged, axis=0), np.mean(f_held, axis=0)
+
+    def mean_force(stream_lu, cell_lu):
+        # one set-up at a time, Taichi started again before each: the second box is the first's
+        # set-up, loaded from the kernel cache instead of compiled again
+        runtime.restart()
+        sim = in_box(stream_lu)
+        sim.cells.hold(0, (cell_lu * sim.units.dx_m / sim.units.dt_s, 0.0))
+        forces = []
+        for k in range(600):
+            sim.step()
+            if k >= 200:
+                forces.append(sim.momentum_exchange_force(0))
+        return np.mean(forces, axis=0)
+
+    f_dragged, f_held = mean_force(0.0, u), mean_force(u, 0.0)
     assert f_held[0] > 0 and f_dragged[0] < 0
     assert abs(f_dragged[0] + f_held[0]) <= 0.01 * f_held[0]
 

@@ -231,6 +231,9 @@ def test_a_packed_suspension_grows_its_cells_to_full_size_in_the_flow(monkeypatc
     areas = np.array([sim.cells.observe(c).area_m2 for c in range(sim.cells.n_cells)])
     np.testing.assert_allclose(areas / scene.rest_area, 1.0, atol=0.005)
 
+    # Taichi started again: the second scene is then the first's set-up, loaded from the kernel
+    # cache instead of compiled again (nothing of the first scene is used below)
+    runtime.restart()
     resumed = Suspension(v, plan, networks)
     checkpoint.load(tmp_path / "mid.npz", resumed.sim)
     assert resumed.sim.cells.size_scale == mid < 1.0

@@ -4,6 +4,7 @@ multiple of η U d (``--drive-coefficient``), shared among the particles as that
 import numpy as np
 import pytest
 
+from tirbc import runtime
 from tirbc.scenes.impact import Impact
 
 
@@ -25,10 +26,14 @@ def test_a_drive_coefficient_fixes_the_push_and_keeps_the_launchs_shares():
     viscous = own.params.viscosity_pa_s * own.speed * own.sim.depth_m
     measured = own.derived["launch_drag_coefficient"]
     assert own.drive_n == pytest.approx(measured * viscous, rel=1e-9)  # the launch's own drag
+    own_shares = np.asarray(own.release_drive_n) / own.drive_n
+    # Taichi started again: the second scene's fluid is then the first's set-up, loaded from the
+    # kernel cache instead of compiled again (nothing of the first scene is used below)
+    runtime.restart()
     fixed = released(drive_coefficient=2.0 * measured, lubrication_nodes=1.5)
     assert fixed.drive_n == pytest.approx(2.0 * measured * viscous, rel=1e-9)
     shares = np.asarray(fixed.release_drive_n) / fixed.drive_n
-    np.testing.assert_allclose(shares, np.asarray(own.release_drive_n) / own.drive_n, atol=1e-12)
+    np.testing.assert_allclose(shares, own_shares, atol=1e-12)
     film = fixed.sim.forces.named("lubrication")
     assert film.range_m == pytest.approx(1.5 * fixed.sim.units.dx_m, rel=1e-12)
     assert film.wall_y.to_numpy()[0] == pytest.approx(fixed.wall_y, rel=1e-6)

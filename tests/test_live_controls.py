@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from taichi.lang import kernel_impl
 
+from tirbc import runtime
 from tirbc.scenes import runner
 from tirbc.scenes.channel import Channel
 from tirbc.scenes.controls import Change, ScriptedControls
@@ -91,6 +92,7 @@ def test_the_changes_reach_the_physics(tmp_path):
         ("plain", {}),
         ("changed", {CHANGE_AT: [Change("drive_scale", DRIVE)]}),
     ):
+        runtime.restart()  # the second run's set-up is then the first's, from the kernel cache
         out = tmp_path / label
         code = runner.main(Channel, [*TINY_CHANNEL, "--out", str(out)], ScriptedControls(script))
         assert code == NOT_DEVELOPED

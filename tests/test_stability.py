@@ -5,7 +5,7 @@ held to the same test in test_cell_dynamics.py.)"""
 import pytest
 from coupled_cases import coupled
 
-from tirbc import probes
+from tirbc import probes, runtime
 from tirbc.fluid.config import FluidConfig
 from tirbc.fluid.diagnostics import DivergenceError
 from tirbc.fluid.solver import FluidSolver
@@ -65,5 +65,8 @@ def test_a_membrane_well_beyond_the_bound_is_refused_and_forced_diverges():
     with pytest.raises(ValueError, match="moving-boundary limit"):
         sim.run(10)
     assert sim.steps == 0
+    # Taichi started again: the probe's box is then the set-up the test above built first, loaded
+    # from the kernel cache instead of compiled again
+    runtime.restart()
     run = probes.translated_cell(1.0, 2 * limit, resolution=10, steps=300)
     assert not run["stable"] and "diverged" in run["error"]
