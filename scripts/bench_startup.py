@@ -1,6 +1,6 @@
 """Time how long the impact scene takes to start and finish, with the kernel cache empty and warm.
 
-    python scripts/bench_startup.py [--repeat 3] [--tau 1.37] [--scene scenes/impact.py]
+    python scripts/bench_startup.py [--repeat 3] [--tau 1.02] [--scene scenes/impact.py]
 
 Runs ``scenes/impact.py`` at its defaults (frames, GIF and MP4 included; only ``--out`` is set, to
 a temporary folder) in fresh Python processes, each timed whole, from the process's start to its
@@ -79,7 +79,11 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--repeat", type=int, default=3, help="warm runs of each kind (median)")
     parser.add_argument(
-        "--tau", type=float, default=1.37, help="the relaxation time of the new-parameter runs"
+        "--tau",
+        type=float,
+        default=1.02,
+        help="the relaxation time of the new-parameter runs (near the default 1.0, so that the "
+        "impact still settles within its steps: at 1.37 it does not)",
     )
     parser.add_argument(
         "--scene", type=Path, default=ROOT / "scenes" / "impact.py", help="the scene script"
