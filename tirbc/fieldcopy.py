@@ -120,6 +120,9 @@ def _kernels(members):
             rest = rest // dims[k][d]
         return index
 
+    # pack and unpack are written out each: one ti.func for both directions (measured: reading a
+    # cell's numbers through a function, or moving a cell either way) took Taichi 0.2-0.4 s more
+    # to turn into IR in every process, for the same compiled code
     @ti.kernel
     def pack(out: flat):
         for i in range(total):
