@@ -30,7 +30,8 @@ long), with ``--steps / 4`` steps a round:
   fluid to cells, cell model, prepare, classify, observers), µs per step of each, with the fluid
   pass and the cost of one empty kernel launch (each stage is a launch of its own here).
 
-Launches per step are counted by wrapping Taichi's kernel call during a separate run of steps.
+Launches per step are counted by wrapping Taichi's kernel call and tirbc's direct launch
+(``tirbc.launch``) during a separate run of steps.
 Each thread count runs in a process of its own (Taichi fixes it at start-up). The last line
 printed is one JSON object; its ``steps_per_s``, ``ratio``, ``ratio_large`` and
 ``cell_us_per_cell`` are the coupled step's on the default thread count (all cores).
@@ -133,32 +134,43 @@ def per_step_ms(fn, steps: int, repeat: int, reset) -> float:
 
 
 def launches_per_step(step, steps: int = 2 * RESTORE_MASS_EVERY) -> float:
-    """Taichi kernel launches per call of ``step``, counted by wrapping the kernel call (over
-    whole periods of the mass restoration, whose two launches come every RESTORE_MASS_EVERY)."""
+    """Taichi kernel launches per call of ``step``, counted by wrapping the kernel call and the
+    direct launch (tirbc.launch; over whole periods of the mass restoration, whose two launches
+    come every RESTORE_MASS_EVERY)."""
     from taichi.lang import kernel_impl
 
-    count = 0
-    original = kernel_impl.Kernel.__call__
+    from tirbc.launch import DirectLaunch
+
+    count, inside = 0, False
+    original, original_direct = kernel_impl.Kernel.__call__, DirectLaunch.__call__
 
     def counted(self, *args, **kwargs):
         nonlocal count
-        count += 1
+        count += not inside  # a direct launch's first call goes through Taichi's: counted once
         return original(self, *args, **kwargs)
 
-    kernel_impl.Kernel.__call__ = counted
+    def counted_direct(self, *args):
+        nonlocal count, inside
+        count, inside = count + 1, True
+        try:
+            return original_direct(self, *args)
+        finally:
+            inside = False
+
+    kernel_impl.Kernel.__call__, DirectLaunch.__call__ = counted, counted_direct
     try:
         for _ in range(steps):
             step()
     finally:
-        kernel_impl.Kernel.__call__ = original
+        kernel_impl.Kernel.__call__, DirectLaunch.__call__ = original, original_direct
     return count / steps
 
 
 def stages(sim, plain) -> dict:
-    fluid, boundary = sim.fluid, sim.boundary
+    fluid = sim.fluid
 
     def fluid_pass():
-        boundary.fluid_step(fluid.cur)
+        sim._launch_fluid(fluid.cur)
 
     return {
         "fluid_only": lambda: plain.step(),

@@ -39,6 +39,7 @@ from tirbc.fluid.boundaries import Outlet, PressureOutlet, VelocityInlet
 from tirbc.fluid.diagnostics import run_checked
 from tirbc.fluid.solver import FluidSolver
 from tirbc.fluid.stability import ALWAYS_STABLE_SPEED, max_stable_speed
+from tirbc.launch import DirectLaunch
 from tirbc.oriented import data_oriented
 from tirbc.units import LatticeUnits
 
@@ -203,6 +204,8 @@ class Simulation:
             self.restore_mass()
             self.mass_restored = 0.0
         self.steps = 0
+        self._launch_fluid = DirectLaunch(self.boundary, "fluid_step")
+        self._launch_cells = DirectLaunch(self, "_advance_cells")
 
     def add_force(self, term) -> None:
         """Add a force term (:mod:`tirbc.cell.forces`), e.g. after construction when its
@@ -281,7 +284,7 @@ class Simulation:
         # every attribute of a Taichi data-oriented object is looked up through Python code of
         # Taichi's, about a microsecond each: the kernels and counters are fetched once per call
         fluid, boundary, cells = self.fluid, self.boundary, self.cells
-        fluid_pass, cell_pass = boundary.fluid_step, self._advance_cells
+        fluid_pass, cell_pass = self._launch_fluid, self._launch_cells
         count_step = cells.count_step
         substeps, conserve_mass = self.coupling.cell_substeps, self.conserve_mass
         for _ in range(n):
@@ -304,7 +307,7 @@ class Simulation:
         run reaches."""
         boundary = self.boundary
         boundary.update_count += 1
-        self._advance_cells(self.fluid.cur, boundary.parity, boundary.update_count)
+        self._launch_cells(self.fluid.cur, boundary.parity, boundary.update_count)
         boundary.flip()
 
     def run(self, steps: int, check_every: int = 100, callback=None) -> None:

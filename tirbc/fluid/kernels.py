@@ -73,7 +73,8 @@ def bgk_guo(f, fx, fy, omega, with_force: ti.template()):
     """BGK collision with Guo's forcing (Guo, Zheng & Shi 2002).
 
     u = (sum_i f_i e_i + F/2) / rho;
-    f*_i = f_i - omega (f_i - f_eq_i) + (1 - omega/2) w_i [3 (e_i - u) + 9 (e_i.u) e_i] . F.
+    f*_i = f_i - omega (f_i - f_eq_i) + (1 - omega/2) w_i [3 (e_i - u) + 9 (e_i.u) e_i] . F,
+    the last term computed as 3 (1 - omega/2) w_i [(e_i.F)(1 + 3 e_i.u) - u.F].
 
     Returns the post-collision 9-vector and the moments (rho, ux, uy) of the node.
     """
@@ -81,9 +82,14 @@ def bgk_guo(f, fx, fy, omega, with_force: ti.template()):
     m = momentum(f)
     ux = m[0] / rho
     uy = m[1] / rho
+    c, uf = 0.0, 0.0
     if ti.static(with_force):
         ux += 0.5 * fx / rho
         uy += 0.5 * fy / rho
+        # the source term as 3 c w_i [(e_i.F)(1 + 3 e_i.u) - u.F], c = 1 - omega/2: its
+        # per-node parts once, and per direction only what e_i changes
+        c = 3.0 * (1.0 - 0.5 * omega)
+        uf = ux * fx + uy * fy
     usq = 1.5 * (ux * ux + uy * uy)
     out = ti.Vector([0.0] * 9)
     for i in ti.static(range(9)):
@@ -91,10 +97,22 @@ def bgk_guo(f, fx, fy, omega, with_force: ti.template()):
         fe = WT[i] * rho * (1.0 + eu + 0.5 * eu * eu - usq)
         out[i] = f[i] + omega * (fe - f[i])
         if ti.static(with_force):
-            sx = 3.0 * (EX[i] - ux) + 3.0 * eu * EX[i]
-            sy = 3.0 * (EY[i] - uy) + 3.0 * eu * EY[i]
-            out[i] += (1.0 - 0.5 * omega) * WT[i] * (sx * fx + sy * fy)
+            if ti.static(EX[i] == 0 and EY[i] == 0):
+                out[i] -= c * WT[i] * uf
+            else:
+                out[i] += c * WT[i] * (_along(i, fx, fy) * (1.0 + eu) - uf)
     return out, rho, ux, uy
+
+
+@ti.func
+def _along(i: ti.template(), fx, fy):
+    """e_i . (fx, fy), with the lattice vector's zero and unit components folded."""
+    value = 0.0
+    if ti.static(EX[i] != 0):
+        value += EX[i] * fx
+    if ti.static(EY[i] != 0):
+        value += EY[i] * fy
+    return value
 
 
 @ti.func

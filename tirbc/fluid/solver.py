@@ -61,6 +61,7 @@ from tirbc.fluid.rasterize import (
 )
 from tirbc.fluid.staged import StagedStep
 from tirbc.fluid.state import FluidState
+from tirbc.launch import DirectLaunch
 from tirbc.oriented import data_oriented
 
 RHO0 = 1.0
@@ -141,6 +142,7 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures, InPlaceStep, Prescribed
         self.cur = 0
         self.time = 0
         self.moments_time = 0  # the step at which rho and vel were last brought up to date
+        self._launch_step = DirectLaunch(self, "_fused_step")
         self.initialize()
 
     def _allocate(self) -> None:
@@ -244,8 +246,9 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures, InPlaceStep, Prescribed
     # ------------------------------------------------------------------ stepping
     def step(self, n: int = 1) -> None:
         """Advance ``n`` steps with the fused stream-collide path."""
+        launch = self._launch_step
         for _ in range(n):
-            self._fused_step(self.cur)
+            launch(self.cur)
             self.cur = 1 - self.cur
             self.time += 1
 
