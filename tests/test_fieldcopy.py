@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import taichi as ti
 
-from tirbc.fieldcopy import FieldCopier
+from tirbc.fieldcopy import FieldCopier, read_field
 
 
 def make_fields() -> dict:
@@ -70,3 +70,27 @@ def test_refuses_a_missing_or_misshapen_array():
     values["scalar_2d"] = values["scalar_2d"][:4]
     with pytest.raises(ValueError, match="scalar_2d has shape"):
         copier.from_numpy(values)
+
+
+class _Holder:
+    """An object holding fields by name, as the solver and the cell model do."""
+
+
+def test_read_field_reads_what_to_numpy_reads_after_every_change():
+    holder = _Holder()
+    holder.position = ti.Vector.field(2, ti.f64, shape=7)
+    holder.count = ti.field(ti.i32, shape=(3, 4))
+    holder.speed = ti.field(ti.f64, shape=())
+    rng = np.random.default_rng(3)
+    for _ in range(3):  # the first read goes through Taichi, the later ones launch directly
+        holder.position.from_numpy(rng.standard_normal((7, 2)))
+        holder.count.from_numpy(rng.integers(-9, 9, (3, 4)).astype(np.int32))
+        holder.speed[None] = rng.standard_normal()
+        for name in ("position", "count", "speed"):
+            read = read_field(holder, name)
+            expected = getattr(holder, name).to_numpy()
+            assert read.shape == expected.shape and read.dtype == expected.dtype
+            np.testing.assert_array_equal(read, expected)
+    holder.position = ti.Vector.field(2, ti.f64, shape=2)  # another field under the same name
+    holder.position.from_numpy(np.ones((2, 2)))
+    np.testing.assert_array_equal(read_field(holder, "position"), np.ones((2, 2)))

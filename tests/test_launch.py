@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 import taichi as ti
 from taichi.lang import kernel_impl
 
@@ -81,6 +82,32 @@ def test_kernels_that_return_or_take_other_templates_run_through_taichi():
     copy(ledger.other)
     assert not copy.direct
     np.testing.assert_array_equal(ledger.other.to_numpy(), [0.0, 2.5, 0.0])
+
+
+def _scaled_copy():
+    """A kernel function (not a method) writing a field's values times a factor into an array."""
+    values = ti.field(ti.f64, shape=5)
+    values.from_numpy(np.arange(5.0))
+
+    @ti.kernel
+    def scaled_into(out: ti.types.ndarray(dtype=ti.f64, ndim=1), factor: ti.f64):
+        for i in range(5):
+            out[i] = factor * values[i]
+
+    return scaled_into
+
+
+def test_a_kernel_function_fills_numpy_arrays_directly_and_refuses_another_type():
+    launch = DirectLaunch(_scaled_copy())
+    first, second = np.zeros(5), np.zeros(5)
+    launch(first, 2.0)
+    assert launch.direct
+    assert _taichi_calls(lambda: launch(second, -0.5)) == 0
+    np.testing.assert_array_equal(first, 2.0 * np.arange(5.0))
+    np.testing.assert_array_equal(second, -0.5 * np.arange(5.0))
+    for wrong in (np.zeros(5, dtype=np.float32), np.zeros((5, 1)), np.zeros(10)[::2]):
+        with pytest.raises(TypeError, match="must be a C-ordered float64 array of rank 1"):
+            launch(wrong, 1.0)
 
 
 BOUNDS = r"""

@@ -15,6 +15,9 @@ import taichi as ti
 from taichi.lang.util import to_numpy_type
 from taichi.types import primitive_types
 
+from tirbc import runtime
+from tirbc.launch import DirectLaunch
+
 UNROLL_FIELDS = 32
 """Fields per copy kernel at most (each field is a branch of the kernel's loop, unrolled by Taichi,
 which warns beyond 32)."""
@@ -28,7 +31,8 @@ class FieldCopier:
 
     ``to_numpy()`` returns name -> array shaped as ``field.to_numpy()`` returns it (the field's
     shape, then the vector's length); ``from_numpy(arrays)`` takes the same, all names present.
-    The kernels are built here and compiled at their first use.
+    The kernels are built here, compiled at their first use and launched directly after it
+    (:mod:`tirbc.launch`).
     """
 
     def __init__(self, fields: dict[str, ti.Field]):
@@ -36,6 +40,7 @@ class FieldCopier:
         self.layout: dict[str, tuple] = {}  # name -> (group dtype, offset, numpy shape)
         groups: dict[np.dtype, list] = {}
         self.sizes: dict[np.dtype, int] = {}  # elements of each group's flat array
+        self.cells: dict[str, int] = {}  # elements of each field
         for name, field in fields.items():
             if isinstance(field, ti.MatrixField) and field.ndim != 1:
                 raise TypeError(f"FieldCopier: {name} is a matrix field; only scalars and vectors")
@@ -46,10 +51,11 @@ class FieldCopier:
             offset = self.sizes.get(dtype, 0)
             members.append((name, field, shape, offset, width))
             self.layout[name] = (dtype, offset, shape)
-            self.sizes[dtype] = offset + int(np.prod(shape, dtype=np.int64))
+            self.cells[name] = int(np.prod(shape, dtype=np.int64))
+            self.sizes[dtype] = offset + self.cells[name]
         self.kernels = {
             dtype: [
-                _kernels(members[k : k + UNROLL_FIELDS])
+                tuple(DirectLaunch(kernel) for kernel in _kernels(members[k : k + UNROLL_FIELDS]))
                 for k in range(0, len(members), UNROLL_FIELDS)
             ]
             for dtype, members in groups.items()
@@ -64,8 +70,7 @@ class FieldCopier:
         out = {}
         for name in self.names:
             dtype, offset, shape = self.layout[name]
-            size = int(np.prod(shape, dtype=np.int64))
-            out[name] = flat[dtype][offset : offset + size].reshape(shape)
+            out[name] = flat[dtype][offset : offset + self.cells[name]].reshape(shape)
         return out
 
     def from_numpy(self, arrays: dict[str, np.ndarray]) -> None:
@@ -105,10 +110,10 @@ def _kernels(members):
     zeros = [[0] * r for r in ranks]  # an index of each field's rank
     steps = [max(w, 1) for w in widths]  # numbers a cell holds
     total = int(sum(cells))
-    # Taichi tells a scalar element type by identity: a field's dtype is equal to ti.f64, say,
-    # but not the same object
+    # Taichi tells a scalar type by identity: a field's dtype equals ti.f64 but is not it
     element = next(t for t in primitive_types.all_types if t == fields[0].dtype)
     flat = ti.types.ndarray(dtype=element, ndim=1)
+    serial = runtime.serial_below(total)  # a few numbers: the thread pool's hand-over costs more
 
     @ti.func
     def index_of(k: ti.template(), cell):
@@ -125,6 +130,7 @@ def _kernels(members):
     # to turn into IR in every process, for the same compiled code
     @ti.kernel
     def pack(out: flat):
+        ti.loop_config(serialize=serial)
         for i in range(total):
             for k in ti.static(range(count)):
                 if firsts[k] <= i < firsts[k] + cells[k]:
@@ -145,6 +151,7 @@ def _kernels(members):
 
     @ti.kernel
     def unpack(data: flat):
+        ti.loop_config(serialize=serial)
         for i in range(total):
             for k in ti.static(range(count)):
                 if firsts[k] <= i < firsts[k] + cells[k]:
@@ -164,6 +171,31 @@ def _kernels(members):
                             fields[k][index] = data[at]
 
     return pack, unpack
+
+
+class FieldReader:
+    """``read()``: one scalar or vector field's values, shaped as ``field.to_numpy()`` returns
+    them, through a :class:`FieldCopier` whose kernel is launched directly after its first use
+    (:mod:`tirbc.launch`): about a tenth of ``to_numpy``'s cost for the few numbers the scenes
+    read between steps (docs/performance.md)."""
+
+    def __init__(self, field):
+        self.field = field
+        self._copier = FieldCopier({"values": field})
+
+    def read(self) -> np.ndarray:
+        return self._copier.to_numpy()["values"]
+
+
+def read_field(owner, name: str) -> np.ndarray:
+    """``getattr(owner, name).to_numpy()``, through a :class:`FieldReader` kept on ``owner``
+    (built at the first read of each name, and again if the name holds another field)."""
+    field = getattr(owner, name)
+    readers = owner.__dict__.setdefault("_field_readers", {})
+    reader = readers.get(name)
+    if reader is None or reader.field is not field:
+        reader = readers[name] = FieldReader(field)
+    return reader.read()
 
 
 def write_fields(pairs) -> None:

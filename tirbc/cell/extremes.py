@@ -12,6 +12,7 @@ impact's ``ring_shape``, in the same units.
 import taichi as ti
 
 from tirbc import runtime
+from tirbc.fieldcopy import read_field
 from tirbc.oriented import data_oriented
 
 MEASURES = ("area_m2", "height_m", "spread_m", "perimeter_m", "max_abs_strain")
@@ -107,8 +108,8 @@ class ShapeExtremes:
     def extremes(self) -> dict:
         """``{measure: (least, step of least, largest, step of largest)}`` for each of
         :data:`MEASURES` (values in their units as floats, steps as ints)."""
-        low, high = self.low.to_numpy().astype(float), self.high.to_numpy().astype(float)
-        low_at, high_at = self.low_step.to_numpy(), self.high_step.to_numpy()
+        low, high = read_field(self, "low").astype(float), read_field(self, "high").astype(float)
+        low_at, high_at = read_field(self, "low_step"), read_field(self, "high_step")
         return {
             name: (float(low[q]), int(low_at[q]), float(high[q]), int(high_at[q]))
             for q, name in enumerate(MEASURES)

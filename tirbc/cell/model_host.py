@@ -11,6 +11,7 @@ import numpy as np
 from tirbc.cell import laws, observables, reference
 from tirbc.cell.network import grown
 from tirbc.cell.stability import check_time_step
+from tirbc.fieldcopy import read_field
 
 
 class CellHostSide:
@@ -121,11 +122,11 @@ class CellHostSide:
     # --- state in and out (numpy, SI) ----------------------------------------------------------
     def positions(self) -> np.ndarray:
         """(n, 2) particle positions [m]."""
-        return self.position.to_numpy().astype(float)
+        return read_field(self, "position").astype(float)
 
     def velocities(self) -> np.ndarray:
         """(n, 2) particle velocities [m/s]."""
-        return self.velocity.to_numpy().astype(float)
+        return read_field(self, "velocity").astype(float)
 
     def set_positions(self, positions_m: np.ndarray, reset_strain_history: bool = True) -> None:
         """Overwrite all positions (n, 2) [m]; by default the finite-difference strain history

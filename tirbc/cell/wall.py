@@ -34,6 +34,7 @@ import numpy as np
 import taichi as ti
 
 from tirbc import runtime
+from tirbc.fieldcopy import read_field
 from tirbc.oriented import data_oriented
 
 
@@ -235,12 +236,12 @@ class WallForces:
 
     def intact(self) -> np.ndarray:
         """(n_bonds,) bool: bonds not yet broken."""
-        return self.bond_intact.to_numpy()[: self.n_bonds].astype(bool)
+        return read_field(self, "bond_intact")[: self.n_bonds].astype(bool)
 
     def broken_at(self) -> np.ndarray:
         """(n_bonds,) int: the step at whose start each bond was found broken (the number of
         applies before it), -1 for an intact bond."""
-        return self.bond_broken_at.to_numpy()[: self.n_bonds].astype(int)
+        return read_field(self, "bond_broken_at")[: self.n_bonds].astype(int)
 
     def stretches_m(self) -> np.ndarray:
         """(n_bonds,) L − L0 at the last apply [m] (a broken bond keeps its last stretch)."""
@@ -249,13 +250,13 @@ class WallForces:
     def tensions_n(self) -> np.ndarray:
         """(n_bonds,) k_b (L − L0) + c_b dL/dt at the last apply [N] (0 for a broken bond and
         before the first apply)."""
-        tension = self.bond_tension.to_numpy()[: self.n_bonds].astype(float)
+        tension = read_field(self, "bond_tension")[: self.n_bonds].astype(float)
         return np.where(self.intact(), tension, 0.0)
 
     def lengths_m(self) -> np.ndarray:
         """(n_bonds,) bond lengths at the last apply [m] (a broken bond keeps its last length;
         before the first apply, the rest lengths)."""
-        return self.bond_length.to_numpy()[: self.n_bonds].astype(float)
+        return read_field(self, "bond_length")[: self.n_bonds].astype(float)
 
     def anchors_m(self) -> np.ndarray:
         """(n_bonds, 2) anchor points [m]."""
@@ -345,5 +346,5 @@ class ChannelWalls:
 
     def forces_n(self) -> tuple[float, float]:
         """The pushes of the bottom and the top wall at the last apply [N]."""
-        f = self.contact_force.to_numpy()
+        f = read_field(self, "contact_force")
         return float(f[0]), float(f[1])

@@ -39,7 +39,7 @@ from tirbc.coupling.membrane_nodes import (
     MARK_SHIFT,
     MembraneNodes,
 )
-from tirbc.fieldcopy import write_fields
+from tirbc.fieldcopy import read_field, write_fields
 from tirbc.fluid.boundaries import Interpolation
 from tirbc.fluid.kernels import EX, EY, OP, WT
 from tirbc.fluid.rasterize import MOVING_BOUNDARY, SOLID
@@ -238,8 +238,8 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
     def errors(self) -> list[tuple[str, int, tuple[int, int, int]]]:
         """Errors since the start (each is fatal: :meth:`Simulation.check_health` raises on the
         first): (text, count, (cell, x, y) of one)."""
-        counts = self.error_count.to_numpy()
-        where = self.error_where.to_numpy()
+        counts = read_field(self, "error_count")
+        where = read_field(self, "error_where")
         return [
             (ERROR_TEXT[k], int(counts[k]), tuple(int(v) for v in where[k]))
             for k in range(len(ERROR_TEXT))
@@ -248,7 +248,7 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
 
     def tallies(self) -> dict:
         """Nodes covered and refilled, and the lattice mass they took and brought, since start."""
-        t = self.tally.to_numpy()
+        t = read_field(self, "tally")
         return {
             "nodes_covered": int(t[0]),
             "nodes_refilled": int(t[1]),

@@ -5,6 +5,7 @@ momentum, the forces on obstacles and walls, and the mass correction."""
 import numpy as np
 import taichi as ti
 
+from tirbc.fieldcopy import read_field
 from tirbc.fluid.boundaries import Side
 from tirbc.fluid.diagnostics import DivergenceError
 from tirbc.fluid.kernels import (
@@ -15,6 +16,7 @@ from tirbc.fluid.rasterize import (
     side_owner,
 )
 from tirbc.fluid.stability import ALWAYS_STABLE_SPEED, max_stable_speed
+from tirbc.launch import launch
 from tirbc.oriented import data_oriented
 from tirbc.units import CS
 
@@ -31,8 +33,8 @@ class FluidMeasures:
         """Raise :class:`DivergenceError` naming the step, node and reason if the state is broken:
         a NaN or infinite population, a density <= 0, or (with ``config.check_stability``) a
         speed beyond the BGK linear stability bound at tau (:mod:`tirbc.fluid.stability`)."""
-        self._check(self.cur)
-        count, first = self._health.to_numpy()
+        launch(self, "_check", self.cur)
+        count, first = read_field(self, "_health")
         if count:
             x, y = divmod(int(first), self.ny)
             f = self.populations()[x, y]
@@ -47,7 +49,8 @@ class FluidMeasures:
                     "raise tau, lower the lattice velocity or the forcing"
                 ),
             )
-        speed = float(np.sqrt(self._health_speed2[None]))  # measured by _check in the same pass
+        # measured by _check in the same pass
+        speed = float(np.sqrt(read_field(self, "_health_speed2")))
         if speed > ALWAYS_STABLE_SPEED and self.config.check_stability:
             bound = max_stable_speed(float(self.config.tau))
             if speed > bound:
@@ -65,8 +68,8 @@ class FluidMeasures:
 
     def totals(self) -> dict:
         """Mass sum(f), momentum sum(rho u) and max Mach over non-solid nodes (float64 sums)."""
-        self._reduce(self.cur)
-        mass, mx, my, umax2, nodes = self._sums.to_numpy()
+        launch(self, "_reduce", self.cur)
+        mass, mx, my, umax2, nodes = read_field(self, "_sums")
         return {
             "mass": mass,
             "momentum": (mx, my),
@@ -85,16 +88,16 @@ class FluidMeasures:
 
     def obstacle_force(self, index: int = 0) -> np.ndarray:
         """Force (fx, fy) on obstacle ``index`` in the last step, by momentum exchange [lattice]."""
-        return self.owner_force.to_numpy()[self._owner(index)]
+        return read_field(self, "owner_force")[self._owner(index)]
 
     def obstacle_torque(self, index: int = 0) -> float:
         """Torque on obstacle ``index`` about its shape's reference point in the last step."""
-        return float(self.owner_torque.to_numpy()[self._owner(index)])
+        return float(read_field(self, "owner_torque")[self._owner(index)])
 
     def wall_force(self, side) -> np.ndarray:
         """Force (fx, fy) on a wall side in the last step."""
         side = side if isinstance(side, Side) else Side(side)
-        return self.owner_force.to_numpy()[side_owner(self.config, side)]
+        return read_field(self, "owner_force")[side_owner(self.config, side)]
 
     def _owner(self, index: int) -> int:
         n = len(self.config.obstacles())

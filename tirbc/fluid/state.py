@@ -6,6 +6,7 @@ import numpy as np
 import taichi as ti
 
 from tirbc import runtime
+from tirbc.fieldcopy import read_field
 from tirbc.fluid.kernels import (
     density,
     feq,
@@ -13,6 +14,7 @@ from tirbc.fluid.kernels import (
 from tirbc.fluid.rasterize import (
     SOLID,
 )
+from tirbc.launch import launch
 from tirbc.oriented import data_oriented
 
 
@@ -74,19 +76,19 @@ class FluidState:
     def density(self) -> np.ndarray:
         """Density, shape (nx, ny)."""
         self.refresh_moments()
-        return self.rho.to_numpy()
+        return read_field(self, "rho")
 
     def velocity(self) -> np.ndarray:
         """Velocity, shape (nx, ny, 2); zero in solid nodes (of the geometry or covered by a
         cell)."""
         self.refresh_moments()
-        return self.vel.to_numpy()
+        return read_field(self, "vel")
 
     def refresh_moments(self, force: bool = False) -> None:
         """Bring ``rho`` and ``vel`` up to date with the current populations (if a step ran since
         they were last computed, or ``force``)."""
         if force or self.moments_time != self.time:
-            self._moments(self.cur)
+            launch(self, "_moments", self.cur)
             self.moments_time = self.time
 
     @ti.kernel
