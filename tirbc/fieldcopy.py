@@ -67,6 +67,7 @@ class FieldCopier:
             flat[dtype] = np.empty(self.sizes[dtype], dtype=dtype)
             for pack, _ in kernels:
                 pack(flat[dtype])
+        ti.sync()  # as field.to_numpy() does: on a GPU the copies finish before they are read
         out = {}
         for name in self.names:
             dtype, offset, shape = self.layout[name]
