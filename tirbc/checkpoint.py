@@ -23,14 +23,13 @@ from __future__ import annotations
 
 import io
 import json
-import weakref
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import taichi as ti
 
-from tirbc.fieldcopy import FieldCopier
+from tirbc.fieldcopy import copier_of
 from tirbc.io_utils import atomic_write_bytes
 
 FORMAT = 4
@@ -76,22 +75,6 @@ def _fields(obj) -> dict:
     return named
 
 
-_COPIERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-"""The :class:`~tirbc.fieldcopy.FieldCopier` of each object whose state was copied, kept while
-the object lives, with the fields it was built for."""
-
-
-def _copier(obj, fields: dict) -> FieldCopier:
-    """One copier for all of ``obj``'s fields: a handful of copy kernels instead of one per field
-    (:mod:`tirbc.fieldcopy`); built again if the object's fields changed."""
-    key = tuple((name, id(field)) for name, field in fields.items())
-    held = _COPIERS.get(obj)
-    if held is None or held[0] != key:
-        held = (key, FieldCopier(fields))
-        _COPIERS[obj] = held
-    return held[1]
-
-
 def _declared(obj, label: str) -> tuple[str, ...]:
     """The run state ``obj`` declares (its class's ``RUN_STATE``)."""
     names = getattr(type(obj), "RUN_STATE", None)
@@ -134,7 +117,7 @@ def restore(obj, arrays: dict[str, np.ndarray], numbers: dict, label: str) -> No
     loaded = _checked_fields(obj, arrays, label)
     fields = _fields(obj)
     if loaded.keys() == fields.keys():
-        _copier(obj, fields).from_numpy(arrays)
+        copier_of(obj, fields).from_numpy(arrays)
     else:  # a part of the fields: each on its own
         for key, field in loaded.items():
             field.from_numpy(arrays[key])
@@ -203,7 +186,7 @@ def state(sim, extra=None) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {"format": np.array(FORMAT)}
     sim.fluid.refresh_moments()  # rho and vel, computed on demand, made to match the populations
     # all the parts' fields with one copier: a handful of copy kernels for the whole simulation
-    out.update(_copier(sim, _all_fields(sim)).to_numpy())
+    out.update(copier_of(sim, _all_fields(sim)).to_numpy())
     named = parts(sim)
     numbers = {label: _numbers(obj, label) for label, obj in named.items()}
     versions = {label: _version(obj) for label, obj in named.items()}
@@ -336,7 +319,7 @@ def load(path, sim):
     given = {k: v for k, v in arrays.items() if k in fields}
     try:
         if given.keys() == fields.keys():
-            _copier(sim, fields).from_numpy(given)
+            copier_of(sim, fields).from_numpy(given)
             for label, obj in named.items():
                 _restore_numbers(obj, meta["numbers"][label], label)
         else:  # a checkpoint of a part of the fields: each part on its own

@@ -174,29 +174,24 @@ def _kernels(members):
     return pack, unpack
 
 
-class FieldReader:
-    """``read()``: one scalar or vector field's values, shaped as ``field.to_numpy()`` returns
-    them, through a :class:`FieldCopier` whose kernel is launched directly after its first use
-    (:mod:`tirbc.launch`): about a tenth of ``to_numpy``'s cost for the few numbers the scenes
-    read between steps (docs/performance.md)."""
-
-    def __init__(self, field):
-        self.field = field
-        self._copier = FieldCopier({"values": field})
-
-    def read(self) -> np.ndarray:
-        return self._copier.to_numpy()["values"]
+def copier_of(owner, fields: dict[str, ti.Field]) -> FieldCopier:
+    """The :class:`FieldCopier` of ``fields`` kept on ``owner`` (one per set of names; built at
+    the first use, and again if a name holds another field): its kernels compile once for the
+    object, not at every copy."""
+    held = owner.__dict__.setdefault("_field_copiers", {})
+    names, current = tuple(fields), tuple(fields.values())
+    entry = held.get(names)
+    if entry is None or any(a is not b for a, b in zip(entry[0], current, strict=True)):
+        entry = held[names] = (current, FieldCopier(fields))
+    return entry[1]
 
 
 def read_field(owner, name: str) -> np.ndarray:
-    """``getattr(owner, name).to_numpy()``, through a :class:`FieldReader` kept on ``owner``
-    (built at the first read of each name, and again if the name holds another field)."""
-    field = getattr(owner, name)
-    readers = owner.__dict__.setdefault("_field_readers", {})
-    reader = readers.get(name)
-    if reader is None or reader.field is not field:
-        reader = readers[name] = FieldReader(field)
-    return reader.read()
+    """``getattr(owner, name).to_numpy()``, through a one-field :class:`FieldCopier` kept on
+    ``owner`` (:func:`copier_of`) whose kernel is launched directly after its first use
+    (:mod:`tirbc.launch`): about a tenth of ``to_numpy``'s cost for the few numbers the scenes
+    read between steps (docs/performance.md)."""
+    return copier_of(owner, {name: getattr(owner, name)}).to_numpy()[name]
 
 
 def write_fields(pairs) -> None:
