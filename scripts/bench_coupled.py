@@ -167,10 +167,12 @@ def launches_per_step(step, steps: int = 2 * RESTORE_MASS_EVERY) -> float:
 
 
 def stages(sim, plain) -> dict:
-    fluid = sim.fluid
+    from tirbc.launch import launch
+
+    fluid, boundary = sim.fluid, sim.boundary
 
     def fluid_pass():
-        sim._launch_fluid(fluid.cur)
+        launch(boundary, "fluid_step", fluid.cur)  # launched as Simulation.step launches it
 
     return {
         "fluid_only": lambda: plain.step(),
