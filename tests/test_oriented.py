@@ -5,7 +5,7 @@ attribute without Taichi's lookup."""
 import numpy as np
 import taichi as ti
 
-from tirbc.oriented import data_oriented, kernel_names
+from tirbc.oriented import BoundKernel, data_oriented, kernel_names
 
 
 @data_oriented
@@ -41,24 +41,33 @@ def test_kernels_of_the_class_and_its_bases_are_bound_and_run():
     assert kernel_names(_Counter) == {"add"}
 
 
-def test_only_kernel_names_reach_taichis_lookup():
-    c = _Counter(2)
-    fast = _Counter.__getattribute__
-    cell = dict(zip(fast.__code__.co_freevars, fast.__closure__, strict=True))["taichi_lookup"]
-    taichi_lookup, seen = cell.cell_contents, []
-
-    def spy(self, item):
-        seen.append(item)
-        return taichi_lookup(self, item)
-
-    cell.cell_contents = spy
-    try:
-        assert c.step == 0.5 and isinstance(c, _Counter)
-        c.add(1.0)
-    finally:
-        cell.cell_contents = taichi_lookup
+def test_attributes_are_read_by_pythons_own_lookup_and_kernels_by_descriptors():
+    # Taichi's decorator would give the classes a Python __getattribute__ (its lookup)
+    for cls in (_Counter, _Scaled):
+        assert cls.__getattribute__ is object.__getattribute__
+        assert cls._data_oriented
+    c = _Scaled(2)
+    assert c.step == 0.5 and isinstance(c, _Counter)
+    assert isinstance(vars(_Counter)["add"], BoundKernel)
+    assert _Scaled.add is vars(_Counter)["add"].function  # from the class: the kernel itself
+    c.add(1.0)  # inherited, bound to c
     assert c.x.to_numpy().tolist() == [1.0, 1.0]
-    assert seen == ["add"]
+
+
+@data_oriented
+class _Override(_Counter):
+    @ti.kernel
+    def add(self, amount: ti.f64):
+        for i in self.x:
+            self.x[i] -= amount
+
+
+def test_a_kernel_overridden_in_a_subclass_is_the_subclasss():
+    c, d = _Counter(1), _Override(1)
+    c.add(2.0)
+    d.add(2.0)
+    assert c.x[0] == 2.0 and d.x[0] == -2.0
+    assert kernel_names(_Override) == {"add"}
 
 
 def test_a_kernel_made_per_instance_is_returned_as_it_is():

@@ -96,6 +96,7 @@ def _kernel_of(cls, name: str):
     for klass in cls.__mro__:
         function = vars(klass).get(name)
         if function is not None:
+            function = getattr(function, "function", function)  # a tirbc.oriented.BoundKernel
             return getattr(function, "_primal", None)
     return None
 

@@ -39,7 +39,7 @@ from tirbc.fluid.boundaries import Outlet, PressureOutlet, VelocityInlet
 from tirbc.fluid.diagnostics import run_checked
 from tirbc.fluid.solver import FluidSolver
 from tirbc.fluid.stability import ALWAYS_STABLE_SPEED, max_stable_speed
-from tirbc.launch import DirectLaunch
+from tirbc.launch import DirectLaunch, launch
 from tirbc.oriented import data_oriented
 from tirbc.units import LatticeUnits
 
@@ -341,7 +341,7 @@ class Simulation:
         if totals["nodes"]:
             # the cells' reference densities move with the fluid's, or the shift would push on
             # every membrane for one step
-            self.boundary.shift_reference_density(added / totals["nodes"])
+            launch(self.boundary, "shift_reference_density", added / totals["nodes"])
         self.mass_restored += added
         return added
 

@@ -26,6 +26,7 @@ import time
 import taichi as ti
 
 from tirbc import runtime
+from tirbc.launch import DirectLaunch, launch
 from tirbc.simulation import RESTORE_MASS_EVERY
 
 STAGES = ("forces", "fluid_to_cells", "cell_model", "prepare", "classify", "observers")
@@ -83,9 +84,15 @@ class StagedCellPass:
                 observer.observe_func()
 
         @ti.kernel
-        def launch(s: ti.i32, p: ti.i32, update: ti.i32):
+        def empty(s: ti.i32, p: ti.i32, update: ti.i32):
             pass
 
+        # launched as the fused pass is (tirbc.launch), so that a stage's time is its work and
+        # not Taichi's Python
+        forces, fluid_to_cells, cell_model, prepare, classify, observers, empty = (
+            DirectLaunch(k)
+            for k in (forces, fluid_to_cells, cell_model, prepare, classify, observers, empty)
+        )
         self._kernels = {
             "forces": lambda s, p, u: forces(),
             "fluid_to_cells": lambda s, p, u: fluid_to_cells(s),
@@ -94,7 +101,7 @@ class StagedCellPass:
             "classify": classify,
             "observers": lambda s, p, u: observers(),
         }
-        self._launch = launch
+        self._empty = empty
 
     def step(self, seconds: dict[str, float]) -> None:
         """One coupled step (the fluid pass fused as in :meth:`Simulation.step`, then the cell
@@ -104,7 +111,7 @@ class StagedCellPass:
         fluid, boundary, cells = sim.fluid, sim.boundary, sim.cells
         started = time.perf_counter()
         cur = fluid.cur
-        boundary.fluid_step(cur)
+        launch(boundary, "fluid_step", cur)
         ti.sync()
         now = time.perf_counter()
         seconds["fluid_pass"] = seconds.get("fluid_pass", 0.0) + now - started
@@ -125,10 +132,10 @@ class StagedCellPass:
 
     def launch_s(self, calls: int = 2000) -> float:
         """Wall time of one launch of an empty kernel with the cell pass's arguments [s]."""
-        self._launch(0, 0, 0)
+        self._empty(0, 0, 0)
         ti.sync()
         started = time.perf_counter()
         for _ in range(calls):
-            self._launch(0, 0, 0)
+            self._empty(0, 0, 0)
         ti.sync()
         return (time.perf_counter() - started) / calls

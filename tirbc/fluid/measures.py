@@ -176,4 +176,4 @@ class FluidMeasures:
         if nodes is None:
             nodes = self.totals()["nodes"]
         if nodes:
-            self._shift_density(self.cur, float(mass) / nodes)
+            launch(self, "_shift_density", self.cur, float(mass) / nodes)
