@@ -474,16 +474,17 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
     @ti.kernel
     def fluid_step(self, s: ti.i32):
         """One lattice step, from buffer ``s`` of the fluid's populations to the other, with the
-        membranes as moving boundaries: the bulk rows, the moving-boundary nodes (by their
-        link-list rows), the fixed boundary nodes the cells left alone and the prescribed
+        membranes as moving boundaries: the membrane links (by the link-list rows), the bulk
+        rows (with the nodes by a membrane that have no fixed links), the nodes by a membrane
+        that have fixed links, the fixed boundary nodes the cells left alone and the prescribed
         nodes."""
         fluid = self.fluid
         src, dst = ti.static(fluid.buffers.pair(s))
         fluid.clear_owner_forces()
         rows = ti.min(self.n_rows[None], self.capacity)
+        # every rule reads the state before the step, which the bulk then overwrites in place
+        self.links_before(src, rows)
         if ti.static(fluid.in_place):
-            # every rule reads the state before the step, which the bulk then overwrites
-            self.links_before(src, rows)
             fluid.before_in_place(src)
             fluid.in_place_rows(s)
         else:

@@ -6,10 +6,11 @@ segment, and the fluid velocity sampled at a point for the drag coupling."""
 import taichi as ti
 
 from tirbc.coupling.membrane_nodes import NOT_A_CELL_LINK
-from tirbc.fluid.kernels import bouzidi_linear, bouzidi_quadratic
+from tirbc.fluid.kernels import EX, EY, bouzidi_linear, bouzidi_quadratic
 from tirbc.fluid.rasterize import (
     BOUNCE,
     MOVING_BOUNDARY,
+    MOVING_FLUID,
     PULL,
     QUADRATIC,
     SOLID,
@@ -30,29 +31,36 @@ class MembraneLinks:
     def _moving_node(self, src: ti.template(), dst: ti.template(), x, y):
         """Stream and collide a node next to a membrane: membrane links by interpolated
         bounce-back, the node's fixed links (if any) by their own rule, the rest by pulling (in
-        place, the first two as :meth:`_moving_links` found them before the step). The membrane
-        links are a run-time loop over the directions: unrolled, with the interpolation inlined
-        eight times, they were two thirds of the fluid pass's compile time (4 of 6.4 s), for the
-        few nodes along the membranes."""
+        place, the first two as :meth:`_moving_links` found them before the step).
+
+        The membrane links are a run-time loop over the directions into a small local array:
+        unrolled, with the interpolation inlined eight times, they were two thirds of the fluid
+        pass's compile time (4 of 6.4 s), for the few nodes along the membranes. Everything else
+        is unrolled: with the node's nine populations indexed at run time they lived in memory,
+        and pulling and colliding a row's node cost six bulk nodes (100 ns against 16, the
+        suspension's defaults; docs/performance.md)."""
         fluid = self.fluid
         r = self.row_of[x, y]
         fixed = fluid.b_index[x, y]
-        f = src[x, y]
-        for d in range(1, 9):
-            e = self.dirs[d]
-            code = self.row_code[r, d]
-            if code != NOT_A_CELL_LINK:
+        across = ti.Vector([0.0] * 9, dt=src.dtype)  # what arrives across the membrane
+        if ti.static(not fluid.in_place):
+            for d in range(1, 9):
+                code = self.row_code[r, d]
+                if code != NOT_A_CELL_LINK:
+                    across[d] = self._membrane_link(src, r, x, y, d, self.dirs[d], code)
+        f = ti.Vector([0.0] * 9, dt=src.dtype)
+        f[0] = src[x, y, 0]
+        for d in ti.static(range(1, 9)):
+            if self.row_code[r, d] != NOT_A_CELL_LINK:
                 if ti.static(fluid.in_place):
                     f[d] = self.row_in[r, d]
                 else:
-                    f[d] = self._membrane_link(src, r, x, y, d, e, code)
+                    f[d] = across[d]
             else:
-                sx, sy = fluid.wrap_node(x - e[0], y - e[1])
-                f[d] = src[sx, sy][d]
-        if ti.static(fluid.n_boundary > 0):
-            if fixed >= 0:
-                for d in ti.static(range(1, 9)):
-                    if self.row_code[r, d] == NOT_A_CELL_LINK:
+                sx, sy = fluid.wrap_node(x - EX[d], y - EY[d])
+                f[d] = src[sx, sy, d]
+                if ti.static(fluid.n_boundary > 0):
+                    if fixed >= 0:
                         if ti.static(fluid.in_place):
                             if fluid.b_code[fixed, d] != PULL:
                                 f[d] = self.row_in[r, d]
@@ -62,12 +70,47 @@ class MembraneLinks:
 
     @ti.func
     def links_before(self, src: ti.template(), rows):
-        """In place, before the step: :meth:`_moving_links` for each of the ``rows`` rows."""
+        """Before the bulk, for each of the ``rows`` rows, from the state ``src``: a node the
+        bulk streams (MOVING_FLUID) gets its membrane links' populations where its pull reads
+        them (:meth:`_links_across`); in place, a node with fixed links gets them and its fixed
+        links' in ``row_in`` (:meth:`_moving_links`)."""
         ti.loop_config(serialize=self.serial)
         for r in range(rows):
             x, y = self.row_xy[r][0], self.row_xy[r][1]
-            if self.fluid.flag[x, y] == MOVING_BOUNDARY:
-                self._moving_links(src, r, x, y)
+            flag = self.fluid.flag[x, y]
+            if flag == MOVING_FLUID:
+                self._links_across(src, r, x, y)
+            elif ti.static(self.fluid.in_place):
+                if flag == MOVING_BOUNDARY:
+                    self._moving_links(src, r, x, y)
+
+    @ti.func
+    def _links_across(self, src: ti.template(), r, x, y):
+        """The populations row r's node (x, y) receives across the membrane, by their rules from
+        the state ``src``, each stored as the post-collision population of the node it is pulled
+        from, x - e_d, inside the cell (the momentum they give is counted here, once).
+
+        That slot belongs to this link alone (a node and a direction name one slot, and x - e_d
+        is the upstream node of no other node in direction d) and nothing else reads it: a cell's
+        interior nodes are SOLID, skipped by every rule, sum and sample. So the bulk's pull
+        brings the right population, and the node is streamed and collided with the bulk's
+        vectorised rows rather than on its own: 100 ns a node on its own against 16 in the bulk
+        (the suspension's defaults, f64, one thread; docs/performance.md)."""
+        fluid = self.fluid
+        for d in range(1, 9):
+            code = self.row_code[r, d]
+            if code != NOT_A_CELL_LINK:
+                e = self.dirs[d]
+                value = self._membrane_link(src, r, x, y, d, e, code)
+                ux, uy = fluid.wrap_node(x - e[0], y - e[1])
+                if ti.static(fluid.in_place):
+                    # where tirbc.fluid.buffers.InPlace.place puts population d of node x - e_d
+                    if src.parity == 0:
+                        fluid.f[0, ux, uy][self.opposite[d]] = value
+                    else:
+                        fluid.f[0, x, y][d] = value
+                else:
+                    src[ux, uy][d] = value
 
     @ti.func
     def _moving_links(self, src: ti.template(), r, x, y):

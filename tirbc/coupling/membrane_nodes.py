@@ -5,6 +5,7 @@ node's link-list row with its crossings, and the refill of the nodes a membrane 
 
 import taichi as ti
 
+from tirbc import runtime
 from tirbc.coupling.geometry import (
     NO_SEGMENT,
     first_crossing,
@@ -13,7 +14,7 @@ from tirbc.coupling.geometry import (
     segment_hit,
 )
 from tirbc.coupling.membrane_errors import CELLS_OVERLAP, LIST_FULL, OBSTACLE, OPEN_BOUNDARY
-from tirbc.fluid.kernels import density, feq
+from tirbc.fluid.kernels import EX, EY, density, feq
 from tirbc.fluid.kernels import momentum as node_momentum
 from tirbc.fluid.rasterize import (
     BOUNCE,
@@ -21,6 +22,7 @@ from tirbc.fluid.rasterize import (
     FLUID,
     LINEAR,
     MOVING_BOUNDARY,
+    MOVING_FLUID,
     PRESCRIBED,
     QUADRATIC,
     SOLID,
@@ -134,26 +136,34 @@ class MembraneNodes:
     @ti.func
     def _mark(self, src: ti.template(), p, u, first: ti.template()):
         """Classify every node of every cell's region once (a node in two regions is stamped by
-        the first to reach it), in the same order either way: by cell, then x, then y."""
-        if ti.static(self.serial):  # the regions themselves, not the windows that bound them
-            ti.loop_config(serialize=True)
-            for c in range(self.n_cells):
-                o, top = self.reg_lo[c], self.reg_hi[c]
-                for gx in range(o[0], top[0] + 1):
-                    for gy in range(o[1], top[1] + 1):
-                        x, y, ok = self._lattice_node(gx, gy)
-                        if ok:
-                            if self.stamp[x, y] < u:
-                                self.stamp[x, y] = u
-                                self._mark_node(src, p, u, x, y, first)
+        the first to reach it). On the CPU a loop over the cells, each cell's region node by node
+        (by x, then y): serial, the order is by cell, then x, then y. On a GPU a thread per node
+        of each cell's window (the largest region), most of which lie outside the region; on the
+        CPU those idle iterations cost more than the work (128 cells at 20 nodes a diameter, two
+        threads: 1.9 ms a step by windows, 1.4 ms by cells; docs/performance.md)."""
+        if ti.static(not runtime.info().is_gpu):
+            parts = ti.static(runtime.parallel_parts(self.n_cells, self.serial))
+            ti.loop_config(serialize=self.serial)
+            for part in range(parts):
+                lo, hi = runtime.part_range(part, parts, self.n_cells)
+                for c in range(lo, hi):
+                    o, top = self.reg_lo[c], self.reg_hi[c]
+                    for gx in range(o[0], top[0] + 1):
+                        for gy in range(o[1], top[1] + 1):
+                            self._mark_once(src, p, u, gx, gy, first)
         else:
             for c, i, j in ti.ndrange(self.n_cells, self.window[0], self.window[1]):
                 o, top = self.reg_lo[c], self.reg_hi[c]
                 if o[0] + i <= top[0] and o[1] + j <= top[1]:
-                    x, y, ok = self._lattice_node(o[0] + i, o[1] + j)
-                    if ok:
-                        if ti.atomic_max(self.stamp[x, y], u) < u:
-                            self._mark_node(src, p, u, x, y, first)
+                    self._mark_once(src, p, u, o[0] + i, o[1] + j, first)
+
+    @ti.func
+    def _mark_once(self, src: ti.template(), p, u, gx, gy, first: ti.template()):
+        """Classify the unwrapped node (gx, gy) unless update u has already done so."""
+        x, y, ok = self._lattice_node(gx, gy)
+        if ok:
+            if ti.atomic_max(self.stamp[x, y], u) < u:
+                self._mark_node(src, p, u, x, y, first)
 
     @ti.func
     def _mark_node(self, src: ti.template(), p, u, x, y, first: ti.template()):
@@ -172,9 +182,8 @@ class MembraneNodes:
                         self._cover(src, new, x, y)
         else:
             inward = 0  # bit d: the upstream node x - e_d is inside a cell
-            for d in range(1, 9):
-                e = self.dirs[d]
-                lx, ly, inside = self._lattice_node(x - e[0], y - e[1])
+            for d in ti.static(range(1, 9)):
+                lx, ly, inside = self._lattice_node(x - EX[d], y - EY[d])
                 if inside:
                     if self._new(p, u, lx, ly) >= 0:
                         inward |= 1 << d
@@ -188,7 +197,7 @@ class MembraneNodes:
                     row = ti.atomic_add(self.n_rows[None], 1)
                     if row < self.capacity:
                         self._fill_row(p, u, row, x, y, inward)
-                        self.fluid.flag[x, y] = MOVING_BOUNDARY
+                        self.fluid.flag[x, y] = MOVING_FLUID if s == FLUID else MOVING_BOUNDARY
                     else:
                         self._error(LIST_FULL, 0, x, y)
 

@@ -7,7 +7,7 @@ import taichi as ti
 
 from tirbc import runtime
 from tirbc.fluid.kernels import EX, EY, OP, bgk_guo, upstream
-from tirbc.fluid.rasterize import BOUNDARY, FLUID, PULL
+from tirbc.fluid.rasterize import BOUNDARY, PULL
 from tirbc.oriented import data_oriented
 
 
@@ -72,7 +72,7 @@ class InPlaceStep:
             keep = ti.Vector([0.0] * 9)
             for i in ti.static(range(9)):
                 keep[i] = f[OP[i]]
-            out = ti.select(self.flag[x, y] == FLUID, out, keep)
+            out = ti.select(self._is_fluid(x, y), out, keep)
         return out
 
     @ti.func

@@ -38,8 +38,12 @@ from tirbc.lattice import E, Q
 # node types
 FLUID, BOUNDARY, SOLID, PRESCRIBED = 0, 1, 2, 3
 MOVING_BOUNDARY = 4
-"""A fluid node next to a moving body (set and cleared every step by the coupling, never by the
-raster); the coupling's kernel streams and collides it."""
+"""A boundary node (one with fixed links) next to a moving body (set and cleared every step by
+the coupling, never by the raster); the coupling's kernel streams and collides it."""
+MOVING_FLUID = 5
+"""A fluid node next to a moving body (set and cleared every step by the coupling): the bulk
+streams and collides it, pulling its links from inside the body, where the coupling put what
+they bring across the body's surface before the bulk ran."""
 # incoming-population rules
 PULL, BOUNCE, LINEAR, QUADRATIC, EXTRAPOLATE = 0, 1, 2, 3, 4
 # prescribed-node kinds

@@ -54,6 +54,7 @@ from tirbc.fluid.rasterize import (
     EXTRAPOLATE,
     FLUID,
     LINEAR,
+    MOVING_FLUID,
     PRESCRIBED,
     PULL,
     QUADRATIC,
@@ -405,13 +406,16 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures, InPlaceStep, Prescribed
         fx, fy = self._node_force_with(g, x, y)
         out, _, _, _ = bgk_guo(f, fx, fy, omega, self.with_force)
         keep = dst[x, y]
-        dst[x, y] = ti.select(self.flag[x, y] == FLUID, out, keep)
+        dst[x, y] = ti.select(self._is_fluid(x, y), out, keep)
 
     @ti.func
     def _is_fluid(self, x, y):
+        """Whether the bulk streams and collides node (x, y): FLUID, or MOVING_FLUID (next to a
+        moving body, whose pass put the populations it brings where the pull reads them)."""
         result = True
         if ti.static(not self.all_fluid):
-            result = self.flag[x, y] == FLUID
+            flag = self.flag[x, y]
+            result = (flag == FLUID) | (flag == MOVING_FLUID)
         return result
 
     def row_parts(self) -> int:
