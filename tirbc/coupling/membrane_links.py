@@ -6,7 +6,7 @@ segment, and the fluid velocity sampled at a point for the drag coupling."""
 import taichi as ti
 
 from tirbc.coupling.membrane_nodes import NOT_A_CELL_LINK
-from tirbc.fluid.kernels import EX, EY, bouzidi_linear, bouzidi_quadratic
+from tirbc.fluid.kernels import bouzidi_linear, bouzidi_quadratic
 from tirbc.fluid.rasterize import (
     BOUNCE,
     MOVING_BOUNDARY,
@@ -29,38 +29,31 @@ class MembraneLinks:
     # ----------------------------------------------------------------- fluid stage
     @ti.func
     def _moving_node(self, src: ti.template(), dst: ti.template(), x, y):
-        """Stream and collide a node next to a membrane: membrane links by interpolated
-        bounce-back, the node's fixed links (if any) by their own rule, the rest by pulling (in
-        place, the first two as :meth:`_moving_links` found them before the step).
-
-        The membrane links are a run-time loop over the directions into a small local array:
-        unrolled, with the interpolation inlined eight times, they were two thirds of the fluid
-        pass's compile time (4 of 6.4 s), for the few nodes along the membranes. Everything else
-        is unrolled: with the node's nine populations indexed at run time they lived in memory,
-        and pulling and colliding a row's node cost six bulk nodes (100 ns against 16, the
-        suspension's defaults; docs/performance.md)."""
+        """Stream and collide a node next to a membrane that has fixed links too
+        (MOVING_BOUNDARY): membrane links by interpolated bounce-back, the node's fixed links by
+        their own rule, the rest by pulling (in place, the first two as :meth:`_moving_links`
+        found them before the step). The membrane links are a run-time loop over the
+        directions: unrolled, with the interpolation inlined eight times, they were two thirds
+        of the fluid pass's compile time (4 of 6.4 s), for the few nodes along the membranes."""
         fluid = self.fluid
         r = self.row_of[x, y]
         fixed = fluid.b_index[x, y]
-        across = ti.Vector([0.0] * 9, dt=src.dtype)  # what arrives across the membrane
-        if ti.static(not fluid.in_place):
-            for d in range(1, 9):
-                code = self.row_code[r, d]
-                if code != NOT_A_CELL_LINK:
-                    across[d] = self._membrane_link(src, r, x, y, d, self.dirs[d], code)
-        f = ti.Vector([0.0] * 9, dt=src.dtype)
-        f[0] = src[x, y, 0]
-        for d in ti.static(range(1, 9)):
-            if self.row_code[r, d] != NOT_A_CELL_LINK:
+        f = src[x, y]
+        for d in range(1, 9):
+            e = self.dirs[d]
+            code = self.row_code[r, d]
+            if code != NOT_A_CELL_LINK:
                 if ti.static(fluid.in_place):
                     f[d] = self.row_in[r, d]
                 else:
-                    f[d] = across[d]
+                    f[d] = self._membrane_link(src, r, x, y, d, e, code)
             else:
-                sx, sy = fluid.wrap_node(x - EX[d], y - EY[d])
-                f[d] = src[sx, sy, d]
-                if ti.static(fluid.n_boundary > 0):
-                    if fixed >= 0:
+                sx, sy = fluid.wrap_node(x - e[0], y - e[1])
+                f[d] = src[sx, sy][d]
+        if ti.static(fluid.n_boundary > 0):
+            if fixed >= 0:
+                for d in ti.static(range(1, 9)):
+                    if self.row_code[r, d] == NOT_A_CELL_LINK:
                         if ti.static(fluid.in_place):
                             if fluid.b_code[fixed, d] != PULL:
                                 f[d] = self.row_in[r, d]
