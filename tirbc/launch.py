@@ -81,14 +81,19 @@ class DirectLaunch:
         return program, instance, code
 
 
-def launch(owner, name: str, *args) -> None:
-    """Call the kernel method ``name`` of ``owner`` through a :class:`DirectLaunch` kept on
-    ``owner`` (built at its first call)."""
+def launcher(owner, name: str) -> DirectLaunch:
+    """The :class:`DirectLaunch` of the kernel method ``name`` of ``owner``, one per object and
+    name, kept on ``owner`` (built at the first request)."""
     launches = owner.__dict__.setdefault("_direct_launches", {})
-    launcher = launches.get(name)
-    if launcher is None:
-        launcher = launches[name] = DirectLaunch(owner, name)
-    launcher(*args)
+    found = launches.get(name)
+    if found is None:
+        found = launches[name] = DirectLaunch(owner, name)
+    return found
+
+
+def launch(owner, name: str, *args) -> None:
+    """Call the kernel method ``name`` of ``owner`` through its :func:`launcher`."""
+    launcher(owner, name)(*args)
 
 
 def _kernel_of(cls, name: str):
@@ -174,4 +179,4 @@ def _describe(value) -> str:
     return type(value).__name__
 
 
-__all__ = ["DirectLaunch", "launch"]
+__all__ = ["DirectLaunch", "launch", "launcher"]

@@ -39,7 +39,7 @@ from tirbc.fluid.boundaries import Outlet, PressureOutlet, VelocityInlet
 from tirbc.fluid.diagnostics import run_checked
 from tirbc.fluid.solver import FluidSolver
 from tirbc.fluid.stability import ALWAYS_STABLE_SPEED, max_stable_speed
-from tirbc.launch import DirectLaunch, launch
+from tirbc.launch import launch, launcher
 from tirbc.oriented import data_oriented
 from tirbc.units import LatticeUnits
 
@@ -204,8 +204,8 @@ class Simulation:
             self.restore_mass()
             self.mass_restored = 0.0
         self.steps = 0
-        self._launch_fluid = DirectLaunch(self.boundary, "fluid_step")
-        self._launch_cells = DirectLaunch(self, "_advance_cells")
+        self._launch_fluid = launcher(self.boundary, "fluid_step")
+        self._launch_cells = launcher(self, "_advance_cells")
 
     def add_force(self, term) -> None:
         """Add a force term (:mod:`tirbc.cell.forces`), e.g. after construction when its
@@ -281,8 +281,7 @@ class Simulation:
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` coupled steps."""
-        # every attribute of a Taichi data-oriented object is looked up through Python code of
-        # Taichi's, about a microsecond each: the kernels and counters are fetched once per call
+        # the launchers and counters are fetched once per call, not once per step
         fluid, boundary, cells = self.fluid, self.boundary, self.cells
         fluid_pass, cell_pass = self._launch_fluid, self._launch_cells
         count_step = cells.count_step

@@ -96,14 +96,7 @@ class MembraneLinks:
                 e = self.dirs[d]
                 value = self._membrane_link(src, r, x, y, d, e, code)
                 ux, uy = fluid.wrap_node(x - e[0], y - e[1])
-                if ti.static(fluid.in_place):
-                    # where tirbc.fluid.buffers.InPlace.place puts population d of node x - e_d
-                    if src.parity == 0:
-                        fluid.f[0, ux, uy][self.opposite[d]] = value
-                    else:
-                        fluid.f[0, x, y][d] = value
-                else:
-                    src[ux, uy][d] = value
+                fluid.put_population(src, ux, uy, d, e[0], e[1], self.opposite[d], value)
 
     @ti.func
     def _moving_links(self, src: ti.template(), r, x, y):

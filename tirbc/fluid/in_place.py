@@ -32,6 +32,21 @@ class InPlaceStep:
             dst[x, y] = f
 
     @ti.func
+    def put_population(self, view: ti.template(), x, y, d, ex, ey, o, value):
+        """Store ``value`` as the post-collision population d of node (x, y) in the state
+        ``view`` (a buffer, or in place the state at its parity): d a run-time direction, (ex,
+        ey) its lattice velocity and o its opposite. In place, where
+        :meth:`tirbc.fluid.buffers.InPlace.place` puts it."""
+        if ti.static(self.in_place):
+            if view.parity == 0:
+                self.f[0, x, y][o] = value
+            else:
+                tx, ty = self.wrap_node(x + ex, y + ey)
+                self.f[0, tx, ty][d] = value
+        else:
+            view[x, y][d] = value
+
+    @ti.func
     def before_in_place(self, src: ti.template()):
         """What an in-place step must read before its bulk pass overwrites it: each wall link's
         incoming population by its rule (and the momentum it gives the wall), and the

@@ -62,7 +62,7 @@ from tirbc.fluid.rasterize import (
 )
 from tirbc.fluid.staged import StagedStep
 from tirbc.fluid.state import FluidState
-from tirbc.launch import DirectLaunch
+from tirbc.launch import launcher
 from tirbc.oriented import data_oriented
 
 RHO0 = 1.0
@@ -143,7 +143,7 @@ class FluidSolver(FluidState, StagedStep, FluidMeasures, InPlaceStep, Prescribed
         self.cur = 0
         self.time = 0
         self.moments_time = 0  # the step at which rho and vel were last brought up to date
-        self._launch_step = DirectLaunch(self, "_fused_step")
+        self._launch_step = launcher(self, "_fused_step")
         self.initialize()
 
     def _allocate(self) -> None:
