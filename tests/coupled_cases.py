@@ -29,13 +29,15 @@ def coupled(
     coupling: CouplingConfig | None = None,
     stiffness: float = 1.0,
     streaming: str = "auto",
+    more_centers_lu: tuple = (),
 ) -> Simulation:
     """One red cell in a periodic box (``channel=False``) or a channel with walls at the bottom and
     top, periodic in x, driven by the body force of a Poiseuille flow of ``peak_velocity_lu``.
 
     The lattice is set up for a 1 mm/s flow over one cell diameter at 0.02 lattice velocity and
     ``tau`` (similarity scaling), the cell scaled with it; ``stiffness`` multiplies Ks and Av;
-    ``streaming`` is the fluid's (:class:`~tirbc.fluid.config.FluidConfig`).
+    ``streaming`` is the fluid's (:class:`~tirbc.fluid.config.FluidConfig`); ``more_centers_lu``:
+    the centres of further cells, after the first.
     The fluid starts at rest, or as a uniform stream ``stream_lu`` along x, or as the Poiseuille
     profile.
     """
@@ -74,10 +76,10 @@ def coupled(
     else:
         u[:, :, 0] = stream_lu
     fluid.initialize(u=u)
-    center = (center_lu[0] * dx, center_lu[1] * dx)
-    cells = CellModel.from_cells(
-        params, [Placement(center_m=center)], Dynamics(dt_s=flow.units.dt_s)
-    )
+    placements = [
+        Placement(center_m=(x * dx, y * dx)) for x, y in (center_lu, *more_centers_lu)
+    ]
+    cells = CellModel.from_cells(params, placements, Dynamics(dt_s=flow.units.dt_s))
     return Simulation(fluid, cells, flow.units, coupling)
 
 

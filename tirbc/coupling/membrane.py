@@ -31,7 +31,13 @@ from tirbc.cell.network import placed_size
 from tirbc.coupling.config import CouplingConfig, Refill
 from tirbc.coupling.geometry import following
 from tirbc.coupling.membrane_errors import ERROR_TEXT, FAST, LOST, WALL, WINDOW
-from tirbc.coupling.membrane_links import INV_DX, TO_LATTICE, MembraneLinks
+from tirbc.coupling.membrane_links import (
+    AFTER_BULK,
+    BEFORE_BULK,
+    INV_DX,
+    TO_LATTICE,
+    MembraneLinks,
+)
 from tirbc.coupling.membrane_nodes import (
     BIN_CAPACITY,
     BIN_NODES,
@@ -42,7 +48,7 @@ from tirbc.coupling.membrane_nodes import (
 from tirbc.fieldcopy import read_field, write_fields
 from tirbc.fluid.boundaries import Interpolation
 from tirbc.fluid.kernels import EX, EY, OP, WT
-from tirbc.fluid.rasterize import MOVING_BOUNDARY, SOLID
+from tirbc.fluid.rasterize import SOLID
 from tirbc.fluid.solver import RHO0, FluidSolver
 from tirbc.oriented import data_oriented
 
@@ -65,17 +71,21 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
     Fields (lattice units): ``poly``, ``poly_vel`` (n_particles,) vec2: particle positions and
     velocities; ``ids`` (2, nx, ny): cell covering each node or -1, two buffers (see
     :meth:`prepare_cell`); ``link_force`` (n_particles,)
-    vec2: momentum exchanged with each particle's segments in the last fluid step;
-    ``transfer_force``: momentum of the nodes covered and refilled at the last update.
+    vec2: momentum exchanged with each particle's segments in the last fluid step (with
+    ``cross_force``, see :meth:`MembraneLinks._pass_on`); ``transfer_force``: momentum of the
+    nodes covered and refilled at the last update. The link list's rows come in one block of
+    ``rows_per_cell`` per cell, ``cell_rows`` (n_cells,) of each in use: a node's row is in the
+    block of the cell whose region classified it.
     """
 
     RUN_STATE = ("parity", "update_count", "first")
     """The plain attributes a checkpoint holds beside the Taichi fields (the run's counters and
     what changes as it runs; never a switch the kernels compile with)."""
-    STATE_VERSION = 3
+    STATE_VERSION = 4
     STATE_FIELDS = tuple(
-        "bin_count bin_full bin_segment count error_count error_where ids last_link_force "
-        "last_transfer_force last_used_force link_force n_rows poly poly_vel prev_hi "
+        "bin_count bin_full bin_segment cell_rows count cross_force cross_ref error_count "
+        "error_where ids last_link_force last_transfer_force last_used_force link_force poly "
+        "poly_vel prev_hi "
         "prev_link_force prev_lo ref_links ref_rho ref_sum reg_hi reg_lo row_code row_ends "
         "row_of row_q row_t row_uw row_xy scales scan stamp start static_flag tally "
         "transfer_force weight".split()
@@ -101,7 +111,8 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
 
         self.window = self._window_of(cells, config)
         perimeter = sum(2 * w for w in self.window)
-        self.capacity = self.n_cells * 3 * perimeter
+        self.rows_per_cell = 3 * perimeter
+        self.capacity = self.n_cells * self.rows_per_cell
         self._allocate()
         self._write_initial(cells.layout, fluid)
         self.first = True
@@ -143,6 +154,7 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         self.poly_vel = ti.Vector.field(2, real, shape=n)
         self.link_force = ti.Vector.field(2, real, shape=n)
         self.transfer_force = ti.Vector.field(2, real, shape=n)
+        self.cross_force = ti.Vector.field(2, real, shape=n)
         self.last_link_force = ti.Vector.field(2, real, shape=n)
         self.last_transfer_force = ti.Vector.field(2, real, shape=n)
         self.prev_link_force = ti.Vector.field(2, real, shape=n)
@@ -165,7 +177,7 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         self.update_count = 0
 
         cap = self.capacity
-        self.n_rows = ti.field(ti.i32, shape=())
+        self.cell_rows = ti.field(ti.i32, shape=cells_n)  # rows in use in each cell's block
         self.row_of = ti.field(ti.i32, shape=shape)  # link-list row of a moving-boundary node
         self.row_xy = ti.Vector.field(2, ti.i32, shape=cap)  # the node of each row
         self.row_code = ti.field(ti.i32, shape=(cap, 9))
@@ -190,6 +202,7 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         self.ref_rho = ti.field(real, shape=cells_n)
         self.ref_sum = ti.field(ti.f64, shape=cells_n)
         self.ref_links = ti.field(ti.f64, shape=cells_n)
+        self.cross_ref = ti.field(ti.f64, shape=(cells_n, 2))  # the same, by other cells' rows
         # the unit conversions the kernels use, read at run time (a new time step compiles
         # nothing): 1/dx [1/m], dt/dx [s/m] (velocity to lattice), dx/dt [m/s] (back to SI),
         # the newtons of a lattice force on a membrane particle (set by the Simulation), and the
@@ -258,7 +271,7 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
 
     def link_rows(self) -> int:
         """Number of moving-boundary nodes at the last update."""
-        return int(self.n_rows[None])
+        return int(np.minimum(read_field(self, "cell_rows"), self.rows_per_cell).sum())
 
     def covered_mask(self) -> np.ndarray:
         """(nx, ny) bool: nodes inside a cell."""
@@ -369,30 +382,6 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         return a, b, uw
 
     @ti.func
-    def used_force(self, i):
-        """The momentum-exchange force particle i takes up this step (lattice units): its
-        transfer force plus its link force averaged over this step and the last.
-
-        A film one node thin between a membrane and a wall carries a mode that flips sign every
-        step (populations bounce between the two in a two-step round trip); its force on the
-        cell is several times the mean force (measured in the impact scene: 2e-11 N against a
-        mean of 5e-12 N) and shook the cell by about its own speed. The two-step average removes
-        that mode exactly and delays the rest by half a step."""
-        return 0.5 * (self.link_force[i] + self.prev_link_force[i]) + self.transfer_force[i]
-
-    @ti.func
-    def take_forces(self, p0, p1):
-        """Move the link and transfer forces of particles p0..p1-1 to ``last_*`` (for
-        reporting) and clear them for the next step."""
-        for i in range(p0, p1):
-            self.last_used_force[i] = self.used_force(i)
-            self.prev_link_force[i] = self.link_force[i]
-            self.last_link_force[i] = self.link_force[i]
-            self.last_transfer_force[i] = self.transfer_force[i]
-            self.link_force[i] = ti.Vector([0.0, 0.0])
-            self.transfer_force[i] = ti.Vector([0.0, 0.0])
-
-    @ti.func
     def _give(self, field: ti.template(), a, b, t, m):
         ti.atomic_add(field[a], (1.0 - t) * m)
         ti.atomic_add(field[b], t * m)
@@ -410,8 +399,7 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         back on the previous region; the new marks of the nodes inside it (scanlines); its
         segments sorted into bins."""
         cells = self.cells
-        if c == 0:
-            self.n_rows[None] = 0
+        self.cell_rows[c] = 0
         lo = ti.Vector([1e30, 1e30])
         hi = ti.Vector([-1e30, -1e30])
         fastest = 0.0
@@ -481,19 +469,14 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         fluid = self.fluid
         src, dst = ti.static(fluid.buffers.pair(s))
         fluid.clear_owner_forces()
-        rows = ti.min(self.n_rows[None], self.capacity)
         # every rule reads the state before the step, which the bulk then overwrites in place
-        self.links_before(src, rows)
+        self.each_row(src, dst, BEFORE_BULK)
         if ti.static(fluid.in_place):
             fluid.before_in_place(src)
             fluid.in_place_rows(s)
         else:
             fluid.bulk_rows(src, dst)
-        ti.loop_config(serialize=self.serial)
-        for r in range(rows):
-            x, y = self.row_xy[r][0], self.row_xy[r][1]
-            if fluid.flag[x, y] == MOVING_BOUNDARY:
-                self._moving_node(src, dst, x, y)
+        self.each_row(src, dst, AFTER_BULK)
         if ti.static(fluid.n_boundary > 0):
             fluid.boundary_nodes(src, dst, True)
         if ti.static(fluid.n_prescribed > 0):

@@ -5,6 +5,7 @@ segment, and the fluid velocity sampled at a point for the drag coupling."""
 
 import taichi as ti
 
+from tirbc import runtime
 from tirbc.coupling.membrane_nodes import NOT_A_CELL_LINK
 from tirbc.fluid.kernels import bouzidi_linear, bouzidi_quadratic
 from tirbc.fluid.rasterize import (
@@ -20,6 +21,8 @@ from tirbc.oriented import data_oriented
 
 INV_DX, TO_LATTICE, TO_SI, FORCE_TO_SI, REF_KEEP = 0, 1, 2, 3, 4
 """Entries of ``MembraneBoundary.scales``."""
+BEFORE_BULK, AFTER_BULK = 0, 1
+"""The passes over the link list in a fluid step (:meth:`MembraneLinks.each_row`)."""
 
 
 @data_oriented
@@ -62,20 +65,45 @@ class MembraneLinks:
         fluid.collide_store(dst, x, y, f)
 
     @ti.func
-    def links_before(self, src: ti.template(), rows):
-        """Before the bulk, for each of the ``rows`` rows, from the state ``src``: a node the
-        bulk streams (MOVING_FLUID) gets its membrane links' populations where its pull reads
-        them (:meth:`_links_across`); in place, a node with fixed links gets them and its fixed
-        links' in ``row_in`` (:meth:`_moving_links`)."""
-        ti.loop_config(serialize=self.serial)
-        for r in range(rows):
-            x, y = self.row_xy[r][0], self.row_xy[r][1]
-            flag = self.fluid.flag[x, y]
+    def each_row(self, src: ti.template(), dst: ti.template(), stage: ti.template()):
+        """Every row of the link list, in one of two passes of a fluid step from the state
+        ``src``:
+
+        - BEFORE_BULK: a node the bulk streams (MOVING_FLUID) gets its membrane links'
+          populations where its pull reads them (:meth:`_links_across`); in place, a node with
+          fixed links gets them and its fixed links' in ``row_in`` (:meth:`_moving_links`);
+        - AFTER_BULK: a node with fixed links (MOVING_BOUNDARY) is streamed and collided into
+          ``dst`` (:meth:`_moving_node`).
+
+        On the CPU one thread takes each cell's block of rows, so the momentum of the links
+        into that cell is added without atomics (:meth:`_pass_on`); on a GPU a thread a row."""
+        if ti.static(not runtime.info().is_gpu):
+            parts = ti.static(runtime.parallel_parts(self.n_cells, self.serial))
+            ti.loop_config(serialize=self.serial)
+            for part in range(parts):
+                lo, hi = runtime.part_range(part, parts, self.n_cells)
+                for c in range(lo, hi):
+                    r0 = c * self.rows_per_cell
+                    for r in range(r0, r0 + ti.min(self.cell_rows[c], self.rows_per_cell)):
+                        self._row_stage(src, dst, r, stage)
+        else:
+            for c, k in ti.ndrange(self.n_cells, self.rows_per_cell):
+                if k < self.cell_rows[c]:
+                    self._row_stage(src, dst, c * self.rows_per_cell + k, stage)
+
+    @ti.func
+    def _row_stage(self, src: ti.template(), dst: ti.template(), r, stage: ti.template()):
+        x, y = self.row_xy[r][0], self.row_xy[r][1]
+        flag = self.fluid.flag[x, y]
+        if ti.static(stage == BEFORE_BULK):
             if flag == MOVING_FLUID:
                 self._links_across(src, r, x, y)
             elif ti.static(self.fluid.in_place):
                 if flag == MOVING_BOUNDARY:
                     self._moving_links(src, r, x, y)
+        else:
+            if flag == MOVING_BOUNDARY:
+                self._moving_node(src, dst, x, y)
 
     @ti.func
     def _links_across(self, src: ti.template(), r, x, y):
@@ -148,14 +176,38 @@ class MembraneLinks:
         # differences around the cell act, whatever the lattice's mean density (docs/coupling.md)
         ends = self.row_ends[r, d]
         c = self.cells.cell_of[ends[0]]
-        rho_here = here.sum()
-        ti.atomic_add(self.ref_sum[c], ti.cast(rho_here, ti.f64))
-        ti.atomic_add(self.ref_links[c], 1.0)
         rest = w * self.ref_rho[c]
         fx = (-ex - uw[0]) * (here[o] - rest) - (ex - uw[0]) * (value - rest)
         fy = (-ey - uw[1]) * (here[o] - rest) - (ey - uw[1]) * (value - rest)
-        self._give(self.link_force, ends[0], ends[1], self.row_t[r, d], ti.Vector([fx, fy]))
+        self._pass_on(r, c, ends, self.row_t[r, d], ti.Vector([fx, fy]), here.sum())
         return value
+
+    @ti.func
+    def _pass_on(self, r, c, ends, t, force, rho):
+        """A link of row r gives ``force`` (lattice units) to cell c's segment ``ends`` at t
+        (weights 1 - t and t), and counts the density rho of its node towards c's reference
+        density. On the CPU a cell's rows are one thread's (:meth:`each_row`): the links of a
+        row in c's own block add plainly (a float atomic is a compare-and-swap loop: with them,
+        the pass over the rows took twice as long, 1.25 against 0.60 ms with 128 cells at 512 x
+        128, f32, one thread), those of a row in another cell's block add atomically into
+        ``cross_force`` and ``cross_ref``, which the cell pass adds in. On a GPU every link adds
+        atomically."""
+        rho64 = ti.cast(rho, ti.f64)
+        if ti.static(not runtime.info().is_gpu):
+            if r // self.rows_per_cell == c:
+                a, b = ends[0], ends[1]
+                self.link_force[a] = self.link_force[a] + (1.0 - t) * force
+                self.link_force[b] = self.link_force[b] + t * force
+                self.ref_sum[c] = self.ref_sum[c] + rho64
+                self.ref_links[c] = self.ref_links[c] + 1.0
+            else:
+                self._give(self.cross_force, ends[0], ends[1], t, force)
+                ti.atomic_add(self.cross_ref[c, 0], rho64)
+                ti.atomic_add(self.cross_ref[c, 1], 1.0)
+        else:
+            self._give(self.link_force, ends[0], ends[1], t, force)
+            ti.atomic_add(self.ref_sum[c], rho64)
+            ti.atomic_add(self.ref_links[c], 1.0)
 
     @ti.func
     def take_reference_density(self, c):
@@ -163,14 +215,49 @@ class MembraneLinks:
         in the last fluid step (unchanged if it had none): at once, or, with
         ``reference_relaxation_steps`` n > 0, relaxing towards it as exp(-1/n) a step, so that
         it follows the surroundings' slow pressure but not their sound (docs/coupling.md)."""
-        if self.ref_links[c] > 0:
-            mean = self.ref_sum[c] / self.ref_links[c]
+        total = self.ref_sum[c] + self.cross_ref[c, 0]
+        links = self.ref_links[c] + self.cross_ref[c, 1]
+        if links > 0:
+            mean = total / links
             keep = ti.cast(self.scales[REF_KEEP], ti.f64)
             if keep > 0.0:
                 mean = keep * ti.cast(self.ref_rho[c], ti.f64) + (1.0 - keep) * mean
-            self.ref_rho[c] = mean
+            self.ref_rho[c] = ti.cast(mean, self.ref_rho.dtype)
         self.ref_sum[c] = 0.0
         self.ref_links[c] = 0.0
+        self.cross_ref[c, 0] = 0.0
+        self.cross_ref[c, 1] = 0.0
+
+    @ti.func
+    def used_force(self, i):
+        """The momentum-exchange force particle i takes up this step (lattice units): its
+        transfer force plus its link force averaged over this step and the last.
+
+        A film one node thin between a membrane and a wall carries a mode that flips sign every
+        step (populations bounce between the two in a two-step round trip); its force on the
+        cell is several times the mean force (measured in the impact scene: 2e-11 N against a
+        mean of 5e-12 N) and shook the cell by about its own speed. The two-step average removes
+        that mode exactly and delays the rest by half a step."""
+        return 0.5 * (self._link_force_of(i) + self.prev_link_force[i]) + self.transfer_force[i]
+
+    @ti.func
+    def _link_force_of(self, i):
+        """Particle i's momentum from the membrane links in the last fluid step."""
+        return self.link_force[i] + self.cross_force[i]
+
+    @ti.func
+    def take_forces(self, p0, p1):
+        """Move the link and transfer forces of particles p0..p1-1 to ``last_*`` (for
+        reporting) and clear them for the next step."""
+        for i in range(p0, p1):
+            self.last_used_force[i] = self.used_force(i)
+            link = self._link_force_of(i)
+            self.prev_link_force[i] = link
+            self.last_link_force[i] = link
+            self.last_transfer_force[i] = self.transfer_force[i]
+            self.link_force[i] = ti.Vector([0.0, 0.0])
+            self.cross_force[i] = ti.Vector([0.0, 0.0])
+            self.transfer_force[i] = ti.Vector([0.0, 0.0])
 
     # ----------------------------------------------------------------- sampling
     @ti.func

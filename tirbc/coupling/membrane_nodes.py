@@ -150,23 +150,26 @@ class MembraneNodes:
                     o, top = self.reg_lo[c], self.reg_hi[c]
                     for gx in range(o[0], top[0] + 1):
                         for gy in range(o[1], top[1] + 1):
-                            self._mark_once(src, p, u, gx, gy, first)
+                            self._mark_once(src, p, u, c, gx, gy, first)
         else:
             for c, i, j in ti.ndrange(self.n_cells, self.window[0], self.window[1]):
                 o, top = self.reg_lo[c], self.reg_hi[c]
                 if o[0] + i <= top[0] and o[1] + j <= top[1]:
-                    self._mark_once(src, p, u, o[0] + i, o[1] + j, first)
+                    self._mark_once(src, p, u, c, o[0] + i, o[1] + j, first)
 
     @ti.func
-    def _mark_once(self, src: ti.template(), p, u, gx, gy, first: ti.template()):
-        """Classify the unwrapped node (gx, gy) unless update u has already done so."""
+    def _mark_once(self, src: ti.template(), p, u, region, gx, gy, first: ti.template()):
+        """Classify the unwrapped node (gx, gy) of cell ``region``'s region unless update u
+        has already done so."""
         x, y, ok = self._lattice_node(gx, gy)
         if ok:
             if ti.atomic_max(self.stamp[x, y], u) < u:
-                self._mark_node(src, p, u, x, y, first)
+                self._mark_node(src, p, u, region, x, y, first)
 
     @ti.func
-    def _mark_node(self, src: ti.template(), p, u, x, y, first: ti.template()):
+    def _mark_node(self, src: ti.template(), p, u, region, x, y, first: ti.template()):
+        """Classify node (x, y) for the update u; a link-list row it needs goes in the block
+        of cell ``region``, whose region reached it first."""
         s = self.static_flag[x, y]
         new = self._new(p, u, x, y)
         old = self._old(p, u, x, y)
@@ -194,8 +197,9 @@ class MembraneNodes:
                 if old >= 0:
                     self._refill(src, p, u, old, x, y)
                 if near:
-                    row = ti.atomic_add(self.n_rows[None], 1)
-                    if row < self.capacity:
+                    k = ti.atomic_add(self.cell_rows[region], 1)
+                    if k < self.rows_per_cell:
+                        row = region * self.rows_per_cell + k
                         self._fill_row(p, u, row, x, y, inward)
                         self.fluid.flag[x, y] = MOVING_FLUID if s == FLUID else MOVING_BOUNDARY
                     else:

@@ -1,0 +1,66 @@
+"""The link list in one block of rows per cell (tirbc/coupling/membrane_links.py ``each_row``,
+``_pass_on``): a row belongs to the cell whose region classified its node, and on the CPU the
+links of a row into its own cell add their momentum without atomics, those into another cell
+through ``cross_force`` and ``cross_ref``. Which cell owns a row between two cells depends only
+on the cells' order, so two runs with the cells in either order must give each cell the same
+forces and reference density."""
+
+import numpy as np
+import pytest
+from coupled_cases import coupled
+
+from tirbc.launch import launch
+
+CENTERS = ((12.3, 12.2), (23.6, 12.6))
+"""Two cells end to end, 10 nodes long, their tips about 1.3 nodes apart: the fluid nodes
+between them have links into both."""
+REORDERED = 1e-11
+"""Relative difference allowed between the two orders: the same sums of f64 terms in another
+order (round-off of a few 1e-16 a term, over a few steps), far below the share of the momentum
+that passes between the cells' blocks, which the test checks is over 1e-3."""
+
+
+def _pair(order):
+    centers = [CENTERS[k] for k in order]
+    return coupled(
+        40, 24, 10, centers[0], stream_lu=0.02, streaming="pull", more_centers_lu=centers[1:]
+    )
+
+
+def _per_cell(sim, values):
+    """``values`` (n_particles, ...) split by cell, as a list."""
+    start = sim.cells.layout.particle_start
+    return [values[start[c] : start[c + 1]] for c in range(sim.cells.n_cells)]
+
+
+def _cross_share(sim):
+    """The largest momentum passed through ``cross_force`` in one fluid pass, over the largest
+    link force (the fluid pass is run once more from the same state, then undone)."""
+    boundary, fluid = sim.boundary, sim.fluid
+    held = {name: getattr(boundary, name).to_numpy() for name in boundary.STATE_FIELDS}
+    state = fluid.f.to_numpy()
+    launch(boundary, "fluid_step", fluid.cur)
+    share = np.abs(boundary.cross_force.to_numpy()).max() / np.abs(
+        boundary.link_force.to_numpy() + boundary.cross_force.to_numpy()
+    ).max()
+    for name, value in held.items():
+        getattr(boundary, name).from_numpy(value)
+    fluid.f.from_numpy(state)
+    return share
+
+
+@pytest.mark.slow
+def test_the_cells_order_does_not_change_what_the_links_give_them():
+    runs = [_pair((0, 1)), _pair((1, 0))]
+    for sim in runs:
+        sim.run(6)
+        assert _cross_share(sim) > 1e-3
+        sim.run(1)
+    a, b = runs
+    forces = [_per_cell(sim, sim.boundary.last_link_force.to_numpy()) for sim in runs]
+    scale = np.abs(forces[0][0]).max()
+    for c in range(2):
+        np.testing.assert_allclose(forces[0][c], forces[1][1 - c], rtol=0, atol=REORDERED * scale)
+    rho_a, rho_b = a.boundary.ref_rho.to_numpy(), b.boundary.ref_rho.to_numpy()
+    np.testing.assert_allclose(rho_a, rho_b[::-1], rtol=REORDERED, atol=0)
+    assert abs(rho_a[0] - rho_a[1]) > 0  # the cells' references differ, so the order shows
