@@ -10,6 +10,12 @@ Layout (several cells in one model): particles and links are flat arrays; cell c
 them, counter-clockwise, then its cytosol particles) and links
 ``link_start[c] .. link_start[c+1]-1``, whose ``link_ends`` are global particle indices.
 
+A cell's particles and links are one thread's (every kernel loops over cells), so the per-cell
+functions add to fields by plain loads and stores (``x[i] = x[i] + v``): Taichi compiles ``+=`` on
+a field in a parallel loop to an atomic, a compare-and-swap loop for a float, and the cell model
+took four times as long with them (0.56–0.61 against 0.14 ms a step for 128 cells at 20 nodes
+a diameter, f32, one thread).
+
 Coupling contract: before each :meth:`CellModel.step`, fill ``fluid_velocity`` with the fluid
 velocity at ``drag_point`` (membrane particles: ``offset`` along the outward normal; other
 particles: their position) and, if needed, ``external_force``. After the step, ``drag_force``
@@ -302,8 +308,8 @@ class CellModel(CellHostSide, ResistanceSolve):
                 if self.ring_link[l]:
                     spring_strain = laws.law_tension(self._law_code, eps, self.max_strain[None])
             f = kelvin_voigt_force(ks, av, spring_strain, rate) * e
-            self.link_force[i] += f
-            self.link_force[j] -= f
+            self.link_force[i] = self.link_force[i] + f
+            self.link_force[j] = self.link_force[j] - f
 
     @ti.func
     def _shape_forces(self, c, p0):
@@ -319,7 +325,7 @@ class CellModel(CellHostSide, ResistanceSolve):
             for k in range(nm):
                 i = p0 + k
                 d = self.position[self.ring_next[i]] - self.position[self.ring_prev[i]]
-                self.link_force[i] += 0.5 * pressure * ti.Vector([d[1], -d[0]])
+                self.link_force[i] = self.link_force[i] + 0.5 * pressure * ti.Vector([d[1], -d[0]])
         for k in range(nm):
             i = p0 + k
             kb = self.bend_k[i]
@@ -333,9 +339,9 @@ class CellModel(CellHostSide, ResistanceSolve):
                 g = -kb * d
                 pa = ti.Vector([-a[1], a[0]]) / a.dot(a)
                 pb = ti.Vector([-b[1], b[0]]) / b.dot(b)
-                self.link_force[h] += g * pa
-                self.link_force[i] -= g * (pa + pb)
-                self.link_force[j] += g * pb
+                self.link_force[h] = self.link_force[h] + g * pa
+                self.link_force[i] = self.link_force[i] - g * (pa + pb)
+                self.link_force[j] = self.link_force[j] + g * pb
 
     @ti.func
     def _advance_particles(self, c, p0, p1, l0, l1, overdamped: ti.template()):
@@ -350,7 +356,7 @@ class CellModel(CellHostSide, ResistanceSolve):
             if self.held[c]:
                 self.velocity[i] = self.held_velocity[c]
             self.drag_force[i] = g * (self.fluid_velocity[i] - self.velocity[i])
-            self.position[i] += dt * self.velocity[i]
+            self.position[i] = self.position[i] + dt * self.velocity[i]
         for l in range(l0, l1):
             self.strain_prev[l] = self.strain[l]
 

@@ -34,13 +34,13 @@ class ResistanceSolve:
         for i in range(p0, p1):
             dst[i] = self.drag[i] * src[i]
             if ti.static(self.has_resistance):
-                dst[i] += self.resistance[i] @ src[i]
+                dst[i] = dst[i] + self.resistance[i] @ src[i]
         for l in range(l0, l1):
             i, j = self.link_ends[l][0], self.link_ends[l][1]
             e = self.link_direction[l]
             f = (self.av[l] / self.rest_length[l]) * e.dot(src[i] - src[j]) * e
-            dst[i] += f
-            dst[j] -= f
+            dst[i] = dst[i] + f
+            dst[j] = dst[j] - f
 
     @ti.func
     def _precondition(self, i, r):
@@ -90,8 +90,8 @@ class ResistanceSolve:
             alpha = rz / pap
             rz_new = 0.0
             for i in range(p0, p1):
-                self.velocity[i] += alpha * self.cg_p[i]
-                self.cg_r[i] -= alpha * self.cg_ap[i]
+                self.velocity[i] = self.velocity[i] + alpha * self.cg_p[i]
+                self.cg_r[i] = self.cg_r[i] - alpha * self.cg_ap[i]
                 rz_new += self._norm_preconditioned(i, self.cg_r[i])
             beta = rz_new / rz
             for i in range(p0, p1):

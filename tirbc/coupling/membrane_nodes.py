@@ -197,7 +197,11 @@ class MembraneNodes:
                 if old >= 0:
                     self._refill(src, p, u, old, x, y)
                 if near:
-                    k = ti.atomic_add(self.cell_rows[region], 1)
+                    k = self.cell_rows[region]
+                    if ti.static(runtime.info().is_gpu):
+                        k = ti.atomic_add(self.cell_rows[region], 1)
+                    else:  # a region is one thread's (_mark)
+                        self.cell_rows[region] = k + 1
                     if k < self.rows_per_cell:
                         row = region * self.rows_per_cell + k
                         self._fill_row(p, u, row, x, y, inward)
