@@ -76,9 +76,7 @@ def coupled(
     else:
         u[:, :, 0] = stream_lu
     fluid.initialize(u=u)
-    placements = [
-        Placement(center_m=(x * dx, y * dx)) for x, y in (center_lu, *more_centers_lu)
-    ]
+    placements = [Placement(center_m=(x * dx, y * dx)) for x, y in (center_lu, *more_centers_lu)]
     cells = CellModel.from_cells(params, placements, Dynamics(dt_s=flow.units.dt_s))
     return Simulation(fluid, cells, flow.units, coupling)
 

@@ -40,9 +40,10 @@ def _cross_share(sim):
     held = {name: getattr(boundary, name).to_numpy() for name in boundary.STATE_FIELDS}
     state = fluid.f.to_numpy()
     launch(boundary, "fluid_step", fluid.cur)
-    share = np.abs(boundary.cross_force.to_numpy()).max() / np.abs(
-        boundary.link_force.to_numpy() + boundary.cross_force.to_numpy()
-    ).max()
+    share = (
+        np.abs(boundary.cross_force.to_numpy()).max()
+        / np.abs(boundary.link_force.to_numpy() + boundary.cross_force.to_numpy()).max()
+    )
     for name, value in held.items():
         getattr(boundary, name).from_numpy(value)
     fluid.f.from_numpy(state)
