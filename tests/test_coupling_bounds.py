@@ -56,14 +56,13 @@ sim = coupled(46, 16, 10, centers[0], stream_lu=0.02, streaming="pull",
 sim.step(40)
 sim.check_health()
 b = sim.boundary
-code = b.row_code.to_numpy().reshape(b.n_cells, b.rows_per_cell, 9)
-ends = b.row_ends.to_numpy().reshape(b.n_cells, b.rows_per_cell, 9, 2)
+rows = b.used_rows()
+code, ends = b.row_code.to_numpy()[rows], b.row_ends.to_numpy()[rows]
 cell_of = sim.cells.cell_of.to_numpy()
-cells_of_row = []
-for c, used in enumerate(b.cell_rows.to_numpy()):
-    for r in range(used):
-        cells_of_row.append(len({int(cell_of[ends[c, r, d, 0]]) for d in range(1, 9)
-                                 if code[c, r, d] != -1}))
+cells_of_row = [
+    len({int(cell_of[ends[r, d, 0]]) for d in range(1, 9) if code[r, d] != -1})
+    for r in range(len(rows))
+]
 print(json.dumps({"rows": len(cells_of_row), "shared": sum(n > 1 for n in cells_of_row),
                   "errors": [t for t, _, _ in b.errors()]}))
 """

@@ -74,8 +74,10 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
     vec2: momentum exchanged with each particle's segments in the last fluid step (with
     ``cross_force``, see :meth:`MembraneLinks._pass_on`); ``transfer_force``: momentum of the
     nodes covered and refilled at the last update. The link list's rows come in one block of
-    ``rows_per_cell`` per cell, ``cell_rows`` (n_cells,) of each in use: a node's row is in the
-    block of the cell whose region classified it.
+    ``rows_per_cell`` per cell (:meth:`MembraneNodes._new_row`): a node's row is in the block of
+    the cell its first link into a cell points into, in the block's lower half if that cell's own
+    region classified the node, else in its upper half; ``cell_rows`` (n_cells, 2): the rows in
+    use in each half.
     """
 
     RUN_STATE = ("parity", "update_count", "first")
@@ -111,7 +113,7 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
 
         self.window = self._window_of(cells, config)
         perimeter = sum(2 * w for w in self.window)
-        self.rows_per_cell = 3 * perimeter
+        self.rows_per_cell = 3 * perimeter  # even: two halves
         self.capacity = self.n_cells * self.rows_per_cell
         self._allocate()
         self._write_initial(cells.layout, fluid)
@@ -177,7 +179,7 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         self.update_count = 0
 
         cap = self.capacity
-        self.cell_rows = ti.field(ti.i32, shape=cells_n)  # rows in use in each cell's block
+        self.cell_rows = ti.field(ti.i32, shape=(cells_n, 2))  # rows in use in each half-block
         self.row_of = ti.field(ti.i32, shape=shape)  # link-list row of a moving-boundary node
         self.row_xy = ti.Vector.field(2, ti.i32, shape=cap)  # the node of each row
         self.row_code = ti.field(ti.i32, shape=(cap, 9))
@@ -271,7 +273,19 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
 
     def link_rows(self) -> int:
         """Number of moving-boundary nodes at the last update."""
-        return int(np.minimum(read_field(self, "cell_rows"), self.rows_per_cell).sum())
+        return len(self.used_rows())
+
+    def used_rows(self) -> np.ndarray:
+        """The link list's rows in use at the last update, (n,) int."""
+        half = self.rows_per_cell // 2
+        used = np.minimum(read_field(self, "cell_rows"), half)
+        return np.concatenate(
+            [
+                c * self.rows_per_cell + side * half + np.arange(used[c, side])
+                for c in range(self.n_cells)
+                for side in (0, 1)
+            ]
+        ).astype(int)
 
     def covered_mask(self) -> np.ndarray:
         """(nx, ny) bool: nodes inside a cell."""
@@ -399,7 +413,8 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         back on the previous region; the new marks of the nodes inside it (scanlines); its
         segments sorted into bins."""
         cells = self.cells
-        self.cell_rows[c] = 0
+        self.cell_rows[c, 0] = 0
+        self.cell_rows[c, 1] = 0
         lo = ti.Vector([1e30, 1e30])
         hi = ti.Vector([-1e30, -1e30])
         fastest = 0.0

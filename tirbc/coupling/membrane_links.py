@@ -77,18 +77,21 @@ class MembraneLinks:
 
         On the CPU one thread takes each cell's block of rows, so the momentum of the links
         into that cell is added without atomics (:meth:`_pass_on`); on a GPU a thread a row."""
+        half = ti.static(self.rows_per_cell // 2)
         if ti.static(not runtime.info().is_gpu):
             parts = ti.static(runtime.parallel_parts(self.n_cells, self.serial))
             ti.loop_config(serialize=self.serial)
             for part in range(parts):
                 lo, hi = runtime.part_range(part, parts, self.n_cells)
                 for c in range(lo, hi):
-                    r0 = c * self.rows_per_cell
-                    for r in range(r0, r0 + ti.min(self.cell_rows[c], self.rows_per_cell)):
-                        self._row_stage(src, dst, r, stage)
+                    for side in range(2):
+                        r0 = c * self.rows_per_cell + side * half
+                        for r in range(r0, r0 + ti.min(self.cell_rows[c, side], half)):
+                            self._row_stage(src, dst, r, stage)
         else:
             for c, k in ti.ndrange(self.n_cells, self.rows_per_cell):
-                if k < self.cell_rows[c]:
+                side = k // half
+                if k - side * half < self.cell_rows[c, side]:
                     self._row_stage(src, dst, c * self.rows_per_cell + k, stage)
 
     @ti.func
