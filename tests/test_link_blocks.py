@@ -51,10 +51,22 @@ def _cross_share(sim):
 
 
 @pytest.mark.slow
-def test_the_cells_order_does_not_change_what_the_links_give_them():
+@pytest.mark.parametrize("loops", ["serial", "parts"])
+def test_the_cells_order_does_not_change_what_the_links_give_them(loops, monkeypatch):
+    """``parts``: the loops over cells not serialised and cut into more parts than cells
+    (tirbc.runtime.parallel_parts), as on threads."""
+    from tirbc import runtime
+
+    if loops == "parts":  # read when the set-up is built and when its kernels compile
+        monkeypatch.setattr(runtime, "serial_below", lambda nodes: False)
+        monkeypatch.setattr(runtime, "parallel_parts", lambda items, serial=False: 4 * items + 3)
     runs = [_pair((0, 1)), _pair((1, 0))]
     for sim in runs:
-        sim.run(6)
+        sim.step(1)
+        assert sim.boundary.serial == (loops == "serial")
+    monkeypatch.undo()
+    for sim in runs:
+        sim.run(5)
         assert _cross_share(sim) > 1e-3
         sim.run(1)
     a, b = runs
