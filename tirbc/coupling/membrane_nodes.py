@@ -254,34 +254,38 @@ class MembraneNodes:
         cell."""
         self.row_of[x, y] = row
         self.row_xy[row] = ti.Vector([x, y])
-        self.row_code[row, 0] = NOT_A_CELL_LINK
-        # a run-time loop over the directions: unrolled, this function is most of the kernel's
-        # compile time
-        for d in range(1, 9):
-            e = self.dirs[d]
+        for d in range(9):
             self.row_code[row, d] = NOT_A_CELL_LINK
-            if (inward >> d) & 1:
-                lx, ly, _ = self._lattice_node(x - e[0], y - e[1])
-                c = self._new(p, u, lx, ly)
-                gx, gy = self._image(c, x, y)
-                q, k, t = self._crossing(c, gx, gy, -e[0], -e[1])
-                if k == NO_SEGMENT:
-                    k, t, _nx, _ny = nearest_point(
-                        gx - 0.5 * e[0], gy - 0.5 * e[1], self.poly, self.start[c], self.count[c]
-                    )
-                a, b, uw = self._segment_point(c, k, t)
-                code = BOUNCE
-                if ti.static(not self.halfway):
-                    if self._open(p, u, x + e[0], y + e[1]):
-                        code = LINEAR
-                        if ti.static(self.quadratic):
-                            if self._open(p, u, x + 2 * e[0], y + 2 * e[1]):
-                                code = QUADRATIC
-                self.row_code[row, d] = code
-                self.row_q[row, d] = q
-                self.row_t[row, d] = t
-                self.row_uw[row, d] = uw
-                self.row_ends[row, d] = ti.Vector([a, b])
+        # a run-time loop over the set bits of ``inward``, highest first: unrolled over the
+        # directions, this function was most of the kernel's compile time, and a test of each
+        # direction's bit was a branch mispredicted often enough to cost 4-6% of the
+        # classification (128 cells, f32, one thread)
+        bits = inward
+        while bits != 0:
+            d = 31 - ti.math.clz(bits)
+            bits ^= 1 << d
+            e = self.dirs[d]
+            lx, ly, _ = self._lattice_node(x - e[0], y - e[1])
+            c = self._new(p, u, lx, ly)
+            gx, gy = self._image(c, x, y)
+            q, k, t = self._crossing(c, gx, gy, -e[0], -e[1])
+            if k == NO_SEGMENT:
+                k, t, _nx, _ny = nearest_point(
+                    gx - 0.5 * e[0], gy - 0.5 * e[1], self.poly, self.start[c], self.count[c]
+                )
+            a, b, uw = self._segment_point(c, k, t)
+            code = BOUNCE
+            if ti.static(not self.halfway):
+                if self._open(p, u, x + e[0], y + e[1]):
+                    code = LINEAR
+                    if ti.static(self.quadratic):
+                        if self._open(p, u, x + 2 * e[0], y + 2 * e[1]):
+                            code = QUADRATIC
+            self.row_code[row, d] = code
+            self.row_q[row, d] = q
+            self.row_t[row, d] = t
+            self.row_uw[row, d] = uw
+            self.row_ends[row, d] = ti.Vector([a, b])
 
     @ti.func
     def _refill(self, src: ti.template(), p, u, c, x, y):
