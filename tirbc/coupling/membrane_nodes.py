@@ -171,8 +171,8 @@ class MembraneNodes:
 
     @ti.func
     def _mark_node(self, src: ti.template(), p, u, region, x, y, first: ti.template()):
-        """Classify node (x, y) for the update u; a link-list row it needs goes in the block
-        of cell ``region``, whose region reached it first."""
+        """Classify node (x, y) for the update u, reached first by cell ``region``'s region;
+        a link-list row it needs comes from :meth:`_new_row`."""
         s = self.static_flag[x, y]
         new = self._new(p, u, x, y)
         old = self._old(p, u, x, y)
