@@ -130,6 +130,7 @@ class CellContact:
         self.serial = self.n_members < PARALLEL_FROM
         real = runtime.real()
         self._nearest = ti.types.struct(dist=real, j=ti.i32, t=real, r=ti.types.vector(2, real))
+        self._pushed = ti.types.struct(force=ti.types.vector(2, real), gap=real, pairs=ti.i32)
         self.members = ti.field(ti.i32, shape=max(self.n_members, 1))
         self.bin_count = ti.field(ti.i32, shape=self.bins)
         self.bin_items = ti.field(ti.i32, shape=(*self.bins, self.capacity))
@@ -253,34 +254,33 @@ class CellContact:
         return best.dist, best.j, best.t, best.r
 
     @ti.func
-    def _within(self, r):
-        """The distance |r| and whether the pair it separates acts (within R, not coincident);
-        the pair counted and the least gap taken."""
-        dist = r.norm()
-        ti.atomic_min(self.min_gap[None], dist)
-        acts = dist < self.range[None] and dist > COINCIDENT_M
-        if acts:
-            ti.atomic_add(self.pair_count[None], 1)
-        return dist, acts
+    def _acts(self, dist):
+        """Whether a pair at distance ``dist`` [m] repels (within R, not coincident)."""
+        return dist < self.range[None] and dist > COINCIDENT_M
 
     @ti.func
-    def _push(self, push, i, j, t, r):
-        """The pair's force on particle i added to ``push``; its opposite given to segment j."""
-        out = push
-        dist, acts = self._within(r)
-        if acts:
+    def _push(self, acc, i, j, t, r):
+        """The pair's force on particle i added to ``acc``, with the least gap and the count of
+        pairs that act, so that the shared counters take one atomic update a particle, not one
+        a pair; its opposite given to segment j."""
+        dist = r.norm()
+        force, gap, pairs = acc.force, ti.min(acc.gap, dist), acc.pairs
+        if self._acts(dist):
             R = self.range[None]
             f = self.stiffness[None] * (R - dist) / dist * r
-            out += f
+            force += f
+            pairs += 1
             cells = self.cells
             ti.atomic_sub(cells.external_force[j], (1.0 - t) * f)
             ti.atomic_sub(cells.external_force[cells.ring_next[j]], t * f)
-        return out
+        return self._pushed(force=force, gap=gap, pairs=pairs)
 
     @ti.func
     def _record(self, listed, i, j, t, r):
-        _, acts = self._within(r)
-        if acts:
+        dist = r.norm()
+        ti.atomic_min(self.min_gap[None], dist)
+        if self._acts(dist):
+            ti.atomic_add(self.pair_count[None], 1)
             slot = ti.atomic_add(self.listed[None], 1)
             if slot < self.pair_list.shape[0]:
                 self.pair_list[slot] = ti.Vector([i, j])
@@ -300,7 +300,13 @@ class CellContact:
                 self._fold_near(i, self._record, 0)
             else:
                 zero = ti.Vector([0.0, 0.0], dt=cells.position.dtype)
-                ti.atomic_add(cells.external_force[i], self._fold_near(i, self._push, zero))
+                none = self._pushed(force=zero, gap=self.reach_m, pairs=0)
+                acc = self._fold_near(i, self._push, none)
+                ti.atomic_add(cells.external_force[i], acc.force)
+                if acc.gap < self.reach_m:
+                    ti.atomic_min(self.min_gap[None], acc.gap)
+                if acc.pairs > 0:
+                    ti.atomic_add(self.pair_count[None], acc.pairs)
         ti.atomic_min(self.min_gap_since[None], self.min_gap[None])
 
     @ti.func

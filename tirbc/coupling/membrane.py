@@ -40,10 +40,10 @@ from tirbc.coupling.membrane_links import (
 )
 from tirbc.coupling.membrane_nodes import (
     BIN_CAPACITY,
-    BIN_NODES,
     MARK_CELL,
     MARK_SHIFT,
     MembraneNodes,
+    bin_side,
 )
 from tirbc.fieldcopy import read_field, write_fields
 from tirbc.fluid.boundaries import Interpolation
@@ -112,6 +112,7 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
             raise ValueError(f"cells.n_cells={self.n_cells}: at most {MARK_CELL + 1}")
 
         self.window = self._window_of(cells, config)
+        self.bin_nodes = bin_side(cells.layout, self.inv_dx)
         perimeter = sum(2 * w for w in self.window)
         self.rows_per_cell = 3 * perimeter  # even: two halves
         self.capacity = self.n_cells * self.rows_per_cell
@@ -171,7 +172,7 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         self.ids = ti.field(ti.i64, shape=(2,) + shape)
         self.parity = 0
         self.scan = ti.field(ti.i32, shape=(cells_n, self.window[0] + 1))
-        self.bins = (self.window[0] // BIN_NODES + 1, self.window[1] // BIN_NODES + 1)
+        self.bins = tuple(w // self.bin_nodes + 1 for w in self.window)
         self.bin_count = ti.field(ti.i32, shape=(cells_n,) + self.bins)
         self.bin_segment = ti.field(ti.i32, shape=(cells_n,) + self.bins + (BIN_CAPACITY,))
         self.bin_full = ti.field(ti.i32, shape=cells_n)
@@ -243,11 +244,9 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
     @property
     def serial(self) -> bool:
         """Whether the cell pass's loops and the link-list loop run on one thread: when the
-        lattice's loops do, or when the nodes the cells' windows hold are too few for threads to
-        pay (``runtime.serial_below``); read when the kernels compile."""
-        return self.fluid.serial or runtime.serial_below(
-            self.n_cells * self.window[0] * self.window[1]
-        )
+        nodes the cells' windows hold are too few for threads to pay (``runtime.serial_below``),
+        whether or not the lattice's loops do; read when the kernels compile."""
+        return runtime.serial_below(self.n_cells * self.window[0] * self.window[1])
 
     # ----------------------------------------------------------------- host side
     def errors(self) -> list[tuple[str, int, tuple[int, int, int]]]:

@@ -3,6 +3,9 @@
 segments sorted into bins, the nodes inside a polygon found by a scan along x, each boundary
 node's link-list row with its crossings, and the refill of the nodes a membrane has left."""
 
+import math
+
+import numpy as np
 import taichi as ti
 
 from tirbc import runtime
@@ -40,10 +43,28 @@ MARK_CELL = (1 << MARK_SHIFT) - 1
 NOT_A_CELL_LINK = -1
 """Link-list code of a direction whose upstream node is not inside a cell."""
 BIN_NODES = 4
-"""Side of the square bins [nodes] into which each cell's membrane segments are sorted, so that a
-link's crossing is sought among the few segments near it, not the whole membrane."""
+"""The largest side of the square bins [nodes] into which each cell's membrane segments are
+sorted, so that a link's crossing is sought among the few segments near it, not the whole
+membrane. The side is the cells' mean membrane segment at rest, rounded down, from 1 to this
+(:meth:`~tirbc.coupling.membrane.MembraneBoundary.bin_side`)."""
 BIN_CAPACITY = 16
 """Segments a bin holds; a cell whose bin overflows is searched whole, with the same result."""
+
+
+def bin_side(layout, inv_dx: float) -> int:
+    """Side of the segment bins [nodes] for the cells of ``layout`` (a CellModel's) on a lattice
+    of ``1 / inv_dx`` metres a node: their mean membrane segment at rest, rounded down, from 1 to
+    BIN_NODES. A bin then holds a few segments whatever the resolution. At 12 nodes a diameter
+    (segments of 1.5 nodes) bins of 4 held 6 segments on average, and the classification of 128
+    packed cells took 1.56 ms, against 1.12 with bins of 2 and 0.93 with bins of 1 (f64, one
+    thread). At 20 nodes a diameter bins of 2 and 4 took the same, and bins of 1 longer: clearing
+    and sorting into more bins then cost more than the tests they save (docs/performance.md)."""
+    i, j = layout.links.T
+    ring = (layout.ring_next[i] == j) | (layout.ring_prev[i] == j)
+    if not ring.any():
+        return BIN_NODES
+    mean = float(np.mean(layout.rest_length_m[ring])) * inv_dx
+    return int(min(BIN_NODES, max(1, math.floor(mean))))
 
 
 @data_oriented
@@ -53,7 +74,7 @@ class MembraneNodes:
     @ti.func
     def _bin_of(self, c, v, axis: ti.template()):
         """Bin index along ``axis`` of lattice coordinate v in cell c's region (clamped)."""
-        b = ti.cast(ti.floor((v - self.reg_lo[c][axis]) / BIN_NODES), ti.i32)
+        b = ti.cast(ti.floor((v - self.reg_lo[c][axis]) / self.bin_nodes), ti.i32)
         return ti.min(ti.max(b, 0), self.bins[axis] - 1)
 
     @ti.func
