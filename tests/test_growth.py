@@ -119,25 +119,39 @@ def test_cells_that_fit_at_rest_shape_start_full_size():
     assert len(placements) == DEFAULTS["cells"] and {p.size for p in placements} == {1.0}
 
 
-def test_the_start_takes_the_largest_size_at_which_the_cells_fit(monkeypatch):
-    """packed_start tries full size, then each of START_SCALES in turn, and keeps the first that
-    fits (here, by a stand-in placement, sizes up to 0.75)."""
+def test_the_start_takes_the_largest_size_at_which_the_cells_fit_in_rows_then_columns(
+    monkeypatch,
+):
+    """packed_start tries rows at full size, then at each of START_SCALES in turn, and only then
+    columns the same way, keeping the first that fits (here, by a stand-in placement: rows up to
+    0.75, columns up to 0.95; then rows never, columns up to 0.85)."""
     tried = []
+    fits = {}
 
-    def place(n, length, width, ring, gap, rng):
-        size = float(np.ptp(ring[:, 0]))
-        tried.append(round(size, 12))
-        return [Placement(center_m=(k, 0.0)) for k in range(n)] if size <= 0.75 + 1e-12 else None
+    def place(n, length, width, ring, gap, rng, layouts):
+        (layout,) = layouts
+        size = round(float(np.ptp(ring[:, 0])), 12)
+        tried.append((layout, size))
+        if size <= fits[layout] + 1e-12:
+            return [Placement(center_m=(k, 0.0)) for k in range(n)]
+        return None
 
     monkeypatch.setattr(suspension_geometry, "place_cells", place)
     ring = np.array([[-0.5, -0.1], [0.5, -0.1], [0.5, 0.1], [-0.5, 0.1]])  # 1 x 0.2
+    fits.update(rows=0.75, columns=0.95)
     placed = suspension_geometry.packed_start(3, 10.0, 10.0, ring, 0.1, None)
-    assert tried == [1.0, 0.9, 0.8, 0.7]
+    assert tried == [("rows", 1.0), ("rows", 0.9), ("rows", 0.8), ("rows", 0.7)]
     assert placed == [Placement(center_m=(k, 0.0), size=0.7) for k in range(3)]
+    tried.clear()
+    fits.update(rows=0.0, columns=0.85)
+    placed = suspension_geometry.packed_start(3, 10.0, 10.0, ring, 0.1, None)
+    rows = [("rows", s) for s in (1.0, *suspension_geometry.START_SCALES)]
+    assert tried == rows + [("columns", 1.0), ("columns", 0.9), ("columns", 0.8)]
+    assert placed == [Placement(center_m=(k, 0.0), size=0.8) for k in range(3)]
     # a channel that one full-size cell and the gap on both sides do not fit: not shrunk at all
     tried.clear()
     assert suspension_geometry.packed_start(3, 10.0, 0.35, ring, 0.1, None) is None
-    assert tried == [1.0]
+    assert tried == [("rows", 1.0), ("columns", 1.0)]
 
 
 @pytest.mark.parametrize("cells, width_um", [(16, 20.0), (32, 30.0)])
@@ -197,9 +211,9 @@ def test_a_packed_suspension_grows_its_cells_to_full_size_in_the_flow(monkeypatc
     scene is at full size at the growth's end, in the same state to the bit."""
     from tirbc import checkpoint
     from tirbc.cell.contact import MIN_GAP_NODES
-    from tirbc.scenes import suspension
+    from tirbc.scenes import suspension_schedule
 
-    monkeypatch.setattr(suspension, "GROWTH_WIDTHS", 0.5)
+    monkeypatch.setattr(suspension_schedule, "GROWTH_WIDTHS", 0.5)
     runtime.init(arch="cpu", precision="f64")
     v = values(cells=4, width_um=10.0, haematocrit=0.45)
     plan = Suspension.plan(v)

@@ -76,6 +76,12 @@ class CouplingConfig:
     conserve_mass: bool | None = None
     reference_relaxation_steps: float = 0.0
 
+    def window_nodes(self, extent_nodes: float) -> int:
+        """Nodes along one axis of the moving boundary's loops around a cell whose rest ring
+        spans ``extent_nodes`` along it: room to grow by ``window_growth``, and two nodes of
+        margin on each side."""
+        return int(math.ceil(extent_nodes * self.window_growth)) + 4
+
     def __post_init__(self):
         for name, kind in (
             ("boundary", Interpolation),

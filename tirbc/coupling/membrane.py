@@ -133,19 +133,18 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
             ring = net.positions_m[: net.n_membrane] * self.inv_dx
             size = placed_size(net)
             sizes.append(np.ptp(ring, axis=0) / (size if size < 1.0 else 1.0))
-        own = np.max(sizes, axis=0) * config.window_growth
-        largest = float(np.max(sizes)) * config.window_growth
+        own, largest = np.max(sizes, axis=0), float(np.max(sizes))
         window = []
         for axis, (e, n, periodic) in enumerate(
             ((own[0], self.nx, self.per_x), (own[1], self.ny, self.per_y))
         ):
-            needed = int(math.ceil(e)) + 4
+            needed = config.window_nodes(e)
             if periodic and needed > n:
                 raise ValueError(
                     f"the cell needs a window of {needed} nodes along {'xy'[axis]} but the "
                     f"periodic domain has {n}: the cell would touch its own periodic image"
                 )
-            w = int(math.ceil(largest)) + 4
+            w = config.window_nodes(largest)
             window.append(min(w, n) if periodic else w)
         return tuple(window)
 

@@ -60,6 +60,7 @@ from tirbc.cell.geometry import polygon_area
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import placed_size, rbc_rest_positions
 from tirbc.cell.wall import ChannelWalls, Contact
+from tirbc.coupling.config import CouplingConfig
 from tirbc.scenes.base import (
     CELL_DIAMETER_M,
     Plan,
@@ -92,11 +93,13 @@ from tirbc.scenes.params import (
     with_defaults,
 )
 from tirbc.scenes.suspension_geometry import (
+    LAYOUTS,
     START_SCALES,
     cell_free_layers,
     packed_start,
     suspension_flow,
 )
+from tirbc.scenes.suspension_schedule import STOP_WINDOWS, schedule
 from tirbc.units import nu_from_tau
 
 UM = 1e-6
@@ -118,15 +121,6 @@ nothing slower needs following."""
 START_GAP_NODES = 2.0
 """Least gap between two cells, or a cell and a wall, at the start [nodes] (at least the contact's
 range)."""
-DEVELOP_WIDTHS = {"rows": 10.0, "columns": 30.0}
-"""Default start-up left out of the averages [channel widths of travel at U_0], by the start's
-layout. Measured (8 cells, 20 µm): from rows, the layers and the viscosity reach their plateau
-within 10 widths; columns across the channel jam, hold steady for 12 (H_T 0.2) to 25 (H_T 0.3)
-widths, then break up into the same core as from rows within 10 more."""
-GROWTH_WIDTHS = 5.0
-"""A packed start's cells grow to full size over this many channel widths of travel at U_0,
-before the start-up (``--develop``) begins: many times the time a cell takes to relax its shape
-(its membrane viscosity over its shear modulus, about a millisecond), so that it grows at rest."""
 SETTLE_RELATIVE = 0.03
 """Settled: each observable's mean over the last window within this fraction of the window
 before's (the cell-free layers: of the channel's half width)."""
@@ -201,23 +195,14 @@ class Suspension(Scene):
         positive("velocity_um_s", 1000.0, "µm/s", "mean velocity of plasma alone at the imposed pressure gradient"),
         positive("develop", None, "channel widths of travel", "start-up left out of the averages, after a packed start's growth (default: 10 from rows along the flow, 30 from columns across it)", kind=float),
         positive("window", 10.0, "channel widths of travel", "settled when the means over the last two such windows agree"),
-        positive("max_time_ms", 1200.0, "ms", "stop after this physical time if not settled"),
+        positive("max_time_ms", None, "ms", f"stop after this physical time if not settled (default: the start-up and {STOP_WINDOWS:g} windows)", kind=float),
         Param("seed", 1, "-", "seed of the cells' random tilts at the start", low=0),
         positive("contact_range_um", None, "µm", "range of the cell–cell and cell–wall repulsion (default: 1.14, or 1.75 nodes where the lattice is coarser than 12 nodes per diameter)", kind=float),
         LUBRICATION,
     )  # fmt: skip
-    COLUMNS = (
-        "step",
-        "time_s",
-        "cell_free_layer_bottom_um",
-        "cell_free_layer_top_um",
-        "mean_velocity_um_s",
-        "cell_velocity_um_s",
-        "relative_apparent_viscosity",
-        "tube_over_discharge_haematocrit",
-        "min_gap_nodes",
-        "area_ratio",
-    )
+    COLUMNS = ("step", "time_s", "cell_free_layer_bottom_um", "cell_free_layer_top_um",
+               "mean_velocity_um_s", "cell_velocity_um_s", "relative_apparent_viscosity",
+               "tube_over_discharge_haematocrit", "min_gap_nodes", "area_ratio")  # fmt: skip
     """``min_gap_nodes``: the least gap between two membranes since the last row, over every step;
     ``area_ratio``: A / A_0 of the cell farthest from its rest area."""
 
@@ -226,25 +211,32 @@ class Suspension(Scene):
         flow = flow_scaling(v, v["velocity_um_s"] * UM, "--velocity-um-s")
         dx = flow.units.dx_m
         length = channel_length_m(v, cell_area_m2(v, flow))
+        # the longest any start can take; the scene stops its own start sooner
+        max_time_ms = schedule(v, None, True).stop_s * 1e3
         if v["lubrication_nodes"] > 0:  # the contact's own range is checked when it is built
             check_film_range(v, dx, contact_range_m(v, dx))
         return Plan(
             flow=flow,
             nx=max(int(round(length / dx)), 8),
             ny=int(round(v["width_um"] * UM / dx)),
-            max_steps=int(v["max_time_ms"] * 1e-3 / flow.units.dt_s),
+            max_steps=int(max_time_ms * 1e-3 / flow.units.dt_s),
             size_flags="--resolution, --width-um, --cells, --haematocrit",
-            too_short=shorter_than_a_step(v, flow.units.dt_s, "--velocity-um-s"),
+            too_short=shorter_than_a_step(
+                {**v, "max_time_ms": max_time_ms}, flow.units.dt_s, "--velocity-um-s"
+            ),
         )
 
     @classmethod
     def placements(cls, v, plan, params) -> list:
-        """Where the cells start, each at its size (below 1: a packed start), or SceneInputError
-        naming the flags when they do not fit even at the smallest size."""
+        """Where the cells start, each at its size (below 1: a packed start; in rows only where a
+        cell lying along the channel has room in the moving boundary), or SceneInputError naming
+        the flags when they do not fit even at the smallest size."""
         dx, ring = plan.flow.units.dx_m, rest_ring_m(params)
         gap = max(START_GAP_NODES * dx, contact_range_m(v, dx))
+        lying = CouplingConfig().window_nodes(np.ptp(ring[:, 0]) / dx) <= plan.nx
         placements = packed_start(v["cells"], plan.nx * dx, plan.ny * dx, ring - ring.mean(axis=0),
-                                  gap, np.random.default_rng(v["seed"]))  # fmt: skip
+                                  gap, np.random.default_rng(v["seed"]),
+                                  layouts=LAYOUTS if lying else ("columns",))  # fmt: skip
         if placements is None:
             raise SceneInputError(
                 f"--haematocrit={v['haematocrit']:g}, --cells={v['cells']}, --width-um="
@@ -307,16 +299,13 @@ class Suspension(Scene):
         self.pressure = pressure_push(v, sim, g)
         self.rest_area = self.areas_m2.copy()  # full size
         self.units, self.nx, self.ny = units, nx, ny
-        self.max_steps = plan.max_steps
-        travel_s = v["width_um"] * UM / (v["velocity_um_s"] * UM)  # one channel width at U_0
         # lying along the flow (rows) or standing across it (columns), tilted by at most TILT_RAD
         ring = networks[0].positions_m[: networks[0].n_membrane]
         self.start_layout = "rows" if np.ptp(ring[:, 0]) > np.ptp(ring[:, 1]) else "columns"
-        develop = v["develop"] if v["develop"] is not None else DEVELOP_WIDTHS[self.start_layout]
-        growth_s = GROWTH_WIDTHS * travel_s if start_scale < 1.0 else 0.0
-        self.growth = Growth(start_scale, int(math.ceil(growth_s / units.dt_s)))
-        self.develop_s = growth_s + develop * travel_s
-        self.window_s = v["window"] * travel_s
+        phases = schedule(v, self.start_layout, start_scale < 1.0)
+        self.growth = Growth(start_scale, int(math.ceil(phases.growth_s / units.dt_s)))
+        self.develop_s, self.window_s = phases.develop_s, phases.window_s
+        self.max_steps = min(plan.max_steps, int(math.ceil(phases.stop_s / units.dt_s)))
         self.expected_steps = min(
             self.max_steps, int((self.develop_s + 2 * self.window_s) / units.dt_s)
         )
@@ -336,7 +325,7 @@ class Suspension(Scene):
             "min_gap_allowed_nodes": MIN_GAP_NODES,
             "start_layout": self.start_layout,
             "start_scale": start_scale,
-            "growth_s": growth_s,
+            "growth_s": phases.growth_s,
             "develop_s": self.develop_s,
             "window_s": self.window_s,
             "max_steps": self.max_steps,

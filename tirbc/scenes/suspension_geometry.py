@@ -32,14 +32,18 @@ def polygon_gap(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sqrt(((pa[:, None, :] - pb[None, :, :]) ** 2).sum(-1)).min())
 
 
-def place_cells(n, length_m, width_m, ring_m, gap_m, rng, tilt_rad=TILT_RAD):
+LAYOUTS = ("rows", "columns")
+"""The start's layouts, in the order they are tried."""
+
+
+def place_cells(n, length_m, width_m, ring_m, gap_m, rng, tilt_rad=TILT_RAD, layouts=LAYOUTS):
     """Centres and angles of ``n`` cells in a periodic channel [0, L) x [0, W], each at least
     ``gap_m`` from the others (and their periodic images) and from both walls, tilted at random
     by up to ``tilt_rad``. Lying along the flow in staggered rows where that fits (the cells'
     orientation in a developed flow); else standing across the channel in columns (a denser
-    packing, which takes the flow longer to break up). ``ring_m``: the rest ring (n_m, 2) centred
-    at the origin, its diameter along x. Returns a list of Placement, or None when neither
-    fits."""
+    packing, which takes the flow longer to break up); ``layouts`` names those tried, of
+    LAYOUTS. ``ring_m``: the rest ring (n_m, 2) centred at the origin, its diameter along x.
+    Returns a list of Placement, or None when none fits."""
     diameter = float(np.ptp(ring_m[:, 0]))
     thickness = float(np.ptp(ring_m[:, 1]))
 
@@ -81,7 +85,7 @@ def place_cells(n, length_m, width_m, ring_m, gap_m, rng, tilt_rad=TILT_RAD):
 
     # rows along the flow, every other one shifted by half a cell's pitch
     per_row = int(length_m // (diameter + gap_m))
-    if per_row >= 1:
+    if "rows" in layouts and per_row >= 1:
         rows = math.ceil(n / per_row)
         if rows * (thickness + gap_m) + gap_m <= width_m:
             pitch = length_m / per_row
@@ -93,6 +97,8 @@ def place_cells(n, length_m, width_m, ring_m, gap_m, rng, tilt_rad=TILT_RAD):
             placed = arrange(spots, 0.0)
             if placed is not None:
                 return placed
+    if "columns" not in layouts:
+        return None
     # columns across the channel
     rows = max(1, int((width_m - gap_m) // (diameter + gap_m)))
     columns = math.ceil(n / rows)
@@ -110,23 +116,26 @@ def place_cells(n, length_m, width_m, ring_m, gap_m, rng, tilt_rad=TILT_RAD):
     return arrange(spots, 0.5 * math.pi)
 
 
-def packed_start(n, length_m, width_m, ring_m, gap_m, rng, scales=START_SCALES):
-    """:func:`place_cells` at full size, or else at the largest of ``scales`` at which the cells,
-    shrunk about their centres, fit (to be grown to full size in the flow: the start of a
-    suspension denser than rigid cells can be placed). Shrunk cells are tried only where one cell
-    at full size, lying along the flow, clears both walls and its own periodic image by
-    ``gap_m``: narrower or shorter channels cannot hold the grown cells. Returns the placements,
-    each with its ``size``, or None when they do not fit."""
-    placed = place_cells(n, length_m, width_m, ring_m, gap_m, rng)
-    if placed is not None:
-        return placed
+def packed_start(n, length_m, width_m, ring_m, gap_m, rng, scales=START_SCALES, layouts=LAYOUTS):
+    """:func:`place_cells` in rows along the flow, at full size or else at the largest of
+    ``scales`` at which the cells, shrunk about their centres, fit (to be grown to full size in
+    the flow: the start of a suspension denser than rigid cells can be placed); where rows do not
+    fit at any of these sizes, columns across the channel the same way. Rows shrunk come before
+    columns at full size because they develop sooner: 5 channel widths of growth and 10 of
+    start-up from rows, against 30 from columns (measured: ``suspension_schedule``). Shrunk
+    cells are tried only where one cell at full size, lying along the flow, clears both walls
+    and its own periodic image by ``gap_m``: narrower or shorter channels cannot hold the grown
+    cells. ``layouts``: those tried, of LAYOUTS. Returns the placements, each with its ``size``,
+    or None when they do not fit."""
     thickness = float(np.ptp(ring_m[:, 1]))
-    if thickness + 2.0 * gap_m > width_m or thickness + gap_m > length_m:
-        return None
-    for scale in scales:
-        placed = place_cells(n, length_m, width_m, ring_m * scale, gap_m, rng)
-        if placed is not None:
-            return [replace(p, size=scale) for p in placed]
+    sizes = (1.0,)
+    if thickness + 2.0 * gap_m <= width_m and thickness + gap_m <= length_m:
+        sizes += tuple(scales)
+    for layout in layouts:
+        for size in sizes:
+            placed = place_cells(n, length_m, width_m, ring_m * size, gap_m, rng, layouts=(layout,))
+            if placed is not None:
+                return placed if size == 1.0 else [replace(p, size=size) for p in placed]
     return None
 
 
