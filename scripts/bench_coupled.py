@@ -23,9 +23,9 @@ long), with ``--steps / 4`` steps a round:
 * ``ratio_large``: the coupled step with one cell over the fluid alone;
 * ``cell_us_per_cell``: for 1, 4, 16, 64 and 128 cells (in columns of four, 32 nodes apart
   across the channel; the columns 128 nodes apart for 4 and 16 cells, 32 for 64 and 16 for 128),
-  the cell pass's cost (coupled step minus fluid pass) divided by the number of cells [µs]. The
-  cell pass alone is not used there: without the fluid's forces, the cells drift and deform over
-  a round;
+  the cell pass's cost (coupled step minus fluid pass, the median of the differences within each
+  round, the two timed one after the other) divided by the number of cells [µs]. The cell pass
+  alone is not used there: without the fluid's forces, the cells drift and deform over a round;
 * ``stages``: at 128 cells, the cell pass run stage by stage (``tirbc.stages``: force terms,
   fluid to cells, cell model, prepare, classify, observers), µs per step of each, with the fluid
   pass and the cost of one empty kernel launch (each stage is a launch of its own here).
@@ -111,24 +111,27 @@ def build(serial: bool | None, large: bool = False, n_cells: int = 1, streaming:
     return sim, plain
 
 
-def per_step_ms(fn, steps: int, repeat: int, reset) -> float:
-    """Median over ``repeat`` rounds of the mean wall time of fn() over ``steps`` calls [ms];
-    each round starts from the same state (``reset()``): a stage run alone, the cell pass without
-    the fluid's, would otherwise carry the next round into states no run reaches."""
-    import statistics
-
+def one_round_ms(fn, steps: int, reset) -> float:
+    """The mean wall time of fn() over ``steps`` calls [ms], from the state ``reset()`` restores
+    (a stage run alone, the cell pass without the fluid's, would otherwise carry the next round
+    into states no run reaches)."""
     import taichi as ti
 
-    rounds = []
-    for _ in range(repeat):
-        reset()
+    reset()
+    fn()
+    ti.sync()
+    start = time.perf_counter()
+    for _ in range(steps):
         fn()
-        ti.sync()
-        start = time.perf_counter()
-        for _ in range(steps):
-            fn()
-        ti.sync()
-        rounds.append((time.perf_counter() - start) / steps * 1e3)
+    ti.sync()
+    return (time.perf_counter() - start) / steps * 1e3
+
+
+def per_step_ms(fn, steps: int, repeat: int, reset) -> float:
+    """Median over ``repeat`` rounds of :func:`one_round_ms`."""
+    import statistics
+
+    rounds = [one_round_ms(fn, steps, reset) for _ in range(repeat)]
     reset()
     return statistics.median(rounds)
 
@@ -183,8 +186,13 @@ def stages(sim, plain) -> dict:
 
 
 def timed_stages(sim, plain, names, steps, repeat, snapshot) -> dict:
-    """``{name}_ms`` of each stage in ``names``, from a state saved to ``snapshot``; the coupled
-    run timed is then checked to be healthy."""
+    """``{name}_ms`` of each stage in ``names``, the median over ``repeat`` rounds, from a state
+    saved to ``snapshot``. Each round times every stage in turn, and where ``names`` holds the
+    coupled step and the fluid pass, ``cell_pass_by_rounds_ms`` is the median of the rounds'
+    differences between the two: timed seconds apart, they share the machine's state of the
+    moment more than two medians do. The coupled run timed is then checked to be healthy."""
+    import statistics
+
     from tirbc import checkpoint
 
     sim.step(10)
@@ -195,7 +203,15 @@ def timed_stages(sim, plain, names, steps, repeat, snapshot) -> dict:
         checkpoint.load(snapshot, sim)
 
     table = stages(sim, plain)
-    timed = {f"{name}_ms": per_step_ms(table[name], steps, repeat, reset) for name in names}
+    rounds = [
+        {name: one_round_ms(table[name], steps, reset) for name in names} for _ in range(repeat)
+    ]
+    reset()
+    timed = {f"{name}_ms": statistics.median(r[name] for r in rounds) for name in names}
+    if {"coupled", "fluid_pass"} <= set(names):
+        timed["cell_pass_by_rounds_ms"] = statistics.median(
+            r["coupled"] - r["fluid_pass"] for r in rounds
+        )
     sim.step(steps)
     sim.check_health()
     return timed
@@ -259,9 +275,7 @@ def worker(args) -> dict:
             sim, plain = build(None, large=True, n_cells=n, streaming=args.streaming)
             names = ("fluid_only", "coupled", "fluid_pass") if n == 1 else ("coupled", "fluid_pass")
             timed = timed_stages(sim, plain, names, steps, args.repeat, folder / f"large{n}.npz")
-            timed["cell_us_per_cell"] = (
-                (timed["coupled_ms"] - timed["fluid_pass_ms"]) * 1e3 / sim.cells.n_cells
-            )
+            timed["cell_us_per_cell"] = timed["cell_pass_by_rounds_ms"] * 1e3 / sim.cells.n_cells
             timed["moving_boundary_nodes"] = int(sim.boundary.link_rows())
             timed["serial"] = bool(sim.fluid.serial)
             large[str(n)] = timed
