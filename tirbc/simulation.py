@@ -162,7 +162,7 @@ class Simulation:
                 "needs a drag > 0 on every membrane particle (it sets how fast the force is taken "
                 "up)"
             )
-        ring = lay.rest_length_m[self._ring_links()]
+        ring = lay.rest_length_m[lay.segment_links]
         self.depth_m = (
             float(coupling.depth_m) if coupling.depth_m is not None else float(ring.mean())
         )
@@ -228,11 +228,6 @@ class Simulation:
         if any(o.NAME == observer.NAME for o in self.observers):
             raise ValueError(f"observer {observer.NAME!r}: added twice")
         self.observers.append(observer)
-
-    def _ring_links(self) -> np.ndarray:
-        lay = self.cells.layout
-        i, j = lay.links.T
-        return (lay.ring_next[i] == j) | (lay.ring_prev[i] == j)
 
     # ------------------------------------------------------------------ stepping
     @ti.func

@@ -111,8 +111,7 @@ class CellContact:
         self.cells = cells
         lay = cells.layout
         membrane = np.flatnonzero(lay.is_membrane.astype(bool))
-        ends = lay.links
-        ring = (lay.ring_next[ends[:, 0]] == ends[:, 1]) | (lay.ring_prev[ends[:, 0]] == ends[:, 1])
+        ring = lay.segment_links
         longest = float(lay.rest_length_m[ring].max()) if ring.any() else 0.0
         self.range_m = float(range_m)
         self.reach_m = self.range_m + 2.0 * longest

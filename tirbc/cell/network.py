@@ -417,6 +417,12 @@ class Layout:
         return len(self.membrane_count)
 
     @property
+    def segment_links(self) -> np.ndarray:
+        """(n_links,) bool: the links between ring neighbours (the membranes' segments)."""
+        i, j = self.links.T
+        return (self.ring_next[i] == j) | (self.ring_prev[i] == j)
+
+    @property
     def n_particles(self) -> int:
         return int(self.particle_start[-1])
 

@@ -271,7 +271,8 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
 
     def link_rows(self) -> int:
         """Number of moving-boundary nodes at the last update."""
-        return len(self.used_rows())
+        half = self.rows_per_cell // 2
+        return int(np.minimum(read_field(self, "cell_rows"), half).sum())
 
     def used_rows(self) -> np.ndarray:
         """The link list's rows in use at the last update, (n,) int."""

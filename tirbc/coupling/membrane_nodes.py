@@ -46,7 +46,7 @@ BIN_NODES = 4
 """The largest side of the square bins [nodes] into which each cell's membrane segments are
 sorted, so that a link's crossing is sought among the few segments near it, not the whole
 membrane. The side is the cells' mean membrane segment at rest, rounded down, from 1 to this
-(:meth:`~tirbc.coupling.membrane.MembraneBoundary.bin_side`)."""
+(:func:`bin_side`)."""
 BIN_CAPACITY = 16
 """Segments a bin holds; a cell whose bin overflows is searched whole, with the same result."""
 
@@ -59,8 +59,7 @@ def bin_side(layout, inv_dx: float) -> int:
     packed cells took 1.56 ms, against 1.12 with bins of 2 and 0.93 with bins of 1 (f64, one
     thread). At 20 nodes a diameter bins of 2 and 4 took the same, and bins of 1 longer: clearing
     and sorting into more bins then cost more than the tests they save (docs/performance.md)."""
-    i, j = layout.links.T
-    ring = (layout.ring_next[i] == j) | (layout.ring_prev[i] == j)
+    ring = layout.segment_links
     if not ring.any():
         return BIN_NODES
     mean = float(np.mean(layout.rest_length_m[ring])) * inv_dx

@@ -41,7 +41,8 @@ def schedule(values: dict, layout: str | None, packed: bool) -> Schedule:
     growth_s = GROWTH_WIDTHS * travel_s if packed else 0.0
     develop_s = growth_s + develop * travel_s
     window_s = values["window"] * travel_s
-    stop_s = values["max_time_ms"] * 1e-3 if values["max_time_ms"] is not None else None
-    if stop_s is None:
+    if values["max_time_ms"] is None:
         stop_s = develop_s + STOP_WINDOWS * window_s
+    else:
+        stop_s = values["max_time_ms"] * 1e-3
     return Schedule(growth_s, develop_s, window_s, stop_s)
