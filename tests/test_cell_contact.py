@@ -6,7 +6,9 @@ of order eps U / h, about 1e-8 relative here); the Taichi term against the refer
 periodic box small enough that pairs reach across its side; Newton's third law and zero torque,
 so the repulsion does no work on cells moving together as one rigid body; nothing beyond the
 range; and two cells driven into each other without fluid: they stop at a gap above the stated
-minimum, the contact forces on the two equal and opposite and balancing the drive.
+minimum, the contact forces on the two equal and opposite and balancing the drive. The
+self-repulsion: against the reference on a cell pinched through its waist, pushing the two sides
+apart with no net force or torque; none on the rest cell below its least self gap, some above.
 """
 
 import math
@@ -20,6 +22,7 @@ from tirbc.cell.forces import ForceSet
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import Placement
 from tirbc.cell.params import CellParams, Dynamics
+from tirbc.cell.ring_checks import least_self_gap
 from tirbc.cell.stability import stability_limit
 from tirbc.cell.wall import WallForces
 
@@ -183,3 +186,57 @@ def test_a_cell_pressed_onto_another_stops_apart_with_equal_and_opposite_forces(
     # near rest: the contact carries the drive but for the drag of the cell's last creep
     assert pushed[0] == pytest.approx(-total, rel=0.05, abs=0)
     assert np.linalg.norm(drag_free) < 0.05 * total
+
+
+def pinched_cell(squeeze):
+    """One cell standing across the x axis, its x coordinates pressed towards its centre by the
+    factor ``squeeze``: its waist, 0.81 µm thick at rest, closes first."""
+    cells = side_by_side(RANGE, n=1)
+    x = cells.positions()
+    x[:, 0] *= squeeze
+    cells.set_positions(x)
+    return cells, x
+
+
+def test_self_repulsion_pushes_a_pinched_waist_apart_as_the_reference_and_conserves_momentum():
+    rest = side_by_side(RANGE, n=1).positions()
+    self_range = 0.5 * least_self_gap(rest[side_by_side(RANGE, n=1).slices[0].membrane])
+    cells, x = pinched_cell(0.3)
+    box = (-20 * UM, -10 * UM), (40 * UM, 20 * UM)
+    off = CellContact(cells, RANGE, 1e-3, *box, (True, False))
+    ForceSet(cells, [off]).apply()
+    assert np.all(cells.external_force.to_numpy() == 0.0)  # one cell: nothing without the term
+    contact = CellContact(cells, RANGE, 1e-3, *box, (True, False), self_range_m=self_range)
+    ForceSet(cells, [contact]).apply()
+    got = cells.external_force.to_numpy()
+    ring_next, cell_of, membrane = arrays(cells)
+    want = ref.contact_forces(
+        x, ring_next, cell_of, membrane, RANGE, 1e-3, (40 * UM, None), self_range_m=self_range
+    )
+    assert np.abs(want).max() > 0
+    np.testing.assert_allclose(got, want, atol=1e-10 * np.abs(want).max())
+    scale = np.abs(got).sum()
+    np.testing.assert_allclose(got.sum(axis=0), 0.0, atol=1e-12 * scale)
+    torque = np.sum(x[:, 0] * got[:, 1] - x[:, 1] * got[:, 0])
+    assert abs(torque) < 1e-12 * scale * np.abs(x).max()
+    pushed = np.abs(got[:, 0]) > 1e-6 * np.abs(got).max()
+    assert pushed.any()
+    assert np.all(np.sign(got[pushed, 0]) == np.sign(x[pushed, 0]))  # the sides pushed apart
+    assert contact.pair_count[None] == 0  # the cells' pairs only
+
+
+def test_the_rest_cell_feels_no_self_repulsion_below_its_least_self_gap():
+    cells = side_by_side(RANGE, n=1)
+    gap = least_self_gap(cells.positions()[cells.slices[0].membrane])
+    box = (-20 * UM, -10 * UM), (40 * UM, 20 * UM)
+    for factor, felt in ((0.999, False), (1.001, True)):
+        cells.external_force.fill(0.0)
+        term = CellContact(cells, 2 * gap, 1e-3, *box, (True, False), self_range_m=factor * gap)
+        ForceSet(cells, [term]).apply()
+        assert bool(np.abs(cells.external_force.to_numpy()).max() > 0) == felt
+
+
+def test_a_self_range_beyond_the_contact_range_is_refused():
+    cells = side_by_side(RANGE, n=1)
+    with pytest.raises(ValueError, match="self_range_m=.*must be from 0 to range_m"):
+        CellContact(cells, RANGE, 1e-3, (0.0, 0.0), (1e-5, 1e-5), self_range_m=1.1 * RANGE)

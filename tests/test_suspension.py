@@ -16,7 +16,8 @@ import pytest
 
 from tirbc.cell.contact import MIN_GAP_NODES
 from tirbc.cell.network import cell_network
-from tirbc.scenes import suspension, suspension_geometry
+from tirbc.cell.ring_checks import least_self_gap
+from tirbc.scenes import suspension, suspension_contact, suspension_geometry
 from tirbc.scenes.building import cell_params
 from tirbc.scenes.params import SceneInputError
 from tirbc.scenes.suspension import Suspension
@@ -294,9 +295,11 @@ def test_the_default_range_is_the_shortest_at_the_default_resolution_and_floors_
 
 def test_a_contact_range_the_lattice_cannot_hold_is_refused_naming_the_flag():
     v = values(resolution=12.0, contact_range_um=0.8)
-    dx = Suspension.plan(v).flow.units.dx_m
+    dx = Suspension.plan(values(resolution=12.0)).flow.units.dx_m
     with pytest.raises(SceneInputError, match=r"--contact-range-um=0\.8: below the 1\.14 µm"):
         suspension.contact_range_m(v, dx)
+    with pytest.raises(SceneInputError, match=r"--contact-range-um=0\.8"):  # before Taichi
+        Suspension.plan(v)
     assert suspension.contact_range_m(values(contact_range_um=2.0), dx) == pytest.approx(2e-6)
 
 
@@ -307,3 +310,28 @@ def test_squeeze_films_beyond_the_contact_range_are_refused_before_taichi_starts
     with pytest.raises(SceneInputError, match=r"--lubrication-nodes=2: .* beyond the contact"):
         Suspension.plan(values(lubrication_nodes=2.0))
     Suspension.plan(values(lubrication_nodes=2.0, contact_range_um=1.4))
+
+
+def test_the_self_repulsion_is_within_the_rest_waist_and_what_would_push_the_rest_cell_is_refused():
+    """The rest ring's least self gap is its waist (the Evans–Fung thickness at the centre, R0
+    C0, to the ring's sampling); the default range is a fixed fraction of it below 1, so the rest
+    cell feels none. A
+    range at the gap or beyond the cells' contact range is refused before Taichi starts."""
+    v = values()
+    plan = Suspension.plan(v)
+    params = cell_params(v, plan.flow)
+    ring = suspension.rest_ring_m(params)
+    gap = least_self_gap(ring)
+    waist = params.shape.radius_m * params.shape.c0
+    assert gap == pytest.approx(waist, rel=0.01)
+    dx = plan.flow.units.dx_m
+    reach = suspension.contact_range_m(v, dx)
+    fraction = suspension_contact.SELF_CONTACT_FRACTION
+    assert 0 < fraction < 1
+    assert suspension.self_contact_range_m(v, ring, reach) == fraction * gap
+    assert suspension.self_contact_range_m(values(self_contact_um=0.0), ring, reach) == 0.0
+    assert suspension.self_contact_range_m(values(self_contact_um=0.6), ring, reach) == 0.6e-6
+    with pytest.raises(SceneInputError, match=r"--self-contact-um=0\.81: must be below the rest"):
+        Suspension.plan(values(self_contact_um=0.81))
+    with pytest.raises(SceneInputError, match=r"--self-contact-um=0\.7: .* contact range 0\.6"):
+        suspension.self_contact_range_m(values(self_contact_um=0.7), ring, 0.6e-6)

@@ -29,6 +29,15 @@ Stiffness. The term is explicit: over a lattice step dt a particle of drag γ re
 dt k / γ. Pressed between at most ``MAX_CONTACTS`` segments (each pair's relative stiffness at most
 2 k / γ) the update is stable for k < γ / (dt MAX_CONTACTS) (:func:`stiffness_limit`).
 
+Self-repulsion. The same law, at its own shorter range R_s, between a particle and the segments
+of its own ring that do not end at it (``self_range_m``; 0, the default, leaves it out). Nothing
+else keeps a membrane from passing through itself: in the suspension at H_T 0.2 the waist of a
+pressed cell (0.81 µm thick at rest) closed and crossed, in 84% of the health checks at least one
+of the eight membranes crossed itself. With R_s below the rest ring's least self gap
+(:func:`tirbc.cell.geometry.least_self_gap`) the rest shape feels none of it, and a bend feels it
+only once it is sharper than a hairpin of opening asin(R_s / L). Its pairs are not counted in
+``pair_count`` or the gaps.
+
 Units: SI (m, N), like the cell model. The bin box: ``origin_m``, ``size_m``; along a periodic
 axis positions are wrapped into it and distances are taken to the nearest image.
 """
@@ -85,6 +94,8 @@ class CellContact:
         stiffness_n_m: k [N/m].
         origin_m, size_m: the box the bins cover [m] (the lattice's domain).
         periodic: (x, y): which axes of the box are periodic.
+        self_range_m: R_s, the range of each membrane's repulsion from its own ring's segments
+            (0: none) [m]; at most R.
 
     Fields (SI): ``pair_count`` () pairs within R at the last apply; ``min_gap`` () the smallest
     particle-to-segment distance between different cells at the last apply, capped at the bins'
@@ -94,17 +105,31 @@ class CellContact:
     NAME = "cell_contact"
     RUN_STATE = ()
     """Plain attributes a checkpoint holds beside the fields."""
-    STATE_VERSION = 1
+    STATE_VERSION = 2
     STATE_FIELDS = tuple(
         "bin_count bin_items listed members min_gap min_gap_since origin overflow pair_count "
-        "pair_list range size stiffness".split()
+        "pair_list range self_range size stiffness".split()
     )
     """The Taichi fields a checkpoint holds."""
 
-    def __init__(self, cells, range_m, stiffness_n_m, origin_m, size_m, periodic=(True, False)):
+    def __init__(
+        self,
+        cells,
+        range_m,
+        stiffness_n_m,
+        origin_m,
+        size_m,
+        periodic=(True, False),
+        self_range_m=0.0,
+    ):
         for name, value in (("range_m", range_m), ("stiffness_n_m", stiffness_n_m)):
             if not (value > 0) or not math.isfinite(value):
                 raise ValueError(f"CellContact.{name}={value!r}: must be a finite number > 0")
+        if not (0.0 <= self_range_m <= range_m):
+            raise ValueError(
+                f"CellContact.self_range_m={self_range_m!r}: must be from 0 to range_m "
+                f"({range_m!r}; the bins reach no farther)"
+            )
         size = [float(s) for s in size_m]
         if len(size) != 2 or not all(s > 0 and math.isfinite(s) for s in size):
             raise ValueError(f"CellContact.size_m={size_m!r}: must be two finite lengths > 0")
@@ -114,6 +139,7 @@ class CellContact:
         ring = lay.segment_links
         longest = float(lay.rest_length_m[ring].max()) if ring.any() else 0.0
         self.range_m = float(range_m)
+        self.self_range_m = float(self_range_m)
         self.reach_m = self.range_m + 2.0 * longest
         self.periodic = tuple(bool(p) for p in periodic)
         bins, spans = [], []
@@ -138,6 +164,7 @@ class CellContact:
         self.min_gap = ti.field(real, shape=())
         self.min_gap_since = ti.field(real, shape=())
         self.range = ti.field(real, shape=())
+        self.self_range = ti.field(real, shape=())
         self.stiffness = ti.field(real, shape=())
         self.origin = ti.Vector.field(2, real, shape=())
         self.size = ti.Vector.field(2, real, shape=())
@@ -147,6 +174,9 @@ class CellContact:
         self.listed = ti.field(ti.i32, shape=())
         self.members.from_numpy(np.asarray(membrane if len(membrane) else [0], dtype=np.int32))
         self.range[None] = self.range_m
+        self.self_range[None] = self.self_range_m
+        self.self_reach = ti.field(real, shape=())
+        self.self_reach[None] = self.self_range_m + 2.0 * longest
         self.stiffness[None] = float(stiffness_n_m)
         self.origin[None] = [float(o) for o in origin_m]
         self.size[None] = size
@@ -200,6 +230,15 @@ class CellContact:
         return b, inside
 
     @ti.func
+    def _wrapped(self, d):
+        """The vector ``d`` [m] to its nearest image along the periodic axes."""
+        out = d
+        for a in ti.static(range(2)):
+            if ti.static(self.periodic[a]):
+                out[a] -= self.size[None][a] * ti.round(out[a] / self.size[None][a])
+        return out
+
+    @ti.func
     def _to_segment(self, p, j):
         """From the segment that starts at ring particle j to the point p [m]: (t, r), t the
         fraction along the segment of its point nearest p and r the vector from that point to
@@ -207,18 +246,16 @@ class CellContact:
         cells = self.cells
         a0 = cells.position[j]
         e = cells.position[cells.ring_next[j]] - a0
-        d = p - a0
-        for a in ti.static(range(2)):
-            if ti.static(self.periodic[a]):
-                d[a] -= self.size[None][a] * ti.round(d[a] / self.size[None][a])
+        d = self._wrapped(p - a0)
         t = ti.min(ti.max(d.dot(e) / ti.max(e.dot(e), COINCIDENT_M**2), 0.0), 1.0)
         return t, d - t * e
 
     @ti.func
-    def _fold_near(self, i, visit: ti.template(), acc):
-        """``acc = visit(acc, i, j, t, r)`` for each membrane segment j of another cell in the
-        bins around particle i (the bins must be sorted this step), (t, r) as
-        :meth:`_to_segment` gives them; the last ``acc``."""
+    def _fold_near(self, i, visit: ti.template(), acc, with_own: ti.template()):
+        """``acc = visit(acc, i, j, t, r, other)`` for each membrane segment j of another cell
+        (``other`` True) in the bins around particle i (the bins must be sorted this step), (t,
+        r) as :meth:`_to_segment` gives them; the last ``acc``. ``with_own``: also each segment
+        of i's own ring that does not end at i (``other`` False), in the same pass."""
         cells = self.cells
         p = cells.position[i]
         own = cells.cell_of[i]
@@ -229,13 +266,22 @@ class CellContact:
             if inside:
                 for s in range(ti.min(self.bin_count[b], self.capacity)):
                     j = self.bin_items[b, s]
-                    if cells.cell_of[j] != own:
+                    other = cells.cell_of[j] != own
+                    wanted = other
+                    if ti.static(with_own):
+                        if not other and j != i and cells.ring_next[j] != i:
+                            # a segment is at most 2 L long: one whose start is farther than
+                            # R_s + 2 L cannot act, and most of a ring's are (a cell's own
+                            # particles are never apart by a period: no image to take)
+                            d = p - cells.position[j]
+                            wanted = d.dot(d) < self.self_reach[None] ** 2
+                    if wanted:
                         t, r = self._to_segment(p, j)
-                        out = visit(out, i, j, t, r)
+                        out = visit(out, i, j, t, r, other)
         return out
 
     @ti.func
-    def _nearer(self, best, i, j, t, r):
+    def _nearer(self, best, i, j, t, r, other):
         out = best
         dist = r.norm()
         if dist < best.dist:
@@ -249,7 +295,7 @@ class CellContact:
         t, r) as :meth:`_to_segment` gives them; the bins' reach and j = -1 when none is in
         reach."""
         none = self._nearest(dist=self.reach_m, j=-1, t=0.0, r=ti.Vector([0.0, 0.0]))
-        best = self._fold_near(i, self._nearer, none)
+        best = self._fold_near(i, self._nearer, none, False)
         return best.dist, best.j, best.t, best.r
 
     @ti.func
@@ -258,24 +304,30 @@ class CellContact:
         return dist < self.range[None] and dist > COINCIDENT_M
 
     @ti.func
-    def _push(self, acc, i, j, t, r):
+    def _push(self, acc, i, j, t, r, other):
         """The pair's force on particle i added to ``acc``, with the least gap and the count of
         pairs that act, so that the shared counters take one atomic update a particle, not one
-        a pair; its opposite given to segment j."""
+        a pair; its opposite given to segment j. A segment of i's own ring (``other`` False)
+        pushes at the self-repulsion's range and is neither counted nor a gap."""
         dist = r.norm()
-        force, gap, pairs = acc.force, ti.min(acc.gap, dist), acc.pairs
-        if self._acts(dist):
-            R = self.range[None]
-            f = self.stiffness[None] * (R - dist) / dist * r
+        force, gap, pairs = acc.force, acc.gap, acc.pairs
+        reach = self.range[None]
+        if other:
+            gap = ti.min(gap, dist)
+        else:
+            reach = self.self_range[None]
+        if dist < reach and dist > COINCIDENT_M:
+            f = self.stiffness[None] * (reach - dist) / dist * r
             force += f
-            pairs += 1
+            if other:
+                pairs += 1
             cells = self.cells
             ti.atomic_sub(cells.external_force[j], (1.0 - t) * f)
             ti.atomic_sub(cells.external_force[cells.ring_next[j]], t * f)
         return self._pushed(force=force, gap=gap, pairs=pairs)
 
     @ti.func
-    def _record(self, listed, i, j, t, r):
+    def _record(self, listed, i, j, t, r, other):
         dist = r.norm()
         ti.atomic_min(self.min_gap[None], dist)
         if self._acts(dist):
@@ -288,7 +340,8 @@ class CellContact:
     @ti.func
     def _sweep(self, record: ti.template()):
         """Every (particle, segment) pair of different cells within the bins' reach: the forces
-        (``record`` False) or the list of pairs within R (``record`` True)."""
+        (``record`` False, with the self-repulsion's) or the list of pairs within R (``record``
+        True)."""
         cells = self.cells
         self.pair_count[None] = 0
         self.min_gap[None] = self.reach_m
@@ -296,11 +349,11 @@ class CellContact:
         for m in range(self.n_members):
             i = self.members[m]
             if ti.static(record):
-                self._fold_near(i, self._record, 0)
+                self._fold_near(i, self._record, 0, False)
             else:
                 zero = ti.Vector([0.0, 0.0], dt=cells.position.dtype)
                 none = self._pushed(force=zero, gap=self.reach_m, pairs=0)
-                acc = self._fold_near(i, self._push, none)
+                acc = self._fold_near(i, self._push, none, ti.static(self.self_range_m > 0.0))
                 ti.atomic_add(cells.external_force[i], acc.force)
                 if acc.gap < self.reach_m:
                     ti.atomic_min(self.min_gap[None], acc.gap)

@@ -219,17 +219,24 @@ def shape_stiffness(network) -> np.ndarray:
     return mat
 
 
-def contact_pairs(positions, ring_next, cell_of, membrane, range_m, period_m=(None, None)):
+def contact_pairs(
+    positions, ring_next, cell_of, membrane, range_m, period_m=(None, None), own=False
+):
     """Every (particle, segment) pair of different cells closer than ``range_m``, by brute force:
     a list of (i, j, t, r) with i the particle, j the segment's first particle (the segment runs
     to ``ring_next[j]``), t the nearest point's fraction along it and r (2,) the vector from that
-    point to particle i [m]. ``period_m``: the period along x and y (None: not periodic)."""
+    point to particle i [m]. ``period_m``: the period along x and y (None: not periodic).
+    ``own``: the pairs of a particle and a segment of its own cell's ring that does not end at
+    it instead (the self-repulsion's)."""
     x = np.asarray(positions, dtype=float)
     members = np.flatnonzero(np.asarray(membrane, dtype=bool))
     out = []
     for i in members:
         for j in members:
-            if cell_of[i] == cell_of[j]:
+            if own:
+                if cell_of[i] != cell_of[j] or i in (j, ring_next[j]):
+                    continue
+            elif cell_of[i] == cell_of[j]:
                 continue
             a, e = x[j], x[ring_next[j]] - x[j]
             d = x[i] - a
@@ -252,15 +259,28 @@ def contact_energy(
 
 
 def contact_forces(
-    positions, ring_next, cell_of, membrane, range_m, stiffness_n_m, period_m=(None, None)
+    positions,
+    ring_next,
+    cell_of,
+    membrane,
+    range_m,
+    stiffness_n_m,
+    period_m=(None, None),
+    self_range_m=0.0,
 ):
     """(n, 2) forces of the repulsion between cells [N]: k (R − d) r̂ on the particle, minus that
-    on the segment's ends with weights 1 − t and t."""
+    on the segment's ends with weights 1 − t and t; with ``self_range_m`` > 0 also between each
+    particle and its own ring's segments that do not end at it, at that range."""
     f = np.zeros_like(np.asarray(positions, dtype=float))
-    for i, j, t, r in contact_pairs(positions, ring_next, cell_of, membrane, range_m, period_m):
-        d = np.linalg.norm(r)
-        push = stiffness_n_m * (range_m - d) * r / d
-        f[i] += push
-        f[j] -= (1.0 - t) * push
-        f[ring_next[j]] -= t * push
+    for reach, own in ((range_m, False), (self_range_m, True)):
+        if reach <= 0.0:
+            continue
+        for i, j, t, r in contact_pairs(
+            positions, ring_next, cell_of, membrane, reach, period_m, own
+        ):
+            d = np.linalg.norm(r)
+            push = stiffness_n_m * (reach - d) * r / d
+            f[i] += push
+            f[j] -= (1.0 - t) * push
+            f[ring_next[j]] -= t * push
     return f

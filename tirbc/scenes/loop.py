@@ -20,9 +20,10 @@ CHECKPOINT_MINUTES = 5.0
 CHECK_EVERY = 100
 """Most steps between two health checks of the run (a stretch that ends where a row, frame, VTK
 file or checkpoint is due is always checked first)."""
-SNAPSHOT_COST_FACTOR = 50.0
+SNAPSHOT_COST_FACTOR = 200.0
 """The last good state is kept in memory, refreshed after a checked stretch once the wall time since
-the last refresh is this many times what a refresh costs (at most 2% of the run)."""
+the last refresh is this many times what a refresh costs (at most 0.5% of the run; at 2% it was
+56 refreshes, 0.6 s, of the default suspension's 34 s)."""
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,10 @@ Cells repel each other within a short range (:class:`~tirbc.cell.contact.CellCon
 pushed off the walls (:class:`~tirbc.cell.wall.ChannelWalls`); both ranges are
 ``--contact-range-um`` (1.14 µm, fixed in metres whatever the resolution, and never under
 ``CONTACT_RANGE_NODES`` nodes), so that two membranes stay more than
-:data:`~tirbc.cell.contact.MIN_GAP_NODES` apart and every lattice link crosses at most one.
+:data:`~tirbc.cell.contact.MIN_GAP_NODES` apart and every lattice link crosses at most one. Each
+membrane is also kept from crossing itself, by the same repulsion from its own ring's segments
+within ``--self-contact-um`` (0.61 µm, 3/4 of the rest cell's waist; ``crossed_cells`` in the CSV
+counts the membranes that cross themselves all the same).
 
 Observables, sampled in time and averaged over the rows after ``--develop`` channel widths of
 travel (at U_0):
@@ -45,9 +48,9 @@ Dimensionless numbers kept: the capillary number, the confinement D / W and H_T 
 Reynolds number is raised to ``--reynolds`` (physical Re 7e-3 at 1 mm/s).
 
 Defaults and cost: 8 cells, H_T = 0.2 in a 20 µm channel (26 µm long), U_0 = 1 mm/s, 12 nodes per
-cell diameter (a 40 x 31 lattice), f64: settled after 2.1e5 steps (943 ms), 119 s on 2 CPU cores
-with 61 frames (docs/scenes.md). f32 loses the precision the contact needs as the cells' coordinates
-grow along the periodic channel (docs/scenes.md).
+cell diameter (a 40 x 31 lattice), f64: settled after 1.4e5 steps (640 ms), about 31 s on 2 CPU
+cores with 61 frames (docs/scenes.md). f32 loses the precision the contact needs as the cells'
+coordinates grow along the periodic channel (docs/scenes.md).
 """
 
 import math
@@ -59,6 +62,7 @@ from tirbc.cell.contact import MIN_GAP_NODES, CellContact, relaxed_stiffness, st
 from tirbc.cell.geometry import polygon_area
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import placed_size, rbc_rest_positions
+from tirbc.cell.ring_checks import self_crossings
 from tirbc.cell.wall import ChannelWalls, Contact
 from tirbc.coupling.config import CouplingConfig
 from tirbc.scenes.base import (
@@ -92,6 +96,12 @@ from tirbc.scenes.params import (
     positive,
     with_defaults,
 )
+from tirbc.scenes.suspension_contact import (
+    CONTACT_RANGE_M,  # noqa: F401  (the suspension's constants, imported from here too)
+    CONTACT_RANGE_NODES,  # noqa: F401
+    contact_range_m,
+    self_contact_range_m,
+)
 from tirbc.scenes.suspension_geometry import (
     LAYOUTS,
     START_SCALES,
@@ -104,13 +114,6 @@ from tirbc.units import nu_from_tau
 
 UM = 1e-6
 
-CONTACT_RANGE_NODES = 1.75
-"""Shortest range of the cell–cell and cell–wall repulsion [nodes]: above the least gap the moving
-boundary accepts (√2 nodes) by the penetration the contact allows."""
-CONTACT_RANGE_M = CONTACT_RANGE_NODES * (CELL_DIAMETER_M / 12.0)
-"""Default range of the repulsion [m], 1.14 µm: the shortest range at 12 nodes per diameter (the
-default resolution), held fixed in metres so that a finer lattice does not change the cells'
-reach; a coarser lattice raises it to CONTACT_RANGE_NODES."""
 REFERENCE_TRAVEL = 1.0
 """Each cell's interior reference density relaxes towards the mean density around it over the
 time the cell takes to travel this many of its diameters at U_0 (about 1700 steps at the
@@ -124,9 +127,11 @@ range)."""
 SETTLE_RELATIVE = 0.03
 """Settled: each observable's mean over the last window within this fraction of the window
 before's (the cell-free layers: of the channel's half width)."""
-PLASMA_STEPS_PER_DIFFUSION = 6.0
-"""The plasma-alone run lasts this many diffusion times W² / ν (its slowest mode decays as
-exp(−π² ν t / W²): to 1e-26 of the start)."""
+PLASMA_STEPS_PER_DIFFUSION = 3.0
+"""The plasma-alone run lasts this many diffusion times W² / ν. It starts from the analytic
+profile, 1e-4 from the lattice's own; its slowest mode decays as exp(−π² ν t / W²), to 1e-13 of
+that in three: at the defaults the mean moved by 5e-14 relative between three and six diffusion
+times, round-off's size (6 took 0.9 s of start-up)."""
 PLASMA_COLUMNS = 3
 """Columns of the plasma-alone lattice (the fewest a lattice takes; the flow does not vary along
 x)."""
@@ -140,22 +145,6 @@ def rest_ring_m(params) -> np.ndarray:
 def cell_area_m2(values: dict, flow) -> float:
     """The area of the rest cell's membrane polygon [m²]."""
     return abs(polygon_area(rest_ring_m(cell_params(values, flow))))
-
-
-def contact_range_m(v, dx_m: float) -> float:
-    """The repulsion's range [m]: ``--contact-range-um`` or CONTACT_RANGE_M, and no shorter than
-    CONTACT_RANGE_NODES nodes where the flag is left out; a given range below that is refused."""
-    shortest = CONTACT_RANGE_NODES * dx_m
-    if v["contact_range_um"] is None:
-        return max(CONTACT_RANGE_M, shortest)
-    reach = v["contact_range_um"] * UM
-    if reach < shortest * (1.0 - 1e-12):
-        raise SceneInputError(
-            f"--contact-range-um={v['contact_range_um']:g}: below the {shortest / UM:.4g} µm "
-            f"({CONTACT_RANGE_NODES:g} nodes) the moving boundary needs between two membranes at "
-            f"--resolution={v['resolution']:g}; raise it or the resolution"
-        )
-    return reach
 
 
 def channel_length_m(values: dict, area_m2: float) -> float:
@@ -181,6 +170,7 @@ class Suspension(Scene):
         "averaged_rows": "- (count of CSV rows)",
         "min_membrane_gap_nodes": "lattice spacings",
         "min_gap_allowed_nodes": "lattice spacings",
+        "max_crossed_cells": "- (the most membranes crossing themselves at once, over the rows)",
         "tube_haematocrit": "- (cells' area fraction H_T)",
         "cells": "- (count)",
         "start_layout": "- (rows or columns)",
@@ -198,13 +188,16 @@ class Suspension(Scene):
         positive("max_time_ms", None, "ms", f"stop after this physical time if not settled (default: the start-up and {STOP_WINDOWS:g} windows)", kind=float),
         Param("seed", 1, "-", "seed of the cells' random tilts at the start", low=0),
         positive("contact_range_um", None, "µm", "range of the cell–cell and cell–wall repulsion (default: 1.14, or 1.75 nodes where the lattice is coarser than 12 nodes per diameter)", kind=float),
+        Param("self_contact_um", None, "µm", "range of each membrane's repulsion from its own ring, which keeps it from crossing itself (default: 3/4 of the rest cell's waist, 0.61; 0: none)", low=0.0, kind=float),
         LUBRICATION,
     )  # fmt: skip
     COLUMNS = ("step", "time_s", "cell_free_layer_bottom_um", "cell_free_layer_top_um",
                "mean_velocity_um_s", "cell_velocity_um_s", "relative_apparent_viscosity",
-               "tube_over_discharge_haematocrit", "min_gap_nodes", "area_ratio")  # fmt: skip
+               "tube_over_discharge_haematocrit", "min_gap_nodes", "area_ratio",
+               "crossed_cells")  # fmt: skip
     """``min_gap_nodes``: the least gap between two membranes since the last row, over every step;
-    ``area_ratio``: A / A_0 of the cell farthest from its rest area."""
+    ``area_ratio``: A / A_0 of the cell farthest from its rest area; ``crossed_cells``: how many
+    membranes cross themselves (:func:`~tirbc.cell.ring_checks.self_crossings`)."""
 
     @classmethod
     def plan(cls, v) -> Plan:
@@ -213,8 +206,10 @@ class Suspension(Scene):
         length = channel_length_m(v, cell_area_m2(v, flow))
         # the longest any start can take; the scene stops its own start sooner
         max_time_ms = schedule(v, None, True).stop_s * 1e3
-        if v["lubrication_nodes"] > 0:  # the contact's own range is checked when it is built
-            check_film_range(v, dx, contact_range_m(v, dx))
+        reach = contact_range_m(v, dx)  # both ranges checked before Taichi starts
+        self_contact_range_m(v, rest_ring_m(cell_params(v, flow)), reach)
+        if v["lubrication_nodes"] > 0:
+            check_film_range(v, dx, reach)
         return Plan(
             flow=flow,
             nx=max(int(round(length / dx)), 8),
@@ -289,9 +284,11 @@ class Suspension(Scene):
         k = relaxed_stiffness(gamma, units.dt_s)
         reach = contact_range_m(v, dx)
         wall_bottom, wall_top = -0.5 * dx, (ny - 0.5) * dx  # the half-way walls
+        self.self_reach_m = self_contact_range_m(v, rest_ring_m(cell_params(v, flow)), reach)
         self.contact = CellContact(
-            cells, reach, k, (-0.5 * dx, wall_bottom), (nx * dx, ny * dx), (True, False)
-        )
+            cells, reach, k, (-0.5 * dx, wall_bottom), (nx * dx, ny * dx), (True, False),
+            self.self_reach_m,
+        )  # fmt: skip
         self.walls = ChannelWalls(cells, wall_bottom, wall_top, Contact(reach, k))
         for term in (self.contact, self.walls):
             sim.add_force(term)
@@ -320,6 +317,7 @@ class Suspension(Scene):
             "plasma_mean_velocity_target_lu": self.u0_target_lu,
             "contact_range_nodes": reach / dx,
             "contact_range_um": reach / UM,
+            "self_contact_range_um": self.self_reach_m / UM,
             "contact_stiffness_n_m": k,
             "contact_stiffness_limit_n_m": stiffness_limit(gamma, units.dt_s),
             "min_gap_allowed_nodes": MIN_GAP_NODES,
@@ -394,6 +392,7 @@ class Suspension(Scene):
             "tube_over_discharge_haematocrit": flow["tube_over_discharge_haematocrit"],
             "min_gap_nodes": min(gap, self.contact.reach_m / dx),
             "area_ratio": float(ratio[np.argmax(np.abs(ratio - 1.0))]),
+            "crossed_cells": sum(1 for ring in rings if self_crossings(ring)),
         }
 
     def _means(self, log, since_s, until_s) -> dict | None:
@@ -467,6 +466,7 @@ class Suspension(Scene):
             "averaged_rows": int((t >= since).sum()),
             "min_membrane_gap_nodes": float(np.min(log.column("min_gap_nodes"))),
             "min_gap_allowed_nodes": MIN_GAP_NODES,
+            "max_crossed_cells": int(np.max(log.column("crossed_cells"))),
             "tube_haematocrit": self.derived["tube_haematocrit"],
             "cells": self.values["cells"],
             "start_layout": self.start_layout,
