@@ -34,9 +34,11 @@ of its own ring that do not end at it (``self_range_m``; 0, the default, leaves 
 else keeps a membrane from passing through itself: in the suspension at H_T 0.2 the waist of a
 pressed cell (0.81 µm thick at rest) closed and crossed, in 84% of the health checks at least one
 of the eight membranes crossed itself. With R_s below the rest ring's least self gap
-(:func:`tirbc.cell.geometry.least_self_gap`) the rest shape feels none of it, and a bend feels it
-only once it is sharper than a hairpin of opening asin(R_s / L). Its pairs are not counted in
-``pair_count`` or the gaps.
+(:func:`tirbc.cell.ring_checks.least_self_gap`) the rest shape feels none of it, and a bend feels
+it only once it is sharper than a hairpin of opening asin(R_s / L). Its pairs are not counted in
+``pair_count`` or the gaps. They are found along each particle's own ring, not through the bins:
+at 128 packed cells, trying the ring's segments from the bins cost 300 µs a step, more than half
+the rest of the repulsion.
 
 Units: SI (m, N), like the cell model. The bin box: ``origin_m``, ``size_m``; along a periodic
 axis positions are wrapped into it and distances are taken to the nearest image.
@@ -176,7 +178,7 @@ class CellContact:
         self.range[None] = self.range_m
         self.self_range[None] = self.self_range_m
         self.self_reach = ti.field(real, shape=())
-        self.self_reach[None] = self.self_range_m + 2.0 * longest
+        self.self_reach[None] = self.self_range_m + longest  # from a segment's middle
         self.stiffness[None] = float(stiffness_n_m)
         self.origin[None] = [float(o) for o in origin_m]
         self.size[None] = size
@@ -251,11 +253,10 @@ class CellContact:
         return t, d - t * e
 
     @ti.func
-    def _fold_near(self, i, visit: ti.template(), acc, with_own: ti.template()):
-        """``acc = visit(acc, i, j, t, r, other)`` for each membrane segment j of another cell
-        (``other`` True) in the bins around particle i (the bins must be sorted this step), (t,
-        r) as :meth:`_to_segment` gives them; the last ``acc``. ``with_own``: also each segment
-        of i's own ring that does not end at i (``other`` False), in the same pass."""
+    def _fold_near(self, i, visit: ti.template(), acc):
+        """``acc = visit(acc, i, j, t, r, True)`` for each membrane segment j of another cell in
+        the bins around particle i (the bins must be sorted this step), (t, r) as
+        :meth:`_to_segment` gives them; the last ``acc``."""
         cells = self.cells
         p = cells.position[i]
         own = cells.cell_of[i]
@@ -266,18 +267,30 @@ class CellContact:
             if inside:
                 for s in range(ti.min(self.bin_count[b], self.capacity)):
                     j = self.bin_items[b, s]
-                    other = cells.cell_of[j] != own
-                    wanted = other
-                    if ti.static(with_own):
-                        if not other and j != i and cells.ring_next[j] != i:
-                            # a segment is at most 2 L long: one whose start is farther than
-                            # R_s + 2 L cannot act, and most of a ring's are (a cell's own
-                            # particles are never apart by a period: no image to take)
-                            d = p - cells.position[j]
-                            wanted = d.dot(d) < self.self_reach[None] ** 2
-                    if wanted:
+                    if cells.cell_of[j] != own:
                         t, r = self._to_segment(p, j)
-                        out = visit(out, i, j, t, r, other)
+                        out = visit(out, i, j, t, r, True)
+        return out
+
+    @ti.func
+    def _fold_own(self, i, acc):
+        """:meth:`_push` for each segment of particle i's own ring that does not end at i, by
+        its ring (a cell's membrane particles lie together, and never a period apart); the
+        last ``acc``."""
+        cells = self.cells
+        p = cells.position[i]
+        c = cells.cell_of[i]
+        out = acc
+        for j in range(cells.particle_start[c], cells.particle_start[c] + cells.membrane_count[c]):
+            k = cells.ring_next[j]
+            if j != i and k != i:
+                # a segment is at most 2 L long: one whose middle is farther than R_s + L
+                # cannot act, and most of a ring's are
+                d = p - 0.5 * (cells.position[j] + cells.position[k])
+                if d.dot(d) < self.self_reach[None] ** 2:
+                    t, r = self._to_segment(p, j)
+                    if r.dot(r) < self.self_range[None] ** 2:  # the rest do not act
+                        out = self._push(out, i, j, t, r, False)
         return out
 
     @ti.func
@@ -295,7 +308,7 @@ class CellContact:
         t, r) as :meth:`_to_segment` gives them; the bins' reach and j = -1 when none is in
         reach."""
         none = self._nearest(dist=self.reach_m, j=-1, t=0.0, r=ti.Vector([0.0, 0.0]))
-        best = self._fold_near(i, self._nearer, none, False)
+        best = self._fold_near(i, self._nearer, none)
         return best.dist, best.j, best.t, best.r
 
     @ti.func
@@ -349,11 +362,13 @@ class CellContact:
         for m in range(self.n_members):
             i = self.members[m]
             if ti.static(record):
-                self._fold_near(i, self._record, 0, False)
+                self._fold_near(i, self._record, 0)
             else:
                 zero = ti.Vector([0.0, 0.0], dt=cells.position.dtype)
                 none = self._pushed(force=zero, gap=self.reach_m, pairs=0)
-                acc = self._fold_near(i, self._push, none, ti.static(self.self_range_m > 0.0))
+                acc = self._fold_near(i, self._push, none)
+                if ti.static(self.self_range_m > 0.0):
+                    acc = self._fold_own(i, acc)
                 ti.atomic_add(cells.external_force[i], acc.force)
                 if acc.gap < self.reach_m:
                     ti.atomic_min(self.min_gap[None], acc.gap)

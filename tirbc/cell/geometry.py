@@ -22,6 +22,7 @@ cell rotates that frame by an angle and moves the origin to a centre (:func:`pla
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -132,10 +133,9 @@ class EvansFung:
         return np.hypot(dx, dy)
 
     def _arc_table(self) -> tuple[np.ndarray, np.ndarray]:
-        theta = np.linspace(0.0, 2.0 * math.pi, _ARC_SAMPLES + 1)
-        sp = self.speed(theta)
-        s = np.concatenate([[0.0], np.cumsum(0.5 * (sp[1:] + sp[:-1]) * np.diff(theta))])
-        return theta, s
+        """(θ, s(θ)) on _ARC_SAMPLES + 1 points, read-only: made once per shape (a scene's set-up
+        asked for it 46 times, 0.3 s)."""
+        return _arc_table(self)
 
     @property
     def perimeter_m(self) -> float:
@@ -152,6 +152,16 @@ class EvansFung:
         # one Newton step on s(θ) = target with the exact speed removes the interpolation error
         th = th - (np.interp(th, theta, s) - targets) / self.speed(th)
         return th
+
+
+@functools.lru_cache(maxsize=32)
+def _arc_table(shape: EvansFung) -> tuple[np.ndarray, np.ndarray]:
+    theta = np.linspace(0.0, 2.0 * math.pi, _ARC_SAMPLES + 1)
+    sp = shape.speed(theta)
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (sp[1:] + sp[:-1]) * np.diff(theta))])
+    theta.setflags(write=False)
+    s.setflags(write=False)
+    return theta, s
 
 
 def membrane_points(shape: EvansFung, n: int) -> np.ndarray:
