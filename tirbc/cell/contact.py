@@ -113,6 +113,8 @@ class CellContact:
         "pair_list range self_range size stiffness".split()
     )
     """The Taichi fields a checkpoint holds."""
+    REBUILT_FIELDS = ("self_reach",)
+    """Constants made again when the term is built (R_s + L, from the rest links), not saved."""
 
     def __init__(
         self,
