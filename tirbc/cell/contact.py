@@ -234,15 +234,6 @@ class CellContact:
         return b, inside
 
     @ti.func
-    def _wrapped(self, d):
-        """The vector ``d`` [m] to its nearest image along the periodic axes."""
-        out = d
-        for a in ti.static(range(2)):
-            if ti.static(self.periodic[a]):
-                out[a] -= self.size[None][a] * ti.round(out[a] / self.size[None][a])
-        return out
-
-    @ti.func
     def _to_segment(self, p, j):
         """From the segment that starts at ring particle j to the point p [m]: (t, r), t the
         fraction along the segment of its point nearest p and r the vector from that point to
@@ -250,14 +241,17 @@ class CellContact:
         cells = self.cells
         a0 = cells.position[j]
         e = cells.position[cells.ring_next[j]] - a0
-        d = self._wrapped(p - a0)
+        d = p - a0
+        for a in ti.static(range(2)):
+            if ti.static(self.periodic[a]):
+                d[a] -= self.size[None][a] * ti.round(d[a] / self.size[None][a])
         t = ti.min(ti.max(d.dot(e) / ti.max(e.dot(e), COINCIDENT_M**2), 0.0), 1.0)
         return t, d - t * e
 
     @ti.func
     def _fold_near(self, i, visit: ti.template(), acc):
-        """``acc = visit(acc, i, j, t, r, True)`` for each membrane segment j of another cell in
-        the bins around particle i (the bins must be sorted this step), (t, r) as
+        """``acc = visit(acc, i, j, t, r)`` for each membrane segment j of another cell in the
+        bins around particle i (the bins must be sorted this step), (t, r) as
         :meth:`_to_segment` gives them; the last ``acc``."""
         cells = self.cells
         p = cells.position[i]
@@ -271,18 +265,18 @@ class CellContact:
                     j = self.bin_items[b, s]
                     if cells.cell_of[j] != own:
                         t, r = self._to_segment(p, j)
-                        out = visit(out, i, j, t, r, True)
+                        out = visit(out, i, j, t, r)
         return out
 
     @ti.func
-    def _fold_own(self, i, acc):
-        """:meth:`_push` for each segment of particle i's own ring that does not end at i, by
-        its ring (a cell's membrane particles lie together, and never a period apart); the
-        last ``acc``."""
+    def _fold_own(self, i, force):
+        """``force`` plus the self-repulsion on particle i from each segment of its own ring that
+        does not end at it, by its ring (a cell's membrane particles lie together, and never a
+        period apart), the opposites given to the segments; neither counted nor a gap."""
         cells = self.cells
         p = cells.position[i]
         c = cells.cell_of[i]
-        out = acc
+        out = force
         for j in range(cells.particle_start[c], cells.particle_start[c] + cells.membrane_count[c]):
             k = cells.ring_next[j]
             if j != i and k != i:
@@ -291,12 +285,13 @@ class CellContact:
                 d = p - 0.5 * (cells.position[j] + cells.position[k])
                 if d.dot(d) < self.self_reach[None] ** 2:
                     t, r = self._to_segment(p, j)
-                    if r.dot(r) < self.self_range[None] ** 2:  # the rest do not act
-                        out = self._push(out, i, j, t, r, False)
+                    dist = r.norm()
+                    if dist < self.self_range[None] and dist > COINCIDENT_M:
+                        out += self._repel(self.self_range[None], dist, r, j, t)
         return out
 
     @ti.func
-    def _nearer(self, best, i, j, t, r, other):
+    def _nearer(self, best, i, j, t, r):
         out = best
         dist = r.norm()
         if dist < best.dist:
@@ -319,30 +314,29 @@ class CellContact:
         return dist < self.range[None] and dist > COINCIDENT_M
 
     @ti.func
-    def _push(self, acc, i, j, t, r, other):
+    def _repel(self, reach, dist, r, j, t):
+        """The force k (reach − d) r̂ on a particle at ``r`` (distance ``dist``) from its nearest
+        point on segment j; its opposite given to the segment, (1 − t) on j and t on the next."""
+        f = self.stiffness[None] * (reach - dist) / dist * r
+        cells = self.cells
+        ti.atomic_sub(cells.external_force[j], (1.0 - t) * f)
+        ti.atomic_sub(cells.external_force[cells.ring_next[j]], t * f)
+        return f
+
+    @ti.func
+    def _push(self, acc, i, j, t, r):
         """The pair's force on particle i added to ``acc``, with the least gap and the count of
         pairs that act, so that the shared counters take one atomic update a particle, not one
-        a pair; its opposite given to segment j. A segment of i's own ring (``other`` False)
-        pushes at the self-repulsion's range and is neither counted nor a gap."""
+        a pair; its opposite given to segment j."""
         dist = r.norm()
-        force, gap, pairs = acc.force, acc.gap, acc.pairs
-        reach = self.range[None]
-        if other:
-            gap = ti.min(gap, dist)
-        else:
-            reach = self.self_range[None]
-        if dist < reach and dist > COINCIDENT_M:
-            f = self.stiffness[None] * (reach - dist) / dist * r
-            force += f
-            if other:
-                pairs += 1
-            cells = self.cells
-            ti.atomic_sub(cells.external_force[j], (1.0 - t) * f)
-            ti.atomic_sub(cells.external_force[cells.ring_next[j]], t * f)
+        force, gap, pairs = acc.force, ti.min(acc.gap, dist), acc.pairs
+        if self._acts(dist):
+            force += self._repel(self.range[None], dist, r, j, t)
+            pairs += 1
         return self._pushed(force=force, gap=gap, pairs=pairs)
 
     @ti.func
-    def _record(self, listed, i, j, t, r, other):
+    def _record(self, listed, i, j, t, r):
         dist = r.norm()
         ti.atomic_min(self.min_gap[None], dist)
         if self._acts(dist):
@@ -369,9 +363,10 @@ class CellContact:
                 zero = ti.Vector([0.0, 0.0], dt=cells.position.dtype)
                 none = self._pushed(force=zero, gap=self.reach_m, pairs=0)
                 acc = self._fold_near(i, self._push, none)
+                force = acc.force
                 if ti.static(self.self_range_m > 0.0):
-                    acc = self._fold_own(i, acc)
-                ti.atomic_add(cells.external_force[i], acc.force)
+                    force = self._fold_own(i, force)
+                ti.atomic_add(cells.external_force[i], force)
                 if acc.gap < self.reach_m:
                     ti.atomic_min(self.min_gap[None], acc.gap)
                 if acc.pairs > 0:
