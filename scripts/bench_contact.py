@@ -6,9 +6,12 @@ the segments in the bins around it, add the forces) run alone, per cell.
 
 The cells lie along x in staggered rows 1.3 µm apart (the scene's start at 12 nodes per diameter)
 in a periodic box whose length keeps the area fraction at 0.2 for every count; a quarter of the
-rows are pressed to half the repulsion's range, so that pairs are found. The last line printed is
+rows are pressed to half the repulsion's range, so that pairs are found. The cells are held still,
+so each particle's list of nearby segments, once built, serves every later pass; the passes are
+timed so, and again with the lists built at every pass (as after a move of half the lists' skin;
+this includes setting the flag that asks for it from Python, a few µs). The last line printed is
 one JSON object: per count, the pass's median time [µs] over ``--repeat`` rounds of ``--calls``
-calls, that time per cell, and the pairs within range.
+calls with the lists kept and built, the former per cell, and the pairs within range.
 """
 
 import argparse
@@ -78,21 +81,26 @@ def main(argv=None) -> int:
         forces, contact = build(n)
         forces.apply()  # compiles
         ti.sync()
-        rounds = []
+        kept, built = [], []
         for _ in range(a.repeat):
-            start = time.perf_counter()
-            for _ in range(a.calls):
-                forces.apply()
-            ti.sync()
-            rounds.append((time.perf_counter() - start) / a.calls * 1e6)
-        median = statistics.median(rounds)
+            for rounds, building in ((kept, False), (built, True)):
+                start = time.perf_counter()
+                for _ in range(a.calls):
+                    if building:
+                        contact.build[None] = 1
+                    forces.apply()
+                ti.sync()
+                rounds.append((time.perf_counter() - start) / a.calls * 1e6)
+        median = statistics.median(kept)
         results[str(n)] = {
             "us_per_pass": median,
             "us_per_cell": median / n,
+            "us_per_pass_building": statistics.median(built),
             "pairs": int(contact.pair_count[None]),
             "serial": contact.serial,
         }
-        print(f"{n:5d} cells: {median:9.1f} µs a pass, {median / n:6.2f} µs a cell, "
+        print(f"{n:5d} cells: {median:9.1f} µs a pass, {median / n:6.2f} µs a cell "
+              f"({statistics.median(built):.1f} µs building the lists), "
               f"{results[str(n)]['pairs']} pairs within range")  # fmt: skip
     print(json.dumps({"arch": info.arch, "threads": info.threads, "precision": info.precision,
                       "counts": results}))  # fmt: skip

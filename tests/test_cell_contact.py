@@ -9,6 +9,9 @@ range; and two cells driven into each other without fluid: they stop at a gap ab
 minimum, the contact forces on the two equal and opposite and balancing the drive. The
 self-repulsion: against the reference on a cell pinched through its waist, pushing the two sides
 apart with no net force or torque; none on the rest cell below its least self gap, some above.
+The lists kept between steps: the forces of the whole search after every small move of cells
+driven into each other, built again only once a particle has moved half the skin; a particle
+whose list is full searched through the bins instead.
 """
 
 import math
@@ -240,3 +243,62 @@ def test_a_self_range_beyond_the_contact_range_is_refused():
     cells = side_by_side(RANGE, n=1)
     with pytest.raises(ValueError, match="self_range_m=.*must be from 0 to range_m"):
         CellContact(cells, RANGE, 1e-3, (0.0, 0.0), (1e-5, 1e-5), self_range_m=1.1 * RANGE)
+
+
+def test_the_lists_give_the_whole_searchs_forces_as_the_cells_move():
+    """Three pinched cells driven together from 1.5 R apart to 0.3 R, each particle also
+    jittered, a little at a time, so that pairs come into the range and leave it: the forces
+    from the lists match the reference after every move, and the lists are built again only
+    after some particle has moved more than half the skin, and reused in between."""
+    skin = 0.5 * RANGE
+    cells = side_by_side(1.5 * RANGE, n=3)
+    rng = np.random.default_rng(7)
+    x = cells.positions()
+    centre = np.array([x[s.particles, 0].mean() for s in cells.slices])
+    x[:, 0] = centre[cells.layout.cell_of] + 0.9 * (x[:, 0] - centre[cells.layout.cell_of])
+    toward = np.sign(centre[1] - centre[cells.layout.cell_of])  # the outer two onto the middle
+    self_range = 0.9 * RANGE
+    contact = CellContact(
+        cells, RANGE, 1e-3, (-20 * UM, -10 * UM), (40 * UM, 20 * UM), (True, False),
+        self_range_m=self_range, skin_m=skin,
+    )  # fmt: skip
+    forces = ForceSet(cells, [contact])
+    ring_next, cell_of, membrane = arrays(cells)
+    built_at = x.copy()
+    builds = 0
+    pairs = []
+    for _ in range(40):
+        x = x + 0.01 * skin * rng.standard_normal(x.shape)
+        x[:, 0] += 0.06 * skin * toward
+        cells.set_positions(x)
+        forces.apply()
+        moved = np.linalg.norm(x - built_at, axis=1)[membrane].max()
+        if builds == 0 or moved > 0.5 * skin:
+            builds += 1
+            built_at = x.copy()
+        assert contact.builds[None] == builds
+        want = ref.contact_forces(
+            x, ring_next, cell_of, membrane, RANGE, 1e-3, (40 * UM, None), self_range_m=self_range
+        )
+        np.testing.assert_allclose(
+            cells.external_force.to_numpy(), want, atol=1e-10 * np.abs(want).max()
+        )
+        pairs.append(int(contact.pair_count[None]))
+    assert pairs[0] == 0 and pairs[-1] > 10  # the cells came into each other's range
+    assert 5 <= builds <= 30  # built again, and reused in between
+
+
+def test_a_particle_with_a_full_list_is_searched_through_the_bins(monkeypatch):
+    from tirbc.cell import contact_lists
+
+    monkeypatch.setattr(contact_lists, "LIST_CAPACITY", 2)
+    cells = side_by_side(0.5 * RANGE, n=3)
+    x = cells.positions()
+    contact = contact_for(cells)
+    ForceSet(cells, [contact]).apply()
+    assert contact.full_search[None] == 1 and (contact.near_count.to_numpy() == -1).any()
+    ring_next, cell_of, membrane = arrays(cells)
+    want = ref.contact_forces(x, ring_next, cell_of, membrane, RANGE, 1e-3, (40 * UM, None))
+    np.testing.assert_allclose(
+        cells.external_force.to_numpy(), want, atol=1e-10 * np.abs(want).max()
+    )

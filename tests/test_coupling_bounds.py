@@ -9,7 +9,10 @@ A small channel runs coupled steps, then the cell pass alone until the cell has 
 crossed a wall line and diverged (a cell that feels no fluid takes up its last forces and drifts).
 Before the fix, a cell next to a wall made the classification write marks one row outside the
 lattice, and a diverged cell made its integer region overflow; the cell pass alone once
-segfaulted this way."""
+segfaulted this way.
+
+Sixteen pressed cells take the cell-cell repulsion, with its self term and its lists of nearby
+segments, between small moves: with the lists' room and with room for two segments only."""
 
 import json
 import subprocess
@@ -66,6 +69,55 @@ cells_of_row = [
 print(json.dumps({"rows": len(cells_of_row), "shared": sum(n > 1 for n in cells_of_row),
                   "errors": [t for t, _, _ in b.errors()]}))
 """
+
+CONTACT = r"""
+import json
+import numpy as np
+from tirbc import runtime
+runtime.init("cpu", "f64", debug=True)
+from tirbc.cell import contact_lists
+from tirbc.cell.contact import CellContact
+from tirbc.cell.forces import ForceSet
+from tirbc.cell.model import CellModel
+from tirbc.cell.network import Placement
+from tirbc.cell.params import CellParams, Dynamics
+
+UM = 1e-6
+# sixteen cells standing across x in four rows, 0.4 µm apart at their rims and 1 µm between rows
+placements = [Placement(center_m=(2.97 * UM * i, 8.2 * UM * j), angle_rad=0.5 * np.pi)
+              for j in range(4) for i in range(4)]
+out = {}
+for capacity in (contact_lists.LIST_CAPACITY, 2):
+    contact_lists.LIST_CAPACITY = capacity  # 2: every pressed particle searched through the bins
+    cells = CellModel.from_cells(CellParams(), placements, Dynamics(dt_s=1e-7),
+                                 check_stability=False)
+    contact = CellContact(cells, 0.8 * UM, 1e-3, (-5 * UM, -5 * UM), (12 * UM, 35 * UM),
+                          (True, False), self_range_m=0.6 * UM)
+    forces = ForceSet(cells, [contact])
+    x = cells.positions()
+    rng = np.random.default_rng(1)
+    for _ in range(6):
+        x = x + 0.1 * UM * rng.standard_normal(x.shape)
+        cells.set_positions(x)
+        forces.apply()
+    out[str(capacity)] = {"builds": int(contact.builds[None]), "pairs": int(contact.pair_count[None]),
+                          "full": int(contact.full_search[None])}
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.slow
+def test_the_repulsion_and_its_lists_stay_in_bounds():
+    """Sixteen pressed cells, the repulsion with its self term, moved between passes, with the
+    lists' default room and with room for two segments (the bins' search for a full list)."""
+    out = subprocess.run(
+        [sys.executable, "-c", CONTACT], capture_output=True, text=True, timeout=900
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    for seen in r.values():
+        assert seen["builds"] >= 2 and seen["pairs"] > 0, r  # built again; pairs in range
+    assert r["2"]["full"] == 1, r
 
 
 @pytest.mark.slow

@@ -40,6 +40,9 @@ it only once it is sharper than a hairpin of opening asin(R_s / L). Its pairs ar
 at 128 packed cells, trying the ring's segments from the bins cost 300 µs a step, more than half
 the rest of the repulsion.
 
+Lists: :mod:`tirbc.cell.contact_lists` (each particle's segments within reach, kept between
+steps).
+
 Units: SI (m, N), like the cell model. The bin box: ``origin_m``, ``size_m``; along a periodic
 axis positions are wrapped into it and distances are taken to the nearest image.
 """
@@ -50,6 +53,7 @@ import numpy as np
 import taichi as ti
 
 from tirbc import runtime
+from tirbc.cell.contact_lists import ContactLists, checked_skin
 from tirbc.oriented import data_oriented
 
 MIN_GAP_NODES = math.sqrt(2.0)
@@ -87,7 +91,7 @@ def stiffness_limit(drag_n_s_m: float, dt_s: float) -> float:
 
 
 @data_oriented
-class CellContact:
+class CellContact(ContactLists):
     """Short-range repulsion between the membranes of different cells (module docstring).
 
     Args:
@@ -98,10 +102,13 @@ class CellContact:
         periodic: (x, y): which axes of the box are periodic.
         self_range_m: R_s, the range of each membrane's repulsion from its own ring's segments
             (0: none) [m]; at most R.
+        skin_m: s, the skin of each particle's list of nearby segments [m] (None:
+            :data:`~tirbc.cell.contact_lists.SKIN_FRACTION` R).
 
     Fields (SI): ``pair_count`` () pairs within R at the last apply; ``min_gap`` () the smallest
-    particle-to-segment distance between different cells at the last apply, capped at the bins'
-    reach; ``min_gap_since`` () its smallest value since :meth:`reset_min_gap`.
+    particle-to-segment distance between different cells at the last apply, exact below R,
+    capped at the bins' reach (:mod:`tirbc.cell.contact_lists`); ``min_gap_since`` () its smallest
+    value since :meth:`reset_min_gap`; ``builds`` () how many times the lists were built.
     """
 
     NAME = "cell_contact"
@@ -113,8 +120,10 @@ class CellContact:
         "pair_list range self_range size stiffness".split()
     )
     """The Taichi fields a checkpoint holds."""
-    REBUILT_FIELDS = ("self_reach",)
-    """Constants made again when the term is built (R_s + L, from the rest links), not saved."""
+    REBUILT_FIELDS = "self_reach build builds built_at full_search near near_count skin".split()
+    """Constants made again when the term is built (R_s + L, from the rest links), and the
+    lists, built again at the first apply after a load (the forces do not depend on when a
+    list was built), not saved."""
 
     def __init__(
         self,
@@ -125,6 +134,7 @@ class CellContact:
         size_m,
         periodic=(True, False),
         self_range_m=0.0,
+        skin_m=None,
     ):
         for name, value in (("range_m", range_m), ("stiffness_n_m", stiffness_n_m)):
             if not (value > 0) or not math.isfinite(value):
@@ -144,6 +154,7 @@ class CellContact:
         longest = float(lay.rest_length_m[ring].max()) if ring.any() else 0.0
         self.range_m = float(range_m)
         self.self_range_m = float(self_range_m)
+        self.skin_m = checked_skin(skin_m, self.range_m)
         self.reach_m = self.range_m + 2.0 * longest
         self.periodic = tuple(bool(p) for p in periodic)
         bins, spans = [], []
@@ -186,6 +197,7 @@ class CellContact:
         self.size[None] = size
         self.min_gap[None] = self.reach_m
         self.min_gap_since[None] = self.reach_m
+        self._make_lists(real)
 
     def _offsets(self) -> list[tuple[int, int]]:
         """The bins tried around a particle's own, as offsets (each bin once)."""
@@ -206,19 +218,30 @@ class CellContact:
     @ti.func
     def sort_func(self):
         """Sort the membrane particles into the bins."""
-        cells = self.cells
-        ti.loop_config(serialize=self.serial)
-        for b in range(self.bins[0] * self.bins[1]):
-            self.bin_count[b // self.bins[1], b % self.bins[1]] = 0
-        ti.loop_config(serialize=self.serial)
-        for k in range(self.n_members):
-            i = self.members[k]
-            b = self._bin_of(cells.position[i])
-            slot = ti.atomic_add(self.bin_count[b], 1)
-            if slot < self.capacity:
-                self.bin_items[b, slot] = i
-            else:
-                ti.atomic_add(self.overflow[None], 1)
+        self._sort(False)
+
+    @ti.func
+    def _clear_bin(self, b):
+        self.bin_count[b // self.bins[1], b % self.bins[1]] = 0
+
+    @ti.func
+    def _bin_member(self, k):
+        i = self.members[k]
+        b = self._bin_of(self.cells.position[i])
+        slot = ti.atomic_add(self.bin_count[b], 1)
+        if slot < self.capacity:
+            self.bin_items[b, slot] = i
+        else:
+            ti.atomic_add(self.overflow[None], 1)
+
+    @ti.func
+    def _wrapped(self, d):
+        """The vector d [m] to its nearest image along the periodic axes."""
+        out = d
+        for a in ti.static(range(2)):
+            if ti.static(self.periodic[a]):
+                out[a] -= self.size[None][a] * ti.round(out[a] / self.size[None][a])
+        return out
 
     @ti.func
     def _around(self, home, ox, oy):
@@ -241,10 +264,7 @@ class CellContact:
         cells = self.cells
         a0 = cells.position[j]
         e = cells.position[cells.ring_next[j]] - a0
-        d = p - a0
-        for a in ti.static(range(2)):
-            if ti.static(self.periodic[a]):
-                d[a] -= self.size[None][a] * ti.round(d[a] / self.size[None][a])
+        d = self._wrapped(p - a0)
         t = ti.min(ti.max(d.dot(e) / ti.max(e.dot(e), COINCIDENT_M**2), 0.0), 1.0)
         return t, d - t * e
 
@@ -286,7 +306,7 @@ class CellContact:
                 if d.dot(d) < self.self_reach[None] ** 2:
                     t, r = self._to_segment(p, j)
                     dist = r.norm()
-                    if dist < self.self_range[None] and dist > COINCIDENT_M:
+                    if self._acts_on_self(dist):
                         out += self._repel(self.self_range[None], dist, r, j, t)
         return out
 
@@ -312,6 +332,11 @@ class CellContact:
     def _acts(self, dist):
         """Whether a pair at distance ``dist`` [m] repels (within R, not coincident)."""
         return dist < self.range[None] and dist > COINCIDENT_M
+
+    @ti.func
+    def _acts_on_self(self, dist):
+        """Whether a particle and a segment of its own ring at ``dist`` [m] repel."""
+        return dist < self.self_range[None] and dist > COINCIDENT_M
 
     @ti.func
     def _repel(self, reach, dist, r, j, t):
@@ -348,9 +373,10 @@ class CellContact:
 
     @ti.func
     def _sweep(self, record: ti.template()):
-        """Every (particle, segment) pair of different cells within the bins' reach: the forces
-        (``record`` False, with the self-repulsion's) or the list of pairs within R (``record``
-        True)."""
+        """Every (particle, segment) pair of different cells within reach: through the bins,
+        the list of pairs within R (``record`` True); or the forces, with the self-repulsion's,
+        from each particle's list (built first where asked), or through the bins for a particle
+        whose list is full."""
         cells = self.cells
         self.pair_count[None] = 0
         self.min_gap[None] = self.reach_m
@@ -360,23 +386,30 @@ class CellContact:
             if ti.static(record):
                 self._fold_near(i, self._record, 0)
             else:
+                if self.build[None] != 0:
+                    self._collect(m, i)
                 zero = ti.Vector([0.0, 0.0], dt=cells.position.dtype)
-                none = self._pushed(force=zero, gap=self.reach_m, pairs=0)
-                acc = self._fold_near(i, self._push, none)
-                force = acc.force
-                if ti.static(self.self_range_m > 0.0):
-                    force = self._fold_own(i, force)
-                ti.atomic_add(cells.external_force[i], force)
+                acc = self._pushed(force=zero, gap=self.reach_m, pairs=0)
+                if self.near_count[m] >= 0:
+                    acc = self._fold_listed(m, i, acc)
+                else:
+                    acc = self._fold_near(i, self._push, acc)
+                    if ti.static(self.self_range_m > 0.0):
+                        acc.force = self._fold_own(i, acc.force)
+                ti.atomic_add(cells.external_force[i], acc.force)
                 if acc.gap < self.reach_m:
                     ti.atomic_min(self.min_gap[None], acc.gap)
                 if acc.pairs > 0:
                     ti.atomic_add(self.pair_count[None], acc.pairs)
+        if ti.static(not record):
+            self.build[None] = 0
         ti.atomic_min(self.min_gap_since[None], self.min_gap[None])
 
     @ti.func
     def add_func(self):
         if ti.static(self.n_members > 0):
-            self.sort_func()
+            self._check_lists()
+            self._sort(True)
             self._sweep(False)
 
     @ti.kernel
@@ -418,7 +451,8 @@ class CellContact:
         return []
 
     def min_gap_m(self) -> float:
-        """The membranes' smallest gap at the last apply [m] (the bins' reach when farther)."""
+        """The membranes' smallest gap at the last apply [m]: exact below R; farther, the least
+        among the pairs listed (:mod:`tirbc.cell.contact_lists`), at most the bins' reach."""
         return float(self.min_gap[None])
 
     def min_gap_since_m(self) -> float:
