@@ -1,13 +1,13 @@
 """A membrane ring against itself (:mod:`tirbc.cell.ring_checks`), on polygons whose answers are
 known: the least gap of a thin rectangle is its height, a simple polygon never crosses itself, a
-bow tie and a ring folded through its own waist do."""
+bow tie and a ring folded through its own waist do; many rings at once give each ring's answer."""
 
 import math
 
 import numpy as np
 import pytest
 
-from tirbc.cell.ring_checks import least_self_gap, self_crossings
+from tirbc.cell.ring_checks import crossed_rings, least_self_gap, self_crossings
 
 
 def rectangle(width, height, per_side):
@@ -57,3 +57,17 @@ def test_a_ring_pinched_through_its_waist_is_found_crossing_itself():
     assert crossings
     top = {k for k in range(len(ring)) if ring[k, 1] == 1.0 and ring[(k + 1) % len(ring), 1] == 1.0}
     assert all((k in top) != (m in top) for k, m in crossings)
+
+
+def test_many_rings_at_once_give_each_rings_own_answer():
+    """Random jittered ellipses of two lengths, some crossing themselves and some not, with the
+    bow tie and the rectangle: one pass over all agrees with each ring alone."""
+    rng = np.random.default_rng(4)
+    rings = [rectangle(3.0, 1.0, 4), np.array([[0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]])]
+    for n in (20, 20, 20, 12, 12, 20, 12, 20):
+        angles = 2 * math.pi * np.arange(n) / n
+        ring = np.stack([np.cos(angles), 0.3 * np.sin(angles)], 1)
+        rings.append(ring + 0.12 * rng.standard_normal(ring.shape))
+    want = np.array([bool(self_crossings(ring)) for ring in rings])
+    assert want.any() and not want.all()  # both kinds among them
+    np.testing.assert_array_equal(crossed_rings(rings), want)

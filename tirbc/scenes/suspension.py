@@ -62,7 +62,7 @@ from tirbc.cell.contact import MIN_GAP_NODES, CellContact, relaxed_stiffness, st
 from tirbc.cell.geometry import polygon_area
 from tirbc.cell.model import CellModel
 from tirbc.cell.network import placed_size, rbc_rest_positions
-from tirbc.cell.ring_checks import self_crossings
+from tirbc.cell.ring_checks import crossed_rings
 from tirbc.cell.wall import ChannelWalls, Contact
 from tirbc.coupling.config import CouplingConfig
 from tirbc.scenes.base import (
@@ -197,7 +197,7 @@ class Suspension(Scene):
                "crossed_cells")  # fmt: skip
     """``min_gap_nodes``: the least gap between two membranes since the last row, over every step;
     ``area_ratio``: A / A_0 of the cell farthest from its rest area; ``crossed_cells``: how many
-    membranes cross themselves (:func:`~tirbc.cell.ring_checks.self_crossings`)."""
+    membranes cross themselves (:func:`~tirbc.cell.ring_checks.crossed_rings`)."""
 
     @classmethod
     def plan(cls, v) -> Plan:
@@ -392,7 +392,7 @@ class Suspension(Scene):
             "tube_over_discharge_haematocrit": flow["tube_over_discharge_haematocrit"],
             "min_gap_nodes": min(gap, self.contact.reach_m / dx),
             "area_ratio": float(ratio[np.argmax(np.abs(ratio - 1.0))]),
-            "crossed_cells": sum(1 for ring in rings if self_crossings(ring)),
+            "crossed_cells": int(crossed_rings(rings).sum()),
         }
 
     def _means(self, log, since_s, until_s) -> dict | None:
