@@ -11,7 +11,8 @@ self-repulsion: against the reference on a cell pinched through its waist, pushi
 apart with no net force or torque; none on the rest cell below its least self gap, some above.
 The lists kept between steps: the forces of the whole search after every small move of cells
 driven into each other, built again only once a particle has moved half the skin; a particle
-whose list is full searched through the bins instead.
+whose list is full searched through the bins instead; the same forces to the bit from lists built
+long ago and just now.
 """
 
 import math
@@ -302,3 +303,31 @@ def test_a_particle_with_a_full_list_is_searched_through_the_bins(monkeypatch):
     np.testing.assert_allclose(
         cells.external_force.to_numpy(), want, atol=1e-10 * np.abs(want).max()
     )
+
+
+def test_the_forces_do_not_depend_on_when_the_lists_were_built():
+    """The forces are added in the order of the segments, so a term whose lists were built many
+    moves ago and one built just now give the same forces to the bit (a resumed run, whose
+    lists are built at its first step, repeats the run it continues). The cells, pressed to
+    within the range of several segments, drift along x by more than a bin, so that the bins
+    offer the segments in another order at each build."""
+    skin = 0.5 * RANGE
+    cells = side_by_side(0.3 * RANGE, n=3)
+    box = (-20 * UM, -10 * UM), (40 * UM, 20 * UM)
+    args = (cells, RANGE, 1e-3, *box, (True, False))
+    old = CellContact(*args, self_range_m=0.9 * RANGE, skin_m=skin)
+    kept = ForceSet(cells, [old])
+    rng = np.random.default_rng(11)
+    x = cells.positions()
+    for _ in range(30):
+        x = x + 0.01 * skin * rng.standard_normal(x.shape)
+        x[:, 0] += 0.4 * skin
+        cells.set_positions(x)
+        kept.apply()
+    assert 30 * 0.4 * skin > old.reach_m  # farther than a bin's side
+    assert old.builds[None] < 30  # some of the moves used an older list
+    forces = cells.external_force.to_numpy()
+    new = CellContact(*args, self_range_m=0.9 * RANGE, skin_m=skin)
+    ForceSet(cells, [new]).apply()
+    assert new.pair_count[None] > 3 * cells.n_cells and old.pair_count[None] == new.pair_count[None]
+    np.testing.assert_array_equal(cells.external_force.to_numpy(), forces)
