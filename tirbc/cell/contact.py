@@ -221,6 +221,31 @@ class CellContact(ContactLists):
         self._sort(False)
 
     @ti.func
+    def _sort(self, when_needed: ti.template()):
+        """:meth:`sort_func`; with ``when_needed``, only where the lists are built or searched
+        through the bins this step (on the CPU then in one thread: most steps skip it, and a
+        parallel loop that does nothing costs a thread pool's hand-over)."""
+        if ti.static(when_needed and not runtime.info().is_gpu):
+            if self._bins_needed():
+                for b in range(self.bins[0] * self.bins[1]):
+                    self._clear_bin(b)
+                for k in range(self.n_members):
+                    self._bin_member(k)
+        else:
+            ti.loop_config(serialize=self.serial)
+            for b in range(self.bins[0] * self.bins[1]):
+                if ti.static(not when_needed) or self._bins_needed():
+                    self._clear_bin(b)
+            ti.loop_config(serialize=self.serial)
+            for k in range(self.n_members):
+                if ti.static(not when_needed) or self._bins_needed():
+                    self._bin_member(k)
+
+    @ti.func
+    def _bins_needed(self):
+        return self.build[None] != 0 or self.full_search[None] != 0
+
+    @ti.func
     def _clear_bin(self, b):
         self.bin_count[b // self.bins[1], b % self.bins[1]] = 0
 
@@ -289,26 +314,41 @@ class CellContact(ContactLists):
         return out
 
     @ti.func
-    def _fold_own(self, i, force):
-        """``force`` plus the self-repulsion on particle i from each segment of its own ring that
-        does not end at it, by its ring (a cell's membrane particles lie together, and never a
-        period apart), the opposites given to the segments; neither counted nor a gap."""
+    def _fold_ring(self, i, middle_reach, visit: ti.template(), acc):
+        """``acc = visit(acc, i, j, t, r)`` for each segment j of particle i's own ring that does
+        not end at it and whose middle lies within ``middle_reach`` of it [m], (t, r) as
+        :meth:`_to_segment` gives them, by the ring (a cell's membrane particles lie together,
+        and never a period apart); the last ``acc``. A segment is at most 2 L long, so one within
+        d of the particle has its middle within d + L: most of a ring's are skipped before their
+        distance is taken."""
         cells = self.cells
         p = cells.position[i]
         c = cells.cell_of[i]
-        out = force
+        out = acc
         for j in range(cells.particle_start[c], cells.particle_start[c] + cells.membrane_count[c]):
             k = cells.ring_next[j]
             if j != i and k != i:
-                # a segment is at most 2 L long: one whose middle is farther than R_s + L
-                # cannot act, and most of a ring's are
                 d = p - 0.5 * (cells.position[j] + cells.position[k])
-                if d.dot(d) < self.self_reach[None] ** 2:
+                if d.dot(d) < middle_reach**2:
                     t, r = self._to_segment(p, j)
-                    dist = r.norm()
-                    if self._acts_on_self(dist):
-                        out += self._repel(self.self_range[None], dist, r, j, t)
+                    out = visit(out, i, j, t, r)
         return out
+
+    @ti.func
+    def _push_self(self, force, i, j, t, r):
+        """``force`` plus the self-repulsion on particle i from its own ring's segment j, its
+        opposite given to the segment; neither counted nor a gap."""
+        out = force
+        dist = r.norm()
+        if dist < self.self_range[None] and dist > COINCIDENT_M:
+            out += self._repel(self.self_range[None], dist, r, j, t)
+        return out
+
+    @ti.func
+    def _fold_own(self, i, force):
+        """``force`` plus the self-repulsion on particle i from each segment of its own ring that
+        does not end at it (:meth:`_fold_ring`, from R_s + L)."""
+        return self._fold_ring(i, self.self_reach[None], self._push_self, force)
 
     @ti.func
     def _nearer(self, best, i, j, t, r):
@@ -332,11 +372,6 @@ class CellContact(ContactLists):
     def _acts(self, dist):
         """Whether a pair at distance ``dist`` [m] repels (within R, not coincident)."""
         return dist < self.range[None] and dist > COINCIDENT_M
-
-    @ti.func
-    def _acts_on_self(self, dist):
-        """Whether a particle and a segment of its own ring at ``dist`` [m] repel."""
-        return dist < self.self_range[None] and dist > COINCIDENT_M
 
     @ti.func
     def _repel(self, reach, dist, r, j, t):

@@ -38,13 +38,13 @@ def checked_skin(skin_m, range_m: float) -> float:
 @data_oriented
 class ContactLists:
     """The lists' fields and passes (module docstring); the class that mixes them in gives
-    ``cells``, ``members``, ``n_members``, ``skin_m``, ``range``, ``self_range``, the bins and
-    their search (``_fold_near``, ``_bin_member``, ``_clear_bin``), and the pair forces
-    (``_push``, ``_repel``, ``_acts_on_self``)."""
+    ``cells``, ``members``, ``n_members``, ``skin_m``, ``range``, ``self_range``, ``self_reach``, the bins and
+    their search (``_fold_near``, ``_fold_ring``), and the pair forces (``_push``,
+    ``_push_self``)."""
 
     def _make_lists(self, real) -> None:
         rows = max(self.n_members, 1)
-        self._listing = ti.types.struct(m=ti.i32, n=ti.i32)
+        self._listing = ti.types.struct(m=ti.i32, n=ti.i32, reach=real)
         self.near = ti.field(ti.i32, shape=(rows, LIST_CAPACITY))
         self.near_count = ti.field(ti.i32, shape=rows)
         self.built_at = ti.Vector.field(2, real, shape=rows)
@@ -54,31 +54,6 @@ class ContactLists:
         self.build[None] = 1  # at the first apply
         self.full_search = ti.field(ti.i32, shape=())
         self.builds = ti.field(ti.i32, shape=())
-
-    @ti.func
-    def _sort(self, when_needed: ti.template()):
-        """:meth:`sort_func`; with ``when_needed``, only where the lists are built or searched
-        through the bins this step (on the CPU then in one thread: most steps skip it, and a
-        parallel loop that does nothing costs a thread pool's hand-over)."""
-        if ti.static(when_needed and not runtime.info().is_gpu):
-            if self._bins_needed():
-                for b in range(self.bins[0] * self.bins[1]):
-                    self._clear_bin(b)
-                for k in range(self.n_members):
-                    self._bin_member(k)
-        else:
-            ti.loop_config(serialize=self.serial)
-            for b in range(self.bins[0] * self.bins[1]):
-                if ti.static(not when_needed) or self._bins_needed():
-                    self._clear_bin(b)
-            ti.loop_config(serialize=self.serial)
-            for k in range(self.n_members):
-                if ti.static(not when_needed) or self._bins_needed():
-                    self._bin_member(k)
-
-    @ti.func
-    def _bins_needed(self):
-        return self.build[None] != 0 or self.full_search[None] != 0
 
     @ti.func
     def _check_lists(self):
@@ -115,9 +90,10 @@ class ContactLists:
         return out
 
     @ti.func
-    def _list_other(self, acc, i, j, t, r):
+    def _list_near(self, acc, i, j, t, r):
+        """Segment j into the list ``acc`` describes where it lies within ``acc.reach``."""
         out = acc
-        if r.norm() < self.range[None] + self.skin[None]:
+        if r.norm() < acc.reach:
             out.n = self._insert(acc.m, acc.n, j)
         return out
 
@@ -125,20 +101,14 @@ class ContactLists:
     def _collect(self, m, i):
         """Build member m's (particle i's) list: the other cells' segments within R + s, through
         the bins (sorted this step), and its own ring's within R_s + s."""
-        cells = self.cells
-        acc = self._fold_near(i, self._list_other, self._listing(m=m, n=0))
-        n = acc.n
+        s = self.skin[None]
+        acc = self._listing(m=m, n=0, reach=self.range[None] + s)
+        acc = self._fold_near(i, self._list_near, acc)
         if ti.static(self.self_range_m > 0.0):
-            p = cells.position[i]
-            c = cells.cell_of[i]
-            first = cells.particle_start[c]
-            for j in range(first, first + cells.membrane_count[c]):
-                k = cells.ring_next[j]
-                if j != i and k != i:
-                    _t, r = self._to_segment(p, j)
-                    if r.norm() < self.self_range[None] + self.skin[None]:
-                        n = self._insert(m, n, j)
-        self.built_at[m] = cells.position[i]
+            acc.reach = self.self_range[None] + s
+            acc = self._fold_ring(i, self.self_reach[None] + s, self._list_near, acc)
+        n = acc.n
+        self.built_at[m] = self.cells.position[i]
         if n > LIST_CAPACITY:
             n = -1  # searched through the bins until the next build
             self.full_search[None] = 1
@@ -158,7 +128,5 @@ class ContactLists:
             if cells.cell_of[j] != own:
                 out = self._push(out, i, j, t, r)
             else:
-                dist = r.norm()
-                if self._acts_on_self(dist):
-                    out.force += self._repel(self.self_range[None], dist, r, j, t)
+                out.force = self._push_self(out.force, i, j, t, r)
         return out
