@@ -125,7 +125,7 @@ def test_a_cell_in_a_channel_moves_the_same_in_place_on_threads_as_with_two_arra
     start = pull.cells.positions().mean(axis=0)
     pull.step(1)  # compiles, serial
     # read when the set-up is built and when its kernels compile, at the first step
-    monkeypatch.setattr(runtime, "serial_below", lambda nodes: False)
+    monkeypatch.setattr(runtime, "serial_below", lambda nodes, limit=0: False)
     monkeypatch.setattr(runtime, "parallel_parts", lambda items, serial=False: 4 * items + 3)
     aa = coupled(48, 20, 10, (14.3, 9.1), streaming="aa", **case)
     assert not aa.fluid.serial and not aa.boundary.serial

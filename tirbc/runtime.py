@@ -375,9 +375,20 @@ about 13 µs of thread dispatch per launch (measured on a 2-core machine), which
 back only from about 13000 nodes at 250 MLUPS per core (docs/performance.md)."""
 
 
-def serial_below(nodes: int) -> bool:
-    """Whether a lattice of ``nodes`` nodes should run its per-node loops serially."""
-    return not info().is_gpu and nodes < SERIAL_BELOW_NODES
+CELL_SERIAL_BELOW_NODES = 6000
+"""The cell pass (and the membrane's link list) runs on one CPU thread while the cells' regions
+hold fewer nodes than this. Each node of a region costs several times a lattice node's update
+(its neighbours' marks, its links' crossings), so threads pay from fewer nodes than the
+lattice's ``SERIAL_BELOW_NODES``: in the channel of ``scripts/bench_coupled.py`` at 20 nodes a
+diameter (about 210 nodes a region as placed), on two threads, one thread took 9.5-12 µs a cell
+a step at 16 cells against 12-21 µs for two, the same at 32 cells (9.4-10.5 against 9.4-11.2),
+and 11.5-13.2 against 9.3-9.9 at 64 (docs/performance.md)."""
+
+
+def serial_below(nodes: int, limit: int = SERIAL_BELOW_NODES) -> bool:
+    """Whether loops over ``nodes`` nodes should run serially: a lattice's per-node loops below
+    ``SERIAL_BELOW_NODES``, the cell pass's below ``CELL_SERIAL_BELOW_NODES`` of its regions."""
+    return not info().is_gpu and nodes < limit
 
 
 CPU_CHUNK_MIN = 512

@@ -41,13 +41,16 @@ def segment_hit(px, py, dx, dy, a, b):
     first (most edges are far from a link one lattice step long)."""
     hit = False
     s, t = 2.0, 0.0
-    x_lo, x_hi = ti.min(px, px + dx), ti.max(px, px + dx)
-    y_lo, y_hi = ti.min(py, py + dy), ti.max(py, py + dy)
-    if not (
-        ti.max(a[0], b[0]) < x_lo
-        or ti.min(a[0], b[0]) > x_hi
-        or ti.max(a[1], b[1]) < y_lo
-        or ti.min(a[1], b[1]) > y_hi
+    qx, qy = px + dx, py + dy
+    x_lo, x_hi = (px, qx) if dx >= 0.0 else (qx, px)
+    y_lo, y_hi = (py, qy) if dy >= 0.0 else (qy, py)
+    # the boxes overlap, by plain comparisons: ti.min and ti.max of floats carry a test for
+    # NaN each (the coordinates here are finite: a cell gone to NaN is not classified)
+    if (
+        (a[0] >= x_lo or b[0] >= x_lo)
+        and (a[0] <= x_hi or b[0] <= x_hi)
+        and (a[1] >= y_lo or b[1] >= y_lo)
+        and (a[1] <= y_hi or b[1] <= y_hi)
     ):
         ex, ey = b[0] - a[0], b[1] - a[1]
         det = dx * ey - dy * ex

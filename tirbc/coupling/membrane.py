@@ -44,6 +44,7 @@ from tirbc.coupling.membrane_nodes import (
     MARK_SHIFT,
     MembraneNodes,
     bin_side,
+    region_nodes,
 )
 from tirbc.fieldcopy import read_field, write_fields
 from tirbc.fluid.boundaries import Interpolation
@@ -83,17 +84,17 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
     RUN_STATE = ("parity", "update_count", "first")
     """The plain attributes a checkpoint holds beside the Taichi fields (the run's counters and
     what changes as it runs; never a switch the kernels compile with)."""
-    STATE_VERSION = 4
+    STATE_VERSION = 5
     STATE_FIELDS = tuple(
         "bin_count bin_full bin_segment cell_rows count cross_force cross_ref error_count "
         "error_where ids last_link_force last_transfer_force last_used_force link_force poly "
         "poly_vel prev_hi "
         "prev_link_force prev_lo ref_links ref_rho ref_sum reg_hi reg_lo row_code row_ends "
-        "row_of row_q row_t row_uw row_xy scales scan stamp start static_flag tally "
+        "row_of row_q row_t row_uw row_xy scales stamp start static_flag tally "
         "transfer_force weight".split()
     )
     """The Taichi fields a checkpoint holds."""
-    REBUILT_FIELDS = ("dirs", "opposite", "row_in")
+    REBUILT_FIELDS = ("dirs", "opposite", "row_in", "scan")
     """Fields a checkpoint leaves out: scratch, or constants made again at construction."""
 
     def __init__(self, fluid: FluidSolver, cells, dx_m: float, dt_s: float, config: CouplingConfig):
@@ -112,6 +113,7 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
             raise ValueError(f"cells.n_cells={self.n_cells}: at most {MARK_CELL + 1}")
 
         self.window = self._window_of(cells, config)
+        self.region_nodes = region_nodes(cells, self.inv_dx)
         self.bin_nodes = bin_side(cells.layout, self.inv_dx)
         perimeter = sum(2 * w for w in self.window)
         self.rows_per_cell = 3 * perimeter  # even: two halves
@@ -170,7 +172,7 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         self.static_flag = ti.field(ti.i32, shape=shape)
         self.ids = ti.field(ti.i64, shape=(2,) + shape)
         self.parity = 0
-        self.scan = ti.field(ti.i32, shape=(cells_n, self.window[0] + 1))
+        self.scan = ti.field(ti.i32, shape=(cells_n, self.window[1], self.window[0] + 1))
         self.bins = tuple(w // self.bin_nodes + 1 for w in self.window)
         self.bin_count = ti.field(ti.i32, shape=(cells_n,) + self.bins)
         self.bin_segment = ti.field(ti.i32, shape=(cells_n,) + self.bins + (BIN_CAPACITY,))
@@ -243,9 +245,10 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
     @property
     def serial(self) -> bool:
         """Whether the cell pass's loops and the link-list loop run on one thread: when the
-        nodes the cells' windows hold are too few for threads to pay (``runtime.serial_below``),
-        whether or not the lattice's loops do; read when the kernels compile."""
-        return runtime.serial_below(self.n_cells * self.window[0] * self.window[1])
+        nodes of the cells' regions (:func:`~tirbc.coupling.membrane_nodes.region_nodes`) are too few for threads to pay
+        (``runtime.CELL_SERIAL_BELOW_NODES``), whether or not the lattice's loops do; read when
+        the kernels compile."""
+        return runtime.serial_below(self.region_nodes, runtime.CELL_SERIAL_BELOW_NODES)
 
     # ----------------------------------------------------------------- host side
     def errors(self) -> list[tuple[str, int, tuple[int, int, int]]]:

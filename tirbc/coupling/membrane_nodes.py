@@ -9,6 +9,7 @@ import numpy as np
 import taichi as ti
 
 from tirbc import runtime
+from tirbc.cell.network import placed_size
 from tirbc.coupling.geometry import (
     NO_SEGMENT,
     first_crossing,
@@ -66,6 +67,20 @@ def bin_side(layout, inv_dx: float) -> int:
     return int(min(BIN_NODES, max(1, math.floor(mean))))
 
 
+def region_nodes(cells, inv_dx: float) -> int:
+    """The nodes of the regions of ``cells`` (a CellModel) as placed, on a lattice of ``1 /
+    inv_dx`` metres a node: each membrane ring's bounding box grown by one node on each side (at
+    full size for a cell placed shrunk), summed over the cells. The classification's work grows
+    with it; the windows allow for any turn of a cell and hold several times as many nodes (at
+    20 nodes a diameter 1369 a window, about 250 a region)."""
+    total = 0.0
+    for net in cells.networks:
+        ring = net.positions_m[: net.n_membrane] * inv_dx
+        span = np.ptp(ring, axis=0) / min(placed_size(net), 1.0)
+        total += float(np.prod(np.ceil(span) + 3.0))
+    return int(total)
+
+
 @data_oriented
 class MembraneNodes:
     """The node-marking rules of the moving boundary (module docstring)."""
@@ -100,14 +115,15 @@ class MembraneNodes:
                         self.bin_full[c] = 1
 
     @ti.func
-    def _crossing(self, c, px, py, dx, dy):
+    def _crossing(self, c, bx, by, px, py, dx, dy):
         """:func:`~tirbc.coupling.geometry.first_crossing` of the link p + s d (|d| at most one
-        node along each axis) with cell c's membrane, among the segments of p's bin, which are
-        all the link may cross (:meth:`_sort_segments`), so the result is the whole search's.
-        One bin instead of the two to four the link's own box overlaps: 0.87 against 1.0 ms
-        for the classification of 128 cells at 20 nodes a diameter (f32, one thread). Testing
-        each segment without branches or divisions was slower (1.13 ms): most segments fail
-        the bounding-box test, which a branch skips cheaply."""
+        node along each axis) with cell c's membrane, among the segments of bin (bx, by), p's
+        (:meth:`_bin_of`), which are all the link may cross (:meth:`_sort_segments`), so the
+        result is the whole search's. One bin instead of the two to four the link's own box
+        overlaps: 0.87 against 1.0 ms for the classification of 128 cells at 20 nodes a
+        diameter (f32, one thread). Testing each segment without branches or divisions was
+        slower (1.13 ms): most segments fail the bounding-box test, which a branch skips
+        cheaply."""
         p0, m = self.start[c], self.count[c]
         best_s = 2.0
         best_k = NO_SEGMENT
@@ -115,7 +131,6 @@ class MembraneNodes:
         if self.bin_full[c]:
             best_s, best_k, best_t = first_crossing(px, py, dx, dy, self.poly, p0, m)
         else:
-            bx, by = self._bin_of(c, px, 0), self._bin_of(c, py, 1)
             for n in range(self.bin_count[c, bx, by]):
                 k = self.bin_segment[c, bx, by, n]
                 hit, s, t = segment_hit(
@@ -131,40 +146,64 @@ class MembraneNodes:
     @ti.func
     def _scan_inside(self, c, p, u, r_lo, r_hi):
         """Mark the nodes of the region inside cell c: a node is inside if an odd number of the
-        polygon's crossings of its row lie to its right (the rule of inside_polygon)."""
+        polygon's crossings of its row lie to its right (the rule of inside_polygon). Each
+        edge is taken once, counting its crossing in the rows it spans (a row y is crossed by
+        the edge a-b where a_y > y differs from b_y > y, that is min(a_y, b_y) <= y < max), not
+        once a row: 20 edges in place of 20 a row."""
         width = r_hi[0] - r_lo[0] + 1
+        height = r_hi[1] - r_lo[1] + 1
         p0, m = self.start[c], self.count[c]
-        for gy in range(r_lo[1], r_hi[1] + 1):
-            row_y = ti.cast(gy, self.poly.dtype)
-            for k in range(width + 1):
-                self.scan[c, k] = 0
+        for j, k in ti.ndrange(height, width + 1):
+            self.scan[c, j, k] = 0
+        if height > 0:
             for e in range(m):
                 a = self.poly[p0 + e]
                 b = self.poly[p0 + following(e, m)]
-                if (a[1] > row_y) != (b[1] > row_y):
+                y_lo = ti.max(ti.cast(ti.ceil(ti.min(a[1], b[1])), ti.i32), r_lo[1])
+                y_end = ti.min(ti.cast(ti.ceil(ti.max(a[1], b[1])), ti.i32), r_hi[1] + 1)
+                for gy in range(y_lo, y_end):
+                    row_y = ti.cast(gy, self.poly.dtype)
                     x_cross = a[0] + (row_y - a[1]) * (b[0] - a[0]) / (b[1] - a[1])
-                    n = ti.cast(ti.ceil(x_cross - r_lo[0]), ti.i32)
-                    self.scan[c, ti.min(ti.max(n, 0), width)] += 1
+                    n = ti.min(ti.max(ti.cast(ti.ceil(x_cross - r_lo[0]), ti.i32), 0), width)
+                    # not +=, which Taichi makes atomic in a parallel loop: the rows are c's
+                    self.scan[c, gy - r_lo[1], n] = self.scan[c, gy - r_lo[1], n] + 1
+        for j in range(height):
             crossings = 0
             for r in range(width):
                 i = width - 1 - r
-                crossings += self.scan[c, i + 1]
+                crossings += self.scan[c, j, i + 1]
                 if crossings % 2 == 1:
-                    x, y, ok = self._lattice_node(r_lo[0] + i, gy)
-                    mark = (ti.cast(u, ti.i64) << MARK_SHIFT) | c
+                    x, y, ok = self._lattice_node(r_lo[0] + i, r_lo[1] + j)
                     if ok:
-                        if ti.atomic_max(self.ids[1 - p, x, y], mark) >> MARK_SHIFT == u:
-                            self._error(CELLS_OVERLAP, c, x, y)
+                        self._mark_inside(p, u, c, x, y)
+
+    @ti.func
+    def _mark_inside(self, p, u, c, x, y):
+        """Mark node (x, y) as inside cell c at update u; a node another cell marked at this
+        update is an overlap. On the CPU a plain read and write: two threads write one node
+        only where two cells overlap, which is an error in any case (and is seen at the nodes
+        and steps the race spares), and a locked instruction at each node inside a cell was 5%
+        of the cell pass (128 cells, two threads). The node keeps the highest cell's mark."""
+        mark = (ti.cast(u, ti.i64) << MARK_SHIFT) | c
+        before = ti.cast(0, ti.i64)
+        if ti.static(runtime.info().is_gpu):
+            before = ti.atomic_max(self.ids[1 - p, x, y], mark)
+        else:
+            before = self.ids[1 - p, x, y]
+            self.ids[1 - p, x, y] = ti.max(before, mark)
+        if before >> MARK_SHIFT == u:
+            self._error(CELLS_OVERLAP, c, x, y)
 
     @ti.func
     def _mark(self, src: ti.template(), p, u, first: ti.template()):
-        """Classify every node of every cell's region once (a node in two regions is stamped by
-        the first to reach it). On the CPU a loop over the cells, each cell's region node by node
-        (by x, then y): serial, the order is by cell, then x, then y. On a GPU a thread per node
-        of each cell's window (the largest region), most of which lie outside the region; on the
-        CPU those idle iterations cost more than the work (128 cells at 20 nodes a diameter, two
-        threads: 1.9 ms a step by windows, 1.4 ms by cells; docs/performance.md)."""
+        """Classify every node of every cell's region once: a node in several regions by the
+        region of the lowest cell. On the CPU a loop over the cells, each cell's region node by
+        node (by x, then y); on a GPU a thread per node of each cell's window (the largest
+        region), most of which lie outside the region: on the CPU those idle iterations cost
+        more than the work (128 cells at 20 nodes a diameter, two threads: 1.9 ms a step by
+        windows, 1.4 ms by cells; docs/performance.md)."""
         if ti.static(not runtime.info().is_gpu):
+            self._claim_regions()
             parts = ti.static(runtime.parallel_parts(self.n_cells, self.serial))
             ti.loop_config(serialize=self.serial)
             for part in range(parts):
@@ -173,21 +212,37 @@ class MembraneNodes:
                     o, top = self.reg_lo[c], self.reg_hi[c]
                     for gx in range(o[0], top[0] + 1):
                         for gy in range(o[1], top[1] + 1):
-                            self._mark_once(src, p, u, c, gx, gy, first)
+                            x, y, ok = self._lattice_node(gx, gy)
+                            if ok:
+                                if self.stamp[x, y] == c:
+                                    self._mark_node(src, p, u, c, x, y, first)
         else:
             for c, i, j in ti.ndrange(self.n_cells, self.window[0], self.window[1]):
                 o, top = self.reg_lo[c], self.reg_hi[c]
                 if o[0] + i <= top[0] and o[1] + j <= top[1]:
-                    self._mark_once(src, p, u, c, o[0] + i, o[1] + j, first)
+                    x, y, ok = self._lattice_node(o[0] + i, o[1] + j)
+                    if ok:
+                        if ti.atomic_max(self.stamp[x, y], u) < u:
+                            self._mark_node(src, p, u, c, x, y, first)
 
     @ti.func
-    def _mark_once(self, src: ti.template(), p, u, region, gx, gy, first: ti.template()):
-        """Classify the unwrapped node (gx, gy) of cell ``region``'s region unless update u
-        has already done so."""
-        x, y, ok = self._lattice_node(gx, gy)
-        if ok:
-            if ti.atomic_max(self.stamp[x, y], u) < u:
-                self._mark_node(src, p, u, region, x, y, first)
+    def _claim_regions(self):
+        """On the CPU, ``stamp`` at each node of a region: the lowest cell whose region holds
+        it, written in one thread, the cells in reverse order, so the classification that
+        follows needs no atomic. On a GPU ``stamp`` is instead the last update that classified
+        the node, raised atomically. The atomic it replaces, a locked compare-and-exchange at
+        every node of every region, was 15% of the classification's time on one thread (128
+        cells at 20 nodes a diameter, f32): a locked instruction is a full barrier on x86, so
+        no load of the next nodes could start before it."""
+        ti.loop_config(serialize=True)
+        for r in range(self.n_cells):
+            c = self.n_cells - 1 - r
+            o, top = self.reg_lo[c], self.reg_hi[c]
+            for gx in range(o[0], top[0] + 1):
+                for gy in range(o[1], top[1] + 1):
+                    x, y, ok = self._lattice_node(gx, gy)
+                    if ok:
+                        self.stamp[x, y] = c
 
     @ti.func
     def _mark_node(self, src: ti.template(), p, u, region, x, y, first: ti.template()):
@@ -281,14 +336,22 @@ class MembraneNodes:
         # direction's bit was a branch mispredicted often enough to cost 4-6% of the
         # classification (128 cells, f32, one thread)
         bits = inward
+        # the node's image and bin in the cell of the last link: most nodes have all their
+        # links into one cell
+        seen = -1
+        gx, gy = ti.cast(0, self.poly.dtype), ti.cast(0, self.poly.dtype)
+        bx, by = 0, 0
         while bits != 0:
             d = 31 - ti.math.clz(bits)
             bits ^= 1 << d
             e = self.dirs[d]
             lx, ly, _ = self._lattice_node(x - e[0], y - e[1])
             c = self._new(p, u, lx, ly)
-            gx, gy = self._image(c, x, y)
-            q, k, t = self._crossing(c, gx, gy, -e[0], -e[1])
+            if c != seen:
+                seen = c
+                gx, gy = self._image(c, x, y)
+                bx, by = self._bin_of(c, gx, 0), self._bin_of(c, gy, 1)
+            q, k, t = self._crossing(c, bx, by, gx, gy, -e[0], -e[1])
             if k == NO_SEGMENT:
                 k, t, _nx, _ny = nearest_point(
                     gx - 0.5 * e[0], gy - 0.5 * e[1], self.poly, self.start[c], self.count[c]
