@@ -183,7 +183,8 @@ class MembraneNodes:
         update is an overlap. On the CPU a plain read and write: two threads write one node
         only where two cells overlap, which is an error in any case (and is seen at the nodes
         and steps the race spares), and a locked instruction at each node inside a cell was 5%
-        of the cell pass (128 cells, two threads). The node keeps the highest cell's mark."""
+        of the preparation and classification (128 cells, two threads). The node keeps the
+        highest cell's mark."""
         mark = (ti.cast(u, ti.i64) << MARK_SHIFT) | c
         before = ti.cast(0, ti.i64)
         if ti.static(runtime.info().is_gpu):
@@ -196,12 +197,13 @@ class MembraneNodes:
 
     @ti.func
     def _mark(self, src: ti.template(), p, u, first: ti.template()):
-        """Classify every node of every cell's region once: a node in several regions by the
-        region of the lowest cell. On the CPU a loop over the cells, each cell's region node by
-        node (by x, then y); on a GPU a thread per node of each cell's window (the largest
-        region), most of which lie outside the region: on the CPU those idle iterations cost
-        more than the work (128 cells at 20 nodes a diameter, two threads: 1.9 ms a step by
-        windows, 1.4 ms by cells; docs/performance.md)."""
+        """Classify every node of every cell's region once. On the CPU a node in several regions
+        by the region of the lowest cell (:meth:`_claim_regions`), in a loop over the cells,
+        each cell's region node by node (by x, then y); on a GPU by the first thread to reach
+        it, a thread per node of each cell's window (the largest region), most of which lie
+        outside the region: on the CPU those idle iterations cost more than the work (128 cells
+        at 20 nodes a diameter, two threads: 1.9 ms a step by windows, 1.4 ms by cells;
+        docs/performance.md)."""
         if ti.static(not runtime.info().is_gpu):
             self._claim_regions()
             parts = ti.static(runtime.parallel_parts(self.n_cells, self.serial))
