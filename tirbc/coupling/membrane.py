@@ -27,7 +27,6 @@ import numpy as np
 import taichi as ti
 
 from tirbc import runtime
-from tirbc.cell.network import placed_size
 from tirbc.coupling.config import CouplingConfig, Refill
 from tirbc.coupling.geometry import following
 from tirbc.coupling.membrane_errors import ERROR_TEXT, FAST, LOST, WALL, WINDOW
@@ -44,6 +43,7 @@ from tirbc.coupling.membrane_nodes import (
     MARK_SHIFT,
     MembraneNodes,
     bin_side,
+    placed_spans,
     region_nodes,
 )
 from tirbc.fieldcopy import read_field, write_fields
@@ -112,8 +112,9 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         if self.n_cells > MARK_CELL + 1:
             raise ValueError(f"cells.n_cells={self.n_cells}: at most {MARK_CELL + 1}")
 
-        self.window = self._window_of(cells, config)
-        self.region_nodes = region_nodes(cells, self.inv_dx)
+        spans = placed_spans(cells, self.inv_dx)
+        self.window = self._window_of(spans, config)
+        self.region_nodes = region_nodes(spans)
         self.bin_nodes = bin_side(cells.layout, self.inv_dx)
         perimeter = sum(2 * w for w in self.window)
         self.rows_per_cell = 3 * perimeter  # even: two halves
@@ -122,20 +123,13 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
         self._write_initial(cells.layout, fluid)
         self.first = True
 
-    def _window_of(self, cells, config) -> tuple[int, int]:
+    def _window_of(self, spans, config) -> tuple[int, int]:
         """The nodes (along x, y) of each cell's region: its bounding box grown by one node on
-        each side, rounded outwards. A cell may turn or fold, so along either axis it may reach
-        its largest rest extent, but along a periodic axis never more than the domain (each node
-        once); a cell that outgrows the window is stopped by the per-step check. A cell placed
-        shrunk (``Placement.size`` < 1) is taken at the rest size it grows to."""
-        sizes = []
-        for c, net in enumerate(cells.networks):
-            if net.n_membrane == 0:
-                raise ValueError(f"body {c} has no membrane ring: it cannot bound the fluid")
-            ring = net.positions_m[: net.n_membrane] * self.inv_dx
-            size = placed_size(net)
-            sizes.append(np.ptp(ring, axis=0) / (size if size < 1.0 else 1.0))
-        own, largest = np.max(sizes, axis=0), float(np.max(sizes))
+        each side, rounded outwards, for rings of ``spans`` (``placed_spans``). A cell may turn
+        or fold, so along either axis it may reach its largest rest extent, but along a periodic
+        axis never more than the domain (each node once); a cell that outgrows the window is
+        stopped by the per-step check."""
+        own, largest = np.max(spans, axis=0), float(np.max(spans))
         window = []
         for axis, (e, n, periodic) in enumerate(
             ((own[0], self.nx, self.per_x), (own[1], self.ny, self.per_y))
@@ -245,9 +239,9 @@ class MembraneBoundary(MembraneNodes, MembraneLinks):
     @property
     def serial(self) -> bool:
         """Whether the cell pass's loops and the link-list loop run on one thread: when the
-        nodes of the cells' regions (:func:`~tirbc.coupling.membrane_nodes.region_nodes`) are too few for threads to pay
-        (``runtime.CELL_SERIAL_BELOW_NODES``), whether or not the lattice's loops do; read when
-        the kernels compile."""
+        nodes of the cells' regions (``membrane_nodes.region_nodes``) are too few for threads
+        to pay (``runtime.CELL_SERIAL_BELOW_NODES``), whether or not the lattice's loops do;
+        read when the kernels compile."""
         return runtime.serial_below(self.region_nodes, runtime.CELL_SERIAL_BELOW_NODES)
 
     # ----------------------------------------------------------------- host side

@@ -67,18 +67,25 @@ def bin_side(layout, inv_dx: float) -> int:
     return int(min(BIN_NODES, max(1, math.floor(mean))))
 
 
-def region_nodes(cells, inv_dx: float) -> int:
-    """The nodes of the regions of ``cells`` (a CellModel) as placed, on a lattice of ``1 /
-    inv_dx`` metres a node: each membrane ring's bounding box grown by one node on each side (at
-    full size for a cell placed shrunk), summed over the cells. The classification's work grows
-    with it; the windows allow for any turn of a cell and hold several times as many nodes (at
-    20 nodes a diameter 1369 a window, about 250 a region)."""
-    total = 0.0
-    for net in cells.networks:
+def placed_spans(cells, inv_dx: float) -> np.ndarray:
+    """The extent along x and y [nodes] of each membrane ring of ``cells`` (a CellModel) as
+    placed, on a lattice of ``1 / inv_dx`` metres a node, at the rest size it grows to for a
+    cell placed shrunk (``Placement.size`` < 1); shape (n_cells, 2)."""
+    spans = []
+    for c, net in enumerate(cells.networks):
+        if net.n_membrane == 0:
+            raise ValueError(f"body {c} has no membrane ring: it cannot bound the fluid")
         ring = net.positions_m[: net.n_membrane] * inv_dx
-        span = np.ptp(ring, axis=0) / min(placed_size(net), 1.0)
-        total += float(np.prod(np.ceil(span) + 3.0))
-    return int(total)
+        spans.append(np.ptp(ring, axis=0) / min(placed_size(net), 1.0))
+    return np.array(spans)
+
+
+def region_nodes(spans: np.ndarray) -> int:
+    """The nodes of the cells' regions for rings of ``spans`` (:func:`placed_spans`): each ring's
+    bounding box grown by one node on each side, summed over the cells. The classification's
+    work grows with it; the windows allow for any turn of a cell and hold several times as many
+    nodes (at 20 nodes a diameter 1369 a window, about 250 a region)."""
+    return int(np.sum(np.prod(np.ceil(spans) + 3.0, axis=1)))
 
 
 @data_oriented
