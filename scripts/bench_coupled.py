@@ -46,6 +46,7 @@ import sys
 import time
 from pathlib import Path
 
+from tirbc.cpu import cpu_model
 from tirbc.simulation import RESTORE_MASS_EVERY
 
 LARGE_GRID = (512, 128)
@@ -348,7 +349,7 @@ def main(argv=None) -> int:
     print(
         f"channel scene defaults: grid {nx} x {ny} ({nx * ny} nodes), one cell, "
         f"{first['moving_boundary_nodes']} moving-boundary nodes, {args.precision}, "
-        f"backend {first['arch']}, {platform.processor() or platform.machine()}, {cores} cores"
+        f"backend {first['arch']}, {cpu_model()}, {cores} cores"
     )
     print(f"{'threads':>7} {'loops':>8} {'fluid':>8} {'coupled':>8} {'ratio':>6} "
           f"{'fluid pass':>10} {'cell pass':>9} {'launches':>8}  [µs per step]")  # fmt: skip
@@ -416,6 +417,7 @@ def main(argv=None) -> int:
         ),
         "runs": {str(n): run for n, run in runs.items()},
         "machine": platform.processor() or platform.machine(),
+        "cpu": cpu_model(),
     }
     print(json.dumps(summary))
     return 0

@@ -49,6 +49,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tirbc.cpu import cpu_model
+
 BYTES_PER_UPDATE = {"f32": 72, "f64": 144}
 COPY_BYTES = 512 * 2**20  # each of the two arrays of the copy measurements
 UPDATES_PER_REPEAT = 4e7
@@ -403,10 +405,14 @@ def main(argv=None) -> int:
 
     threads = args.threads or os.cpu_count()
     print(
-        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"machine: {cpu_model()}, {os.cpu_count()} cores, "
         f"{threads} threads, backend {results['f32']['arch']}"
     )
-    summary = {"threads": threads, "machine": platform.processor() or platform.machine()}
+    summary = {
+        "threads": threads,
+        "machine": platform.processor() or platform.machine(),
+        "cpu": cpu_model(),
+    }
     for p, r in results.items():
         per_update = BYTES_PER_UPDATE[p]
         big_copy = max(r["copy_gb_s"], r["numpy_copy_gb_s"]) * 1e3 / per_update

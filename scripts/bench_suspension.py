@@ -28,6 +28,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from tirbc.cpu import cpu_model  # noqa: E402
+
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -87,6 +89,7 @@ def main(argv=None) -> int:
         "step_us": step_ms * 1e3,
         "stages": stages,
         "machine": platform.processor() or platform.machine(),
+        "cpu": cpu_model(),
     }
     for key, value in stages.items():
         print(f"{key:>16} {value:10.1f}")

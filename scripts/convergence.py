@@ -6,14 +6,17 @@ order and the default's error against the extrapolated value (tirbc/convergence.
     python scripts/convergence.py channel --workers 2
     python scripts/convergence.py impact --set model=network --out results/convergence_network
     python scripts/convergence.py detachment --record   # keep the result for scenes' summaries
+    python scripts/convergence.py suspension --seeds 1,2,3 --workers 2   # each case at 3 seeds
 
 Writes <out>/convergence.json and <out>/convergence.png; the runs are in <out>/runs/. The last line
 printed is one JSON object: scene, observables (each with values, extrapolated, order,
 default_error, basis and the tau and Reynolds changes) and runs. ``--record`` stores the errors in
 tirbc/scenes/numerical_error.json (or the file the variable TIRBC_NUMERICAL_ERROR_TABLE names),
 from which a run at exactly these settings reports
-``numerical_error`` in its summary. Exit code 0 when every run gave its observables, 3 when some
-did not (their values are null), 1 when a run failed.
+``numerical_error`` in its summary. ``--seeds`` (scenes with a random start: the suspension) runs
+every case at each seed and studies the means, with each mean's standard error and one run's
+scatter over the seeds (tirbc/convergence.py). Exit code 0 when every run gave its observables, 3
+when some did not (their values are null), 1 when a run failed.
 """
 
 import argparse
@@ -59,6 +62,27 @@ def _settings(scene: str, pairs) -> dict:
     return fixed, spec
 
 
+def _seeds(scene: str, text: str | None, fixed: dict) -> list | None:
+    """The seeds of ``--seeds`` ("1,2,3"): at least two, distinct, for a scene that has a seed."""
+    if text is None:
+        return None
+    if "seed" not in scene_defaults(scene):
+        raise SystemExit(f"convergence: error: --seeds: the {scene} scene has no seed parameter")
+    if "seed" in fixed:
+        raise SystemExit("convergence: error: --set seed with --seeds: give the seeds in --seeds")
+    try:
+        seeds = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise SystemExit(
+            f"convergence: error: --seeds={text!r}: expected integers, 1,2,3"
+        ) from None
+    if len(seeds) < 2 or len(set(seeds)) != len(seeds) or min(seeds) < 0:
+        raise SystemExit(
+            f"convergence: error: --seeds={text!r}: give two or more distinct seeds >= 0"
+        )
+    return seeds
+
+
 def ran_with(root: Path, case: Case) -> dict:
     """The settings the default run ran at (its config.json, with what its preflight chose, such
     as --cell-substeps), less the run controls: what a run must match to report the errors."""
@@ -80,7 +104,14 @@ def chart(result: dict, path: Path) -> None:
     h0 = 1.0 / result["resolution"]
     for ax, (name, o) in zip(axes[0], obs.items(), strict=True):
         pts = [(1.0 / float(n), v) for n, v in o["values"].items() if v is not None]
-        if pts:
+        errors = o.get("standard_errors")
+        if pts and errors:
+            bars = [
+                errors[f"resolution {n}"] or 0.0 for n, v in o["values"].items() if v is not None
+            ]
+            label = f"resolutions (mean of {len(result['seeds'])} seeds ± s.e.)"
+            ax.errorbar(*zip(*pts, strict=True), yerr=bars, fmt="o-", capsize=3, label=label)
+        elif pts:
             ax.plot(*zip(*pts, strict=True), "o-", label="resolutions")
         if o["extrapolated"] is not None:
             ax.plot(
@@ -112,6 +143,8 @@ def main(argv=None) -> int:
                         help="a scene parameter for every run (not resolution, tau, reynolds)")  # fmt: skip
     parser.add_argument("--resolution", type=float, default=None,
                         help="the base resolution [nodes per cell diameter] (default: the scene's)")  # fmt: skip
+    parser.add_argument("--seeds", default=None, metavar="S1,S2,...",
+                        help="run every case at these seeds and study the means")  # fmt: skip
     parser.add_argument("--workers", type=int, default=1, help="runs at a time")
     parser.add_argument("--timeout", type=float, default=None, help="seconds per run")
     parser.add_argument("--out", default=None, help="folder (default results/convergence_<scene>)")
@@ -119,23 +152,26 @@ def main(argv=None) -> int:
     a = parser.parse_args(argv)
     study = STUDIES[a.scene]
     fixed, spec = _settings(a.scene, a.set)
+    seeds = _seeds(a.scene, a.seeds, fixed)
     if a.resolution is not None:
         if not a.resolution > 0:
             raise SystemExit(f"convergence: error: --resolution={a.resolution:g}: must be > 0")
         spec = spec.replace(resolution=a.resolution)
     out = ensure_writable_dir(a.out or f"results/convergence_{a.scene}")
     base = {**fixed, **{k: spec[k] for k in ("resolution", "tau", "reynolds")}}
-    runs = cases(study, base)
+    runs = cases(study, base, seeds)
     sweep = [Case(a.scene, params) for params in runs.values()]
     try:
         summaries = run_sweep(sweep, out / "runs", workers=a.workers, timeout_s=a.timeout)
     except ValueError as err:
         print(f"convergence: error: {err}", file=sys.stderr)
         return 2
-    result = report(study, base, dict(zip(runs, summaries, strict=True)))
+    result = report(study, base, dict(zip(runs, summaries, strict=True)), seeds)
     sets = [f"--set={k}={v}" for k, v in sorted(fixed.items()) if k not in RUN_CONTROLS]
     if a.resolution is not None:
         sets.insert(0, f"--resolution={a.resolution:g}")
+    if seeds:
+        sets.insert(0, "--seeds=" + ",".join(map(str, seeds)))
     result["command"] = shlex.join(["python", "scripts/convergence.py", a.scene, *sets])
     atomic_write_text(out / "convergence.json", json.dumps(result, indent=2) + "\n")
     chart(result, out / "convergence.png")

@@ -76,6 +76,93 @@ def test_the_cases_vary_one_setting_at_a_time_from_the_base():
         assert params["velocity_um_s"] == 750.0
 
 
+def test_the_cases_at_seeds_are_each_case_at_every_seed_in_order():
+    study = STUDIES["suspension"]
+    base = {"resolution": 12.0, "tau": 1.0, "reynolds": 0.5}
+    runs = cases(study, base, seeds=[1, 2])
+    plain = cases(study, base)
+    assert list(runs) == [f"{label} seed {s}" for label in plain for s in (1, 2)]
+    for label, params in plain.items():
+        for s in (1, 2):
+            assert runs[f"{label} seed {s}"] == {**params, "seed": s}
+
+
+def _suspension_summaries(values: dict, seeds) -> dict:
+    """label -> summary for the suspension's cases: ``values[label][i]`` at ``seeds[i]``."""
+    return {
+        f"{label} seed {s}": {"status": "settled", "relative_apparent_viscosity": v}
+        for label, per_seed in values.items()
+        for s, v in zip(seeds, per_seed, strict=True)
+    }
+
+
+def test_a_study_over_seeds_extrapolates_the_means_and_reports_their_scatter():
+    study = STUDIES["suspension"]
+    base = {"resolution": 12.0, "tau": 1.0, "reynolds": 0.5}
+    seeds = [1, 2, 3]
+    # an exact second-order series plus a scatter of mean zero at every case
+    noise = [-0.02, 0.005, 0.015]
+    exact = {12: 1.05 - 3.0 / 144, 18: 1.05 - 3.0 / 324, 24: 1.05 - 3.0 / 576}
+    values = {f"resolution {n:g}": [f + e for e in noise] for n, f in exact.items()}
+    values["tau 1.5"] = [1.1 + e for e in noise]
+    values["reynolds 0.125"] = [1.0, 1.0, None]  # a seed that gave no result
+    r = report(study, base, _suspension_summaries(values, seeds), seeds)
+    o = r["observables"]["relative_apparent_viscosity"]
+    assert o["values"]["12"] == pytest.approx(exact[12], rel=1e-14)
+    assert o["order"] == pytest.approx(2.0, abs=1e-8)
+    assert o["extrapolated"] == pytest.approx(1.05, rel=1e-10)
+    assert o["seed_values"]["resolution 12"] == pytest.approx(values["resolution 12"])
+    sd = (sum(e * e for e in noise) / 2) ** 0.5  # the noise has mean zero
+    assert o["standard_errors"]["resolution 12"] == pytest.approx(sd / 3**0.5, rel=1e-9)
+    assert o["run_scatter"] == pytest.approx(sd / exact[12], rel=1e-9)
+    assert o["statistical_error"] == pytest.approx(sd / 3**0.5 / exact[12], rel=1e-9)
+    assert o["tau"]["change"] == pytest.approx(1.1 / exact[12] - 1.0, rel=1e-12)
+    assert o["reynolds"]["0.125"] is None and o["reynolds"]["change"] is None
+    assert r["seeds"] == seeds and len(r["runs"]) == 15
+    assert r["runs"]["tau 1.5 seed 2"]["seed"] == 2
+    # the table keeps the scatter and applies to a run at any of the study's seeds
+    physics = {"resolution": 12.0, "tau": 1.0, "reynolds": 0.5, "seed": 1}
+    entry = table_entry(r, physics, "cmd")
+    assert "seed" not in entry["applies_to"] and entry["seeds"] == seeds
+    assert entry["errors"]["relative_apparent_viscosity"]["run_scatter"] == o["run_scatter"]
+    for seed, found in ((1, True), (3, True), (4, False)):
+        got = numerical_error_at({**physics, "seed": seed}, entry)
+        assert bool(got) == found
+        if found:
+            assert got["numerical_error"]["seeds_studied"] == seeds
+
+
+def numerical_error_at(physics: dict, entry: dict) -> dict:
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as folder:
+        table = Path(folder) / "table.json"
+        table.write_text(json.dumps({"suspension": entry}))
+        return numerical_error("suspension", physics, table)
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["impact", "--seeds", "1,2"], "has no seed parameter"),
+        (["suspension", "--seeds", "1"], "two or more distinct seeds"),
+        (["suspension", "--seeds", "1,x"], "expected integers"),
+        (["suspension", "--seeds", "1,2", "--set", "seed=3"], "give the seeds in --seeds"),
+    ],
+)
+def test_bad_seeds_are_refused_before_any_run(tmp_path, args, message):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "convergence.py"
+    cmd = [sys.executable, str(script), *args, "--out", str(tmp_path / "study")]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert proc.returncode != 0 and message in proc.stderr
+    assert not (tmp_path / "study" / "runs").exists()
+
+
 def _summary(value, status="settled"):
     return {"status": status, "E_min": value, "E_max": 2.0 - value, "key": "k", "steps": 1}
 
@@ -217,3 +304,7 @@ def test_the_last_line_names_the_lattice_error_of_an_observable_that_has_one():
     assert _lattice_error("E_min", errors) == " (lattice error 66% of E_min - 1)"
     assert _lattice_error("deformation_index", errors) == " (lattice error 2.7%)"
     assert _lattice_error("E_max", errors) == ""
+    seeds = {"relative_apparent_viscosity": {"relative": 0.0083, "run_scatter": 0.0069}}
+    assert _lattice_error("relative_apparent_viscosity", seeds) == (
+        " (lattice error 0.83%, one run's scatter over seeds 0.69%)"
+    )

@@ -14,11 +14,20 @@ which fixes p (the right side grows monotonically with p), then f_0 = f_2 - (f_1
 (h_1^p - h_2^p). It holds only where the three values move one way (monotone convergence) and p
 comes out in ORDER_RANGE; otherwise no order is claimed and the default's error is bounded by the
 largest difference between it and the finer runs (``basis`` "spread").
+
+Seeds. A scene whose result depends on a random start (the suspension's tilts, ``seed``) scatters
+from run to run by more than its lattice error. A study with ``seeds`` runs every case at each
+seed and takes the mean over the seeds as the case's value, so that the resolutions are compared
+with that scatter divided by the square root of the seeds' count. It reports, beside the means,
+each case's values at every seed, the standard error of each mean, and ``run_scatter``: the
+relative standard deviation of one run at the default settings, what a single run's value may
+differ by from another seed's for reasons that are not the lattice.
 """
 
 import json
 import math
 import os
+import statistics
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -137,10 +146,11 @@ def relative_change(base, other) -> float | None:
     return (other - base) / abs(base)
 
 
-def cases(study: Study, base: dict) -> dict:
+def cases(study: Study, base: dict, seeds=None) -> dict:
     """Label -> parameters of each run: ``base`` (the parameters the study sets: its resolution,
     tau and Reynolds number and any others given; the scene's defaults stand for the rest) at each
-    resolution, then at the other tau and at the lower Reynolds number."""
+    resolution, then at the other tau and at the lower Reynolds number; with ``seeds``, each of
+    these at every seed (labelled "<case> seed <n>", the cases in the same order)."""
     runs = {}
     for factor in study.resolution_factors:
         n = round(base["resolution"] * factor, 6)
@@ -148,22 +158,54 @@ def cases(study: Study, base: dict) -> dict:
     runs[f"tau {study.other_tau:g}"] = {**base, "tau": study.other_tau}
     re = round(base["reynolds"] * study.reynolds_factor, 9)
     runs[f"reynolds {re:g}"] = {**base, "reynolds": re}
-    return runs
+    if not seeds:
+        return runs
+    return {
+        f"{label} seed {seed}": {**params, "seed": seed}
+        for label, params in runs.items()
+        for seed in seeds
+    }
 
 
-def report(study: Study, base: dict, summaries: dict) -> dict:
+def _seed_values(obs: Observable, summaries: dict, label: str, seeds) -> list:
+    """The observable of case ``label`` at each seed (None where a run gave none)."""
+    if not seeds:
+        return [obs.value(summaries.get(label))]
+    return [obs.value(summaries.get(f"{label} seed {seed}")) for seed in seeds]
+
+
+def _mean(values: list) -> float | None:
+    """The mean of one case's values over the seeds; None unless every seed gave one (a seed
+    that diverged would bias the mean of the rest)."""
+    if not values or any(v is None for v in values):
+        return None
+    return statistics.fmean(values)
+
+
+def _standard_error(values: list) -> float | None:
+    """The standard error of :func:`_mean` (sample standard deviation / sqrt(n))."""
+    if len(values) < 2 or any(v is None for v in values):
+        return None
+    return statistics.stdev(values) / math.sqrt(len(values))
+
+
+def report(study: Study, base: dict, summaries: dict, seeds=None) -> dict:
     """The study's results from each run's summary (label -> summary, as :func:`cases` names
-    them): per observable its values, the extrapolation and the tau and Reynolds changes."""
+    them): per observable its values, the extrapolation and the tau and Reynolds changes; with
+    ``seeds``, each value is the mean over the seeds, and ``seed_values``, ``standard_errors``,
+    ``run_scatter`` and ``statistical_error`` (the default mean's standard error, relative) say
+    how far the seeds scatter (module docstring)."""
     runs = cases(study, base)
     labels = list(runs)
     res_labels = labels[: len(study.resolution_factors)]
     resolutions = [runs[k]["resolution"] for k in res_labels]
     observables = {}
     for obs in study.observables:
-        values = [obs.value(summaries.get(k)) for k in res_labels]
+        per_seed = {k: _seed_values(obs, summaries, k, seeds) for k in labels}
+        values = [_mean(per_seed[k]) for k in res_labels]
         default = values[0]
-        tau_value = obs.value(summaries.get(labels[-2]))
-        re_value = obs.value(summaries.get(labels[-1]))
+        tau_value = _mean(per_seed[labels[-2]])
+        re_value = _mean(per_seed[labels[-1]])
         observables[obs.name] = {
             "values": {f"{n:g}": v for n, v in zip(resolutions, values, strict=True)},
             **richardson(resolutions, values),
@@ -178,22 +220,45 @@ def report(study: Study, base: dict, summaries: dict) -> dict:
                 "change": relative_change(default, re_value),
             },
         }
-    return {
+        if seeds:
+            observables[obs.name].update(_scatter(per_seed, labels, default))
+    result = {
         "scene": study.scene,
         "resolution": base["resolution"],
         "tau": base["tau"],
         "reynolds": base["reynolds"],
-        "runs": {k: _run_row(runs[k], summaries.get(k)) for k in labels},
+        "runs": {k: _run_row(p, summaries.get(k)) for k, p in cases(study, base, seeds).items()},
         "observables": observables,
+    }
+    if seeds:
+        result["seeds"] = list(seeds)
+    return result
+
+
+def _scatter(per_seed: dict, labels: list, default: float | None) -> dict:
+    """How one observable's values scatter over the seeds (:func:`report`)."""
+    errors = {k: _standard_error(v) for k, v in per_seed.items()}
+    first = per_seed[labels[0]]
+    spread = None
+    if default and _standard_error(first) is not None:
+        spread = statistics.stdev(first) / abs(default)
+    se = errors[labels[0]]
+    return {
+        "seed_values": per_seed,
+        "standard_errors": errors,
+        "run_scatter": spread,
+        "statistical_error": se / abs(default) if se is not None and default else None,
     }
 
 
 def _run_row(params: dict, summary: dict | None) -> dict:
     summary = summary or {}
+    seed = {"seed": params["seed"]} if "seed" in params else {}
     return {
         "resolution": params["resolution"],
         "tau": params["tau"],
         "reynolds": params["reynolds"],
+        **seed,
         "status": summary.get("status"),
         "steps": summary.get("steps"),
         "wall_s": summary.get("wall_s"),
@@ -217,13 +282,21 @@ def table_entry(result: dict, applies_to: dict, command: str) -> dict:
             "tau_change": o["tau"]["change"],
             "reynolds_change": o["reynolds"]["change"],
         }
-    return {
+        if "run_scatter" in o:
+            errors[name].update(
+                run_scatter=o["run_scatter"], statistical_error=o["statistical_error"]
+            )
+    entry = {
         "resolution": result["resolution"],
         "resolutions": [float(k) for k in next(iter(result["observables"].values()))["values"]],
         "errors": errors,
         "applies_to": applies_to,
         "command": command,
     }
+    if result.get("seeds"):
+        entry["seeds"] = result["seeds"]
+        entry["applies_to"] = {k: v for k, v in applies_to.items() if k != "seed"}
+    return entry
 
 
 def read_table(path=TABLE) -> dict:
@@ -239,13 +312,17 @@ def numerical_error(scene: str, physics: dict, path=None, defaults=None) -> dict
     resolution, not an error of any other run. ``path``: the table (default: the variable
     TABLE_VARIABLE, else :data:`TABLE`). ``defaults``: each parameter's default; a parameter the
     study did not have (one added since) matches where the run leaves it at its default, which
-    is the model the study ran."""
+    is the model the study ran. A study over seeds applies to a run at any of its seeds."""
     path = path or os.environ.get(TABLE_VARIABLE) or TABLE
     entry = read_table(path).get(scene)
     if not entry:
         return {}
     studied = entry["applies_to"]
     defaults = defaults or {}
+    if "seeds" in entry:
+        if physics.get("seed") not in entry["seeds"]:
+            return {}
+        physics = {k: v for k, v in physics.items() if k != "seed"}
     run = {
         k: v
         for k, v in physics.items()
@@ -253,14 +330,15 @@ def numerical_error(scene: str, physics: dict, path=None, defaults=None) -> dict
     }
     if _canonical(studied) != _canonical(run):
         return {}
-    return {
-        "numerical_error": {
-            "resolution": entry["resolution"],
-            "resolutions_studied": entry["resolutions"],
-            "observables": entry["errors"],
-            "measured_by": entry["command"],
-        }
+    found = {
+        "resolution": entry["resolution"],
+        "resolutions_studied": entry["resolutions"],
+        "observables": entry["errors"],
+        "measured_by": entry["command"],
     }
+    if "seeds" in entry:
+        found["seeds_studied"] = entry["seeds"]
+    return {"numerical_error": found}
 
 
 def _canonical(d: dict) -> str:

@@ -49,11 +49,16 @@ def _short(value) -> str:
 
 def _lattice_error(key: str, errors: dict) -> str:
     """The last line's note on an observable with a recorded numerical error, such as
-    " (lattice error 2.7%)" (" of E_min - 1" where the study measured the change), else ""."""
+    " (lattice error 2.7%)" (" of E_min - 1" where the study measured the change; ", one run's
+    scatter over seeds 0.69%" where it ran several seeds), else ""."""
     for name, error in errors.items():
         if name == key or name.startswith(f"{key} - "):
             of = "" if name == key else f" of {name}"
-            return f" (lattice error {100 * error['relative']:.2g}%{of})"
+            scatter = error.get("run_scatter")
+            seeds = (
+                "" if scatter is None else f", one run's scatter over seeds {100 * scatter:.2g}%"
+            )
+            return f" (lattice error {100 * error['relative']:.2g}%{of}{seeds})"
     return ""
 
 
