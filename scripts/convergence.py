@@ -7,6 +7,7 @@ order and the default's error against the extrapolated value (tirbc/convergence.
     python scripts/convergence.py impact --set model=network --out results/convergence_network
     python scripts/convergence.py detachment --record   # keep the result for scenes' summaries
     python scripts/convergence.py suspension --seeds 1,2,3 --workers 2   # each case at 3 seeds
+    python scripts/convergence.py impact --set model=red-cell   # the realistic cell's shape
 
 Writes <out>/convergence.json and <out>/convergence.png; the runs are in <out>/runs/. The last line
 printed is one JSON object: scene, observables (each with values, extrapolated, order,
@@ -150,8 +151,8 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default=None, help="folder (default results/convergence_<scene>)")
     parser.add_argument("--record", action="store_true", help=f"store the errors in {TABLE.name}")
     a = parser.parse_args(argv)
-    study = STUDIES[a.scene]
     fixed, spec = _settings(a.scene, a.set)
+    study = STUDIES[a.scene].for_model(spec.get("model"))
     seeds = _seeds(a.scene, a.seeds, fixed)
     if a.resolution is not None:
         if not a.resolution > 0:

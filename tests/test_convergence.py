@@ -163,6 +163,14 @@ def test_bad_seeds_are_refused_before_any_run(tmp_path, args, message):
     assert not (tmp_path / "study" / "runs").exists()
 
 
+def test_the_impact_of_the_realistic_cell_is_studied_by_its_shape():
+    study = STUDIES["impact"]
+    assert study.for_model("seed") is study and study.for_model(None) is study
+    shape = study.for_model("red-cell")
+    assert [o.name for o in shape.observables] == ["H_min_over_H0 - 1", "L_max_over_D0 - 1"]
+    assert shape.other_tau == study.other_tau and shape.scene == "impact"
+
+
 def _summary(value, status="settled"):
     return {"status": status, "E_min": value, "E_max": 2.0 - value, "key": "k", "steps": 1}
 

@@ -28,7 +28,7 @@ import json
 import math
 import os
 import statistics
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 TABLE = Path(__file__).resolve().parent / "scenes" / "numerical_error.json"
@@ -64,17 +64,33 @@ class Observable:
 @dataclass(frozen=True)
 class Study:
     """The plan of one scene's study. ``resolution_factors`` multiply the base resolution, the
-    base first; ``other_tau`` is the second tau."""
+    base first; ``other_tau`` is the second tau. ``by_model``: the observables studied instead
+    where the scene runs another cell model (model -> observables)."""
 
     scene: str
     observables: tuple
     other_tau: float
     resolution_factors: tuple = (1.0, 1.5, 2.0)
     reynolds_factor: float = REYNOLDS_FACTOR
+    by_model: tuple = ()
+
+    def for_model(self, model) -> "Study":
+        """This study with the observables of cell model ``model`` (:attr:`by_model`)."""
+        observables = dict(self.by_model).get(model)
+        return self if observables is None else replace(self, observables=observables)
 
 
 STUDIES = {
-    "impact": Study("impact", (Observable("E_min", 1.0), Observable("E_max", 1.0)), other_tau=1.0),
+    "impact": Study(
+        "impact",
+        (Observable("E_min", 1.0), Observable("E_max", 1.0)),
+        other_tau=1.0,
+        # the realistic cell keeps its area, so its impact is read by its shape (the scene's
+        # docstring): the flattening 1 - H_min/H0 and the spreading L_max/D0 - 1
+        by_model=(
+            ("red-cell", (Observable("H_min_over_H0", 1.0), Observable("L_max_over_D0", 1.0))),
+        ),
+    ),
     "channel": Study("channel", (Observable("deformation_index"),), other_tau=1.5),
     "detachment": Study(
         "detachment", (Observable("u_p_max_um_s"), Observable("u_last_break_um_s")), other_tau=1.5
