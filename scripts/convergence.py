@@ -12,8 +12,9 @@ order and the default's error against the extrapolated value (tirbc/convergence.
 Writes <out>/convergence.json and <out>/convergence.png; the runs are in <out>/runs/. The last line
 printed is one JSON object: scene, observables (each with values, extrapolated, order,
 default_error, basis and the tau and Reynolds changes) and runs. ``--record`` stores the errors in
-tirbc/scenes/numerical_error.json (or the file the variable TIRBC_NUMERICAL_ERROR_TABLE names),
-from which a run at exactly these settings reports
+tirbc/scenes/numerical_error.json (or the file the variable TIRBC_NUMERICAL_ERROR_TABLE names), in
+place of the scene's study at the same settings and beside its studies at others, from which a
+run at exactly these settings reports
 ``numerical_error`` in its summary. ``--seeds`` (scenes with a random start: the suspension) runs
 every case at each seed and studies the means, with each mean's standard error and one run's
 scatter over the seeds (tirbc/convergence.py). Exit code 0 when every run gave its observables, 3
@@ -38,6 +39,7 @@ from tirbc.convergence import (  # noqa: E402
     read_table,
     report,
     table_entry,
+    with_entry,
 )
 from tirbc.io_utils import atomic_save_figure, atomic_write_text, ensure_writable_dir  # noqa: E402
 from tirbc.scenes.params import RUN_CONTROLS, SceneInputError  # noqa: E402
@@ -183,8 +185,8 @@ def main(argv=None) -> int:
         if result["runs"][next(iter(runs))]["status"] not in ("settled", "max_steps"):
             print("convergence: not recorded: the default run gave no result", file=sys.stderr)
             return 1
-        table = read_table(path)
-        table[a.scene] = table_entry(result, ran_with(out / "runs", sweep[0]), result["command"])
+        entry = table_entry(result, ran_with(out / "runs", sweep[0]), result["command"])
+        table = with_entry(read_table(path), a.scene, entry)
         atomic_write_text(path, json.dumps(table, indent=2, sort_keys=True) + "\n")
     if any(s in FAILED or s is None for s in statuses):
         return 1

@@ -11,6 +11,7 @@ from tirbc.convergence import (
     TABLE,
     Observable,
     cases,
+    entries,
     numerical_error,
     read_table,
     relative_change,
@@ -18,6 +19,7 @@ from tirbc.convergence import (
     richardson,
     solve_order,
     table_entry,
+    with_entry,
 )
 from tirbc.scenes import registry
 from tirbc.scenes.params import build_parser, resolve
@@ -133,13 +135,7 @@ def test_a_study_over_seeds_extrapolates_the_means_and_reports_their_scatter():
 
 
 def numerical_error_at(physics: dict, entry: dict) -> dict:
-    import tempfile
-    from pathlib import Path
-
-    with tempfile.TemporaryDirectory() as folder:
-        table = Path(folder) / "table.json"
-        table.write_text(json.dumps({"suspension": entry}))
-        return numerical_error("suspension", physics, table)
+    return numerical_error_at_table("suspension", physics, {"suspension": entry})
 
 
 @pytest.mark.parametrize(
@@ -223,6 +219,42 @@ def test_a_summary_gains_the_error_only_at_the_settings_studied(tmp_path):
     assert numerical_error("channel", at_default, table, defaults=defaults)["numerical_error"]
     assert numerical_error("channel", {**physics, "film": 1.0}, table, defaults=defaults) == {}
     assert numerical_error("channel", at_default, table) == {}  # no defaults: not known to match
+
+
+def test_a_scene_studied_at_two_settings_reports_the_study_of_each_run():
+    study = STUDIES["impact"]
+    base = {"resolution": 12.0, "tau": 1.5, "reynolds": 0.2}
+    seed_model = {
+        f"resolution {n}": _summary(1.0 - x) for n, x in {12: 8e-4, 18: 6e-4, 24: 5e-4}.items()
+    }
+    first = table_entry(report(study, base, seed_model), {**base, "model": "seed"}, "cmd seed")
+    shape = study.for_model("red-cell")
+    flat = {
+        f"resolution {n}": {"status": "settled", "H_min_over_H0": h, "L_max_over_D0": 1.05}
+        for n, h in {12: 0.90, 18: 0.95, 24: 0.91}.items()
+    }
+    second = table_entry(report(shape, base, flat), {**base, "model": "red-cell"}, "cmd cell")
+    table = with_entry(with_entry({}, "impact", first), "impact", second)
+    assert [e["command"] for e in entries(table, "impact")] == ["cmd seed", "cmd cell"]
+    again = with_entry(table, "impact", {**second, "command": "cmd cell again"})
+    assert [e["command"] for e in entries(again, "impact")] == ["cmd seed", "cmd cell again"]
+    assert with_entry({}, "impact", first)["impact"] == first  # one study: one entry, no list
+    found = numerical_error_at_table("impact", {**base, "model": "red-cell"}, table)
+    assert found["numerical_error"]["measured_by"] == "cmd cell"
+    assert "H_min_over_H0 - 1" in found["numerical_error"]["observables"]
+    found = numerical_error_at_table("impact", {**base, "model": "seed"}, table)
+    assert found["numerical_error"]["measured_by"] == "cmd seed"
+    assert numerical_error_at_table("impact", {**base, "model": "network"}, table) == {}
+
+
+def numerical_error_at_table(scene: str, physics: dict, table: dict) -> dict:
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "table.json"
+        path.write_text(json.dumps(table))
+        return numerical_error(scene, physics, path)
 
 
 @pytest.mark.parametrize("name", sorted(read_table(TABLE)))
@@ -312,7 +344,26 @@ def test_the_last_line_names_the_lattice_error_of_an_observable_that_has_one():
     assert _lattice_error("E_min", errors) == " (lattice error 66% of E_min - 1)"
     assert _lattice_error("deformation_index", errors) == " (lattice error 2.7%)"
     assert _lattice_error("E_max", errors) == ""
+    assert _lattice_error("H_min_over_H0", {"H_min_over_H0 - 1": {"relative": 1.026}}) == (
+        " (lattice error 103% of H_min_over_H0 - 1)"
+    )
     seeds = {"relative_apparent_viscosity": {"relative": 0.0083, "run_scatter": 0.0069}}
     assert _lattice_error("relative_apparent_viscosity", seeds) == (
         " (lattice error 0.83%, one run's scatter over seeds 0.69%)"
     )
+
+
+def test_the_last_line_adds_the_studied_observables_the_scene_does_not_name():
+    from tirbc.scenes.runner import _studied_keys
+
+    errors = {"H_min_over_H0 - 1": {"relative": 1.0}, "L_max_over_D0 - 1": {"relative": 0.6}}
+    summary = {"E_min": 0.9998, "E_max": 1.0003, "H_min_over_H0": 0.90, "L_max_over_D0": 1.05}
+    assert _studied_keys(_Impact, summary, errors) == (
+        "E_min", "E_max", "H_min_over_H0", "L_max_over_D0"
+    )  # fmt: skip
+    assert _studied_keys(_Impact, {"E_min": 0.95}, errors) == ("E_min", "E_max")
+    assert _studied_keys(_Impact, summary, {"E_min - 1": {"relative": 0.66}}) == ("E_min", "E_max")
+
+
+class _Impact:
+    OBSERVABLES = ("E_min", "E_max")

@@ -322,22 +322,47 @@ def read_table(path=TABLE) -> dict:
         return {}
 
 
+def entries(table: dict, scene: str) -> list:
+    """The recorded studies of ``scene`` in ``table``: one entry, or a list of them where the
+    scene was studied at several settings (the impact's two cell models)."""
+    found = table.get(scene)
+    if not found:
+        return []
+    return found if isinstance(found, list) else [found]
+
+
+def with_entry(table: dict, scene: str, entry: dict) -> dict:
+    """``table`` with ``entry`` recorded for ``scene``: in place of the study at the same
+    settings (its ``applies_to``), else beside the scene's other studies."""
+    settings = _canonical(entry["applies_to"])
+    kept = [e for e in entries(table, scene) if _canonical(e["applies_to"]) != settings]
+    studies = [*kept, entry]
+    return {**table, scene: studies[0] if len(studies) == 1 else studies}
+
+
 def numerical_error(scene: str, physics: dict, path=None, defaults=None) -> dict:
     """``{"numerical_error": {...}}`` for a run whose settings (its spec's :meth:`physics`) are
     those a recorded study ran at, else ``{}``: the error of each studied observable at that
     resolution, not an error of any other run. ``path``: the table (default: the variable
     TABLE_VARIABLE, else :data:`TABLE`). ``defaults``: each parameter's default; a parameter the
     study did not have (one added since) matches where the run leaves it at its default, which
-    is the model the study ran. A study over seeds applies to a run at any of its seeds."""
+    is the model the study ran. A study over seeds applies to a run at any of its seeds. Of a
+    scene's several studies, the one at the run's settings."""
     path = path or os.environ.get(TABLE_VARIABLE) or TABLE
-    entry = read_table(path).get(scene)
-    if not entry:
-        return {}
+    for entry in entries(read_table(path), scene):
+        found = _error_of(entry, physics, defaults or {})
+        if found:
+            return {"numerical_error": found}
+    return {}
+
+
+def _error_of(entry: dict, physics: dict, defaults: dict) -> dict | None:
+    """What :func:`numerical_error` reports of one study, or None where the run's settings are
+    not the study's."""
     studied = entry["applies_to"]
-    defaults = defaults or {}
     if "seeds" in entry:
         if physics.get("seed") not in entry["seeds"]:
-            return {}
+            return None
         physics = {k: v for k, v in physics.items() if k != "seed"}
     run = {
         k: v
@@ -345,7 +370,7 @@ def numerical_error(scene: str, physics: dict, path=None, defaults=None) -> dict
         if k in studied or k not in defaults or _canonical(v) != _canonical(defaults[k])
     }
     if _canonical(studied) != _canonical(run):
-        return {}
+        return None
     found = {
         "resolution": entry["resolution"],
         "resolutions_studied": entry["resolutions"],
@@ -354,7 +379,7 @@ def numerical_error(scene: str, physics: dict, path=None, defaults=None) -> dict
     }
     if "seeds" in entry:
         found["seeds_studied"] = entry["seeds"]
-    return {"numerical_error": found}
+    return found
 
 
 def _canonical(d: dict) -> str:

@@ -55,11 +55,27 @@ def _lattice_error(key: str, errors: dict) -> str:
         if name == key or name.startswith(f"{key} - "):
             of = "" if name == key else f" of {name}"
             scatter = error.get("run_scatter")
-            seeds = (
-                "" if scatter is None else f", one run's scatter over seeds {100 * scatter:.2g}%"
-            )
-            return f" (lattice error {100 * error['relative']:.2g}%{of}{seeds})"
+            seeds = "" if scatter is None else f", one run's scatter over seeds {_percent(scatter)}"
+            return f" (lattice error {_percent(error['relative'])}{of}{seeds})"
     return ""
+
+
+def _percent(fraction: float) -> str:
+    """A relative error in per cent, two significant figures ("2.7%", "0.83%", "103%")."""
+    value = 100.0 * fraction
+    return f"{value:.2g}%" if value < 99.5 else f"{value:.0f}%"
+
+
+def _studied_keys(scene, summary: dict, errors: dict) -> tuple:
+    """The observables of the last line: the scene's own, then those a study recorded an error
+    of at this run's settings that the summary holds (the realistic cell's flattening in the
+    impact, whose own observables are E_min and E_max)."""
+    extra = []
+    for name in errors:
+        key = name.split(" - ")[0]
+        if key not in scene.OBSERVABLES and key not in extra and summary.get(key) is not None:
+            extra.append(key)
+    return (*scene.OBSERVABLES, *extra)
 
 
 def without_first_stretch(stepping_s: float, first, steps_done: int) -> float | None:
@@ -337,7 +353,8 @@ def _last_line(scene, status: str, message: str, summary: dict, out: Path, resum
     if status in ("settled", "max_steps"):
         errors = summary.get("numerical_error", {}).get("observables", {})
         found = ", ".join(
-            f"{k} {_short(summary.get(k))}{_lattice_error(k, errors)}" for k in scene.OBSERVABLES
+            f"{k} {_short(summary.get(k))}{_lattice_error(k, errors)}"
+            for k in _studied_keys(scene, summary, errors)
         )
         return f"{name}: {status} after {ran}; {found}; results in {out}/"
     if status in ("interrupted", "window_closed"):
