@@ -247,6 +247,20 @@ def test_a_scene_studied_at_two_settings_reports_the_study_of_each_run():
     assert numerical_error_at_table("impact", {**base, "model": "network"}, table) == {}
 
 
+def test_of_two_studies_at_a_runs_settings_the_one_recorded_last_is_reported():
+    one_seed = {"applies_to": {"resolution": 12.0, "seed": 1}, "command": "one seed"}
+    three = {"applies_to": {"resolution": 12.0}, "seeds": [1, 2, 3], "command": "three seeds"}
+    for entry in (one_seed, three):
+        entry.update(resolution=12.0, resolutions=[12.0, 18.0, 24.0], errors={})
+    run = {"resolution": 12.0, "seed": 1}
+    table = with_entry(with_entry({}, "suspension", one_seed), "suspension", three)
+    found = numerical_error_at_table("suspension", run, table)["numerical_error"]
+    assert found["measured_by"] == "three seeds"
+    table = with_entry(with_entry({}, "suspension", three), "suspension", one_seed)
+    found = numerical_error_at_table("suspension", run, table)["numerical_error"]
+    assert found["measured_by"] == "one seed"
+
+
 def numerical_error_at_table(scene: str, physics: dict, table: dict) -> dict:
     import tempfile
     from pathlib import Path

@@ -333,7 +333,7 @@ def entries(table: dict, scene: str) -> list:
 
 def with_entry(table: dict, scene: str, entry: dict) -> dict:
     """``table`` with ``entry`` recorded for ``scene``: in place of the study at the same
-    settings (its ``applies_to``), else beside the scene's other studies."""
+    settings (its ``applies_to``), else after the scene's other studies."""
     settings = _canonical(entry["applies_to"])
     kept = [e for e in entries(table, scene) if _canonical(e["applies_to"]) != settings]
     studies = [*kept, entry]
@@ -347,9 +347,10 @@ def numerical_error(scene: str, physics: dict, path=None, defaults=None) -> dict
     TABLE_VARIABLE, else :data:`TABLE`). ``defaults``: each parameter's default; a parameter the
     study did not have (one added since) matches where the run leaves it at its default, which
     is the model the study ran. A study over seeds applies to a run at any of its seeds. Of a
-    scene's several studies, the one at the run's settings."""
+    scene's several studies, the one at the run's settings; of two that both are (one seed and
+    several, say), the one recorded last."""
     path = path or os.environ.get(TABLE_VARIABLE) or TABLE
-    for entry in entries(read_table(path), scene):
+    for entry in reversed(entries(read_table(path), scene)):
         found = _error_of(entry, physics, defaults or {})
         if found:
             return {"numerical_error": found}
