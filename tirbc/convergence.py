@@ -32,7 +32,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 TABLE = Path(__file__).resolve().parent / "scenes" / "numerical_error.json"
-"""The recorded studies (``scripts/convergence.py SCENE --record``), one entry a scene."""
+"""The recorded studies (``scripts/convergence.py SCENE --record``): one entry a scene, or a list
+of them where a scene was studied at several settings (:func:`entries`)."""
 TABLE_VARIABLE = "TIRBC_NUMERICAL_ERROR_TABLE"
 """An environment variable naming another table for the scenes' summaries to read."""
 ORDER_RANGE = (0.5, 4.0)
