@@ -346,10 +346,11 @@ def main(argv=None) -> int:
 
     first = next(iter(runs.values()))
     nx, ny = first["grid"]
+    cpu = cpu_model()
     print(
         f"channel scene defaults: grid {nx} x {ny} ({nx * ny} nodes), one cell, "
         f"{first['moving_boundary_nodes']} moving-boundary nodes, {args.precision}, "
-        f"backend {first['arch']}, {cpu_model()}, {cores} cores"
+        f"backend {first['arch']}, {cpu}, {cores} cores"
     )
     print(f"{'threads':>7} {'loops':>8} {'fluid':>8} {'coupled':>8} {'ratio':>6} "
           f"{'fluid pass':>10} {'cell pass':>9} {'launches':>8}  [µs per step]")  # fmt: skip
@@ -417,7 +418,7 @@ def main(argv=None) -> int:
         ),
         "runs": {str(n): run for n, run in runs.items()},
         "machine": platform.processor() or platform.machine(),
-        "cpu": cpu_model(),
+        "cpu": cpu,
     }
     print(json.dumps(summary))
     return 0

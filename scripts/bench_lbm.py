@@ -404,14 +404,15 @@ def main(argv=None) -> int:
     np_mlups = {str(n): numpy_mlups(n, max(3, args.repeats // 2)) for n in numpy_sizes}
 
     threads = args.threads or os.cpu_count()
+    cpu = cpu_model()
     print(
-        f"machine: {cpu_model()}, {os.cpu_count()} cores, "
+        f"machine: {cpu}, {os.cpu_count()} cores, "
         f"{threads} threads, backend {results['f32']['arch']}"
     )
     summary = {
         "threads": threads,
         "machine": platform.processor() or platform.machine(),
-        "cpu": cpu_model(),
+        "cpu": cpu,
     }
     for p, r in results.items():
         per_update = BYTES_PER_UPDATE[p]

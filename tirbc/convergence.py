@@ -255,16 +255,13 @@ def report(study: Study, base: dict, summaries: dict, seeds=None) -> dict:
 def _scatter(per_seed: dict, labels: list, default: float | None) -> dict:
     """How one observable's values scatter over the seeds (:func:`report`)."""
     errors = {k: _standard_error(v) for k, v in per_seed.items()}
-    first = per_seed[labels[0]]
-    spread = None
-    if default and _standard_error(first) is not None:
-        spread = statistics.stdev(first) / abs(default)
     se = errors[labels[0]]
+    known = se is not None and bool(default)
     return {
         "seed_values": per_seed,
         "standard_errors": errors,
-        "run_scatter": spread,
-        "statistical_error": se / abs(default) if se is not None and default else None,
+        "run_scatter": statistics.stdev(per_seed[labels[0]]) / abs(default) if known else None,
+        "statistical_error": se / abs(default) if known else None,
     }
 
 
