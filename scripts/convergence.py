@@ -7,7 +7,10 @@ order and the default's error against the extrapolated value (tirbc/convergence.
     python scripts/convergence.py impact --set model=network --out results/convergence_network
     python scripts/convergence.py detachment --record   # keep the result for scenes' summaries
     python scripts/convergence.py suspension --seeds 1,2,3 --workers 2   # each case at 3 seeds
+    python scripts/convergence.py detachment --offsets 0,0.25,0.5,0.75 --workers 2
     python scripts/convergence.py impact --set model=red-cell   # the realistic cell's shape
+
+``--factors 1,2,3`` runs the resolutions at 1, 2 and 3 times the base instead of 1, 1.5 and 2.
 
 Writes <out>/convergence.json and <out>/convergence.png; the runs are in <out>/runs/. The last line
 printed is one JSON object: scene, observables (each with values, extrapolated, order,
@@ -17,7 +20,9 @@ place of the scene's study at the same settings and beside its studies at others
 run at exactly these settings reports
 ``numerical_error`` in its summary. ``--seeds`` (scenes with a random start: the suspension) runs
 every case at each seed and studies the means, with each mean's standard error and one run's
-scatter over the seeds (tirbc/convergence.py). Exit code 0 when every run gave its observables, 3
+scatter over the seeds (tirbc/convergence.py); ``--offsets`` (the detachment, whose adhered cell
+stays where it was put) does the same over the cell's shift against the lattice, in fractions of
+a node. Exit code 0 when every run gave its observables, 3
 when some did not (their values are null), 1 when a run failed.
 """
 
@@ -26,6 +31,7 @@ import json
 import os
 import shlex
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -65,14 +71,11 @@ def _settings(scene: str, pairs) -> dict:
     return fixed, spec
 
 
-def _seeds(scene: str, text: str | None, fixed: dict) -> list | None:
+def _seeds(study, text: str | None, fixed: dict) -> list | None:
     """The seeds of ``--seeds`` ("1,2,3"): at least two, distinct, for a scene that has a seed."""
     if text is None:
         return None
-    if "seed" not in scene_defaults(scene):
-        raise SystemExit(f"convergence: error: --seeds: the {scene} scene has no seed parameter")
-    if "seed" in fixed:
-        raise SystemExit("convergence: error: --set seed with --seeds: give the seeds in --seeds")
+    _starts_allowed(study, "seed", "--seeds", fixed)
     try:
         seeds = [int(v) for v in text.split(",")]
     except ValueError:
@@ -84,6 +87,62 @@ def _seeds(scene: str, text: str | None, fixed: dict) -> list | None:
             f"convergence: error: --seeds={text!r}: give two or more distinct seeds >= 0"
         )
     return seeds
+
+
+def _offsets(study, text: str | None, fixed: dict) -> list | None:
+    """The sub-node shifts of ``--offsets`` ("0,0.25,0.5,0.75"): at least two, distinct, each in
+    [0, 1) nodes, for a scene whose study varies the cell's placement."""
+    if text is None:
+        return None
+    _starts_allowed(study, "offset_nodes", "--offsets", fixed)
+    try:
+        offsets = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise SystemExit(
+            f"convergence: error: --offsets={text!r}: expected numbers, 0,0.25,0.5,0.75"
+        ) from None
+    if (
+        len(offsets) < 2
+        or len(set(offsets)) != len(offsets)
+        or not all(0 <= x < 1 for x in offsets)
+    ):
+        raise SystemExit(
+            f"convergence: error: --offsets={text!r}: give two or more distinct shifts in [0, 1) "
+            "nodes"
+        )
+    return offsets
+
+
+def _starts_allowed(study, parameter: str, flag: str, fixed: dict) -> None:
+    """Refuse ``flag`` where the scene's study does not vary ``parameter``, or where ``--set``
+    fixes it too."""
+    if study.scatter != parameter or parameter not in scene_defaults(study.scene):
+        raise SystemExit(
+            f"convergence: error: {flag}: the {study.scene} scene's study does not vary "
+            f"{parameter} (its runs differ by {study.scatter})"
+        )
+    if parameter in fixed:
+        raise SystemExit(
+            f"convergence: error: --set {parameter} with {flag}: give the values in {flag}"
+        )
+
+
+def _factors(text: str | None) -> tuple | None:
+    """The resolutions of ``--factors`` ("1,2,3"): three, increasing, the first 1 (the base)."""
+    if text is None:
+        return None
+    try:
+        factors = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise SystemExit(
+            f"convergence: error: --factors={text!r}: expected numbers, 1,2,3"
+        ) from None
+    if len(factors) != 3 or factors[0] != 1.0 or not factors[0] < factors[1] < factors[2]:
+        raise SystemExit(
+            f"convergence: error: --factors={text!r}: give three increasing factors, the first 1 "
+            "(the base resolution)"
+        )
+    return factors
 
 
 def ran_with(root: Path, case: Case) -> dict:
@@ -112,7 +171,8 @@ def chart(result: dict, path: Path) -> None:
             bars = [
                 errors[f"resolution {n}"] or 0.0 for n, v in o["values"].items() if v is not None
             ]
-            label = f"resolutions (mean of {len(result['seeds'])} seeds ± s.e.)"
+            starts = "seeds" if result.get("scatter_parameter", "seed") == "seed" else "offsets"
+            label = f"resolutions (mean of {len(result['seeds'])} {starts} ± s.e.)"
             ax.errorbar(*zip(*pts, strict=True), yerr=bars, fmt="o-", capsize=3, label=label)
         elif pts:
             ax.plot(*zip(*pts, strict=True), "o-", label="resolutions")
@@ -148,6 +208,11 @@ def main(argv=None) -> int:
                         help="the base resolution [nodes per cell diameter] (default: the scene's)")  # fmt: skip
     parser.add_argument("--seeds", default=None, metavar="S1,S2,...",
                         help="run every case at these seeds and study the means")  # fmt: skip
+    parser.add_argument("--offsets", default=None, metavar="X1,X2,...",
+                        help="run every case with the cell shifted by these fractions of a node "
+                             "(the detachment) and study the means")  # fmt: skip
+    parser.add_argument("--factors", default=None, metavar="1,F1,F2",
+                        help="the three resolutions as multiples of the base (default 1,1.5,2)")  # fmt: skip
     parser.add_argument("--workers", type=int, default=1, help="runs at a time")
     parser.add_argument("--timeout", type=float, default=None, help="seconds per run")
     parser.add_argument("--out", default=None, help="folder (default results/convergence_<scene>)")
@@ -155,7 +220,12 @@ def main(argv=None) -> int:
     a = parser.parse_args(argv)
     fixed, spec = _settings(a.scene, a.set)
     study = STUDIES[a.scene].for_model(spec.get("model"))
-    seeds = _seeds(a.scene, a.seeds, fixed)
+    factors = _factors(a.factors)
+    if factors is not None:
+        study = replace(study, resolution_factors=factors)
+    if a.seeds is not None and a.offsets is not None:
+        raise SystemExit("convergence: error: --seeds with --offsets: give one of them")
+    seeds = _seeds(study, a.seeds, fixed) or _offsets(study, a.offsets, fixed)
     if a.resolution is not None:
         if not a.resolution > 0:
             raise SystemExit(f"convergence: error: --resolution={a.resolution:g}: must be > 0")
@@ -173,8 +243,11 @@ def main(argv=None) -> int:
     sets = [f"--set={k}={v}" for k, v in sorted(fixed.items()) if k not in RUN_CONTROLS]
     if a.resolution is not None:
         sets.insert(0, f"--resolution={a.resolution:g}")
+    if factors is not None:
+        sets.insert(0, "--factors=" + ",".join(f"{x:g}" for x in factors))
     if seeds:
-        sets.insert(0, "--seeds=" + ",".join(map(str, seeds)))
+        flag = "--seeds=" if study.scatter == "seed" else "--offsets="
+        sets.insert(0, flag + ",".join(f"{x:g}" for x in seeds))
     result["command"] = shlex.join(["python", "scripts/convergence.py", a.scene, *sets])
     atomic_write_text(out / "convergence.json", json.dumps(result, indent=2) + "\n")
     chart(result, out / "convergence.png")

@@ -134,6 +134,59 @@ def test_a_study_over_seeds_extrapolates_the_means_and_reports_their_scatter():
             assert got["numerical_error"]["seeds_studied"] == seeds
 
 
+def test_the_detachment_is_studied_over_sub_node_offsets_and_applies_at_them():
+    """The detachment's starts are the cell's shifts against the lattice, not seeds: the cases
+    carry ``offset_nodes``, and the recorded study applies to a run at a studied shift only."""
+    study = STUDIES["detachment"]
+    assert study.scatter == "offset_nodes"
+    base = {"resolution": 20.0, "tau": 1.0, "reynolds": 0.2}
+    offsets = [0.0, 0.5]
+    runs = cases(study, base, seeds=offsets)
+    plain = cases(study, base)
+    assert list(runs) == [f"{label} offset_nodes {x:g}" for label in plain for x in offsets]
+    assert runs["tau 1.5 offset_nodes 0.5"] == {**plain["tau 1.5"], "offset_nodes": 0.5}
+    exact = {20: 42.0 + 2e3 / 400, 30: 42.0 + 2e3 / 900, 40: 42.0 + 2e3 / 1600}
+    summaries = {}
+    for label in plain:
+        n = float(label.split()[1]) if label.startswith("resolution") else 20.0
+        for x, e in zip(offsets, (-1.0, 1.0), strict=True):
+            summaries[f"{label} offset_nodes {x:g}"] = {
+                "status": "settled",
+                "u_p_max_um_s": exact[round(n)] + e,
+                "u_last_break_um_s": 50.0 + e,
+            }
+    r = report(study, base, summaries, offsets)
+    o = r["observables"]["u_p_max_um_s"]
+    assert o["order"] == pytest.approx(2.0, abs=1e-8)
+    assert o["extrapolated"] == pytest.approx(42.0, rel=1e-12)
+    assert o["run_scatter"] == pytest.approx(2**0.5 / exact[20], rel=1e-12)
+    assert r["scatter_parameter"] == "offset_nodes"
+    assert r["runs"]["resolution 30 offset_nodes 0.5"]["offset_nodes"] == 0.5
+    physics = {**base, "offset_nodes": 0.0}
+    entry = table_entry(r, physics, "cmd")
+    assert "offset_nodes" not in entry["applies_to"]
+    assert entry["scatter_parameter"] == "offset_nodes"
+    table = {"detachment": entry}
+    for x, found in ((0.0, True), (0.5, True), (0.25, False)):
+        got = numerical_error_at_table("detachment", {**physics, "offset_nodes": x}, table)
+        assert bool(got) == found
+        if found:
+            assert got["numerical_error"]["scatter_parameter"] == "offset_nodes"
+
+
+def test_other_factors_give_the_resolutions_they_name():
+    from dataclasses import replace
+
+    study = replace(STUDIES["detachment"], resolution_factors=(1.0, 2.0, 3.0))
+    runs = cases(study, {"resolution": 20.0, "tau": 1.0, "reynolds": 0.2})
+    assert [k for k in runs if k.startswith("resolution")] == [
+        "resolution 20",
+        "resolution 40",
+        "resolution 60",
+    ]
+    assert runs["resolution 60"]["resolution"] == 60.0
+
+
 def numerical_error_at(physics: dict, entry: dict) -> dict:
     return numerical_error_at_table("suspension", physics, {"suspension": entry})
 
@@ -141,10 +194,21 @@ def numerical_error_at(physics: dict, entry: dict) -> dict:
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["impact", "--seeds", "1,2"], "has no seed parameter"),
+        (["impact", "--seeds", "1,2"], "study does not vary seed"),
+        (["detachment", "--seeds", "1,2"], "study does not vary seed"),
+        (["suspension", "--offsets", "0,0.5"], "study does not vary offset_nodes"),
+        (["detachment", "--offsets", "0.5"], "two or more distinct shifts in [0, 1)"),
+        (["detachment", "--offsets", "0,1"], "two or more distinct shifts in [0, 1)"),
+        (["detachment", "--offsets", "0,x"], "expected numbers"),
+        (["detachment", "--offsets", "0,0.5", "--set", "offset_nodes=0.25"], "give the values"),
+        (["detachment", "--offsets", "0,0.5", "--seeds", "1,2"], "give one of them"),
+        (["channel", "--factors", "1,2"], "give three increasing factors"),
+        (["channel", "--factors", "1.5,2,3"], "give three increasing factors"),
+        (["channel", "--factors", "1,3,2"], "give three increasing factors"),
+        (["channel", "--factors", "1,x,3"], "expected numbers"),
         (["suspension", "--seeds", "1"], "two or more distinct seeds"),
         (["suspension", "--seeds", "1,x"], "expected integers"),
-        (["suspension", "--seeds", "1,2", "--set", "seed=3"], "give the seeds in --seeds"),
+        (["suspension", "--seeds", "1,2", "--set", "seed=3"], "give the values in --seeds"),
     ],
 )
 def test_bad_seeds_are_refused_before_any_run(tmp_path, args, message):
@@ -364,6 +428,10 @@ def test_the_last_line_names_the_lattice_error_of_an_observable_that_has_one():
     seeds = {"relative_apparent_viscosity": {"relative": 0.0083, "run_scatter": 0.0069}}
     assert _lattice_error("relative_apparent_viscosity", seeds) == (
         " (lattice error 0.83%, one run's scatter over seeds 0.69%)"
+    )
+    offsets = {"u_p_max_um_s": {"relative": 0.062, "run_scatter": 0.04}}
+    assert _lattice_error("u_p_max_um_s", offsets, "offset_nodes") == (
+        " (lattice error 6.2%, one run's scatter over the cell's sub-node placements 4%)"
     )
 
 

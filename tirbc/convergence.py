@@ -22,6 +22,12 @@ with that scatter divided by the square root of the seeds' count. It reports, be
 each case's values at every seed, the standard error of each mean, and ``run_scatter``: the
 relative standard deviation of one run at the default settings, what a single run's value may
 differ by from another seed's for reasons that are not the lattice.
+
+Offsets. A scene whose cell stays where it was put (the detachment's adhered cell) depends on
+where the cell lies relative to the nodes, which no resolution fixes: a cell shifted by half a node
+is the same physics on another lattice. Its study varies the sub-node shift (``offset_nodes``)
+instead of a seed (:attr:`Study.scatter`), with the same means and scatter; ``run_scatter`` is
+then how far one run's value depends on where the cell was placed.
 """
 
 import json
@@ -66,7 +72,9 @@ class Observable:
 class Study:
     """The plan of one scene's study. ``resolution_factors`` multiply the base resolution, the
     base first; ``other_tau`` is the second tau. ``by_model``: the observables studied instead
-    where the scene runs another cell model (model -> observables)."""
+    where the scene runs another cell model (model -> observables). ``scatter``: the parameter a
+    study over starts varies (:func:`cases`' ``seeds``): the random ``seed``, or ``offset_nodes``,
+    the cell's shift against the lattice (module docstring)."""
 
     scene: str
     observables: tuple
@@ -74,6 +82,7 @@ class Study:
     resolution_factors: tuple = (1.0, 1.5, 2.0)
     reynolds_factor: float = REYNOLDS_FACTOR
     by_model: tuple = ()
+    scatter: str = "seed"
 
     def for_model(self, model) -> "Study":
         """This study with the observables of cell model ``model`` (:attr:`by_model`)."""
@@ -94,7 +103,10 @@ STUDIES = {
     ),
     "channel": Study("channel", (Observable("deformation_index"),), other_tau=1.5),
     "detachment": Study(
-        "detachment", (Observable("u_p_max_um_s"), Observable("u_last_break_um_s")), other_tau=1.5
+        "detachment",
+        (Observable("u_p_max_um_s"), Observable("u_last_break_um_s")),
+        other_tau=1.5,
+        scatter="offset_nodes",
     ),
     "stenosis": Study(
         "stenosis", (Observable("deformation_index_max"), Observable("transit_time_ms")), 1.5
@@ -167,7 +179,8 @@ def cases(study: Study, base: dict, seeds=None) -> dict:
     """Label -> parameters of each run: ``base`` (the parameters the study sets: its resolution,
     tau and Reynolds number and any others given; the scene's defaults stand for the rest) at each
     resolution, then at the other tau and at the lower Reynolds number; with ``seeds``, each of
-    these at every seed (labelled "<case> seed <n>", the cases in the same order)."""
+    these at every value of the study's :attr:`~Study.scatter` parameter (labelled
+    "<case> seed <n>", "<case> offset_nodes <x>", the cases in the same order)."""
     runs = {}
     for factor in study.resolution_factors:
         n = round(base["resolution"] * factor, 6)
@@ -178,17 +191,21 @@ def cases(study: Study, base: dict, seeds=None) -> dict:
     if not seeds:
         return runs
     return {
-        f"{label} seed {seed}": {**params, "seed": seed}
+        _start_label(label, study, seed): {**params, study.scatter: seed}
         for label, params in runs.items()
         for seed in seeds
     }
 
 
-def _seed_values(obs: Observable, summaries: dict, label: str, seeds) -> list:
-    """The observable of case ``label`` at each seed (None where a run gave none)."""
+def _start_label(label: str, study: Study, value) -> str:
+    return f"{label} {study.scatter} {value:g}"
+
+
+def _seed_values(obs: Observable, summaries: dict, label: str, study: Study, seeds) -> list:
+    """The observable of case ``label`` at each seed or offset (None where a run gave none)."""
     if not seeds:
         return [obs.value(summaries.get(label))]
-    return [obs.value(summaries.get(f"{label} seed {seed}")) for seed in seeds]
+    return [obs.value(summaries.get(_start_label(label, study, seed))) for seed in seeds]
 
 
 def _mean(values: list) -> float | None:
@@ -218,7 +235,7 @@ def report(study: Study, base: dict, summaries: dict, seeds=None) -> dict:
     resolutions = [runs[k]["resolution"] for k in res_labels]
     observables = {}
     for obs in study.observables:
-        per_seed = {k: _seed_values(obs, summaries, k, seeds) for k in labels}
+        per_seed = {k: _seed_values(obs, summaries, k, study, seeds) for k in labels}
         values = [_mean(per_seed[k]) for k in res_labels]
         default = values[0]
         tau_value = _mean(per_seed[labels[-2]])
@@ -244,11 +261,15 @@ def report(study: Study, base: dict, summaries: dict, seeds=None) -> dict:
         "resolution": base["resolution"],
         "tau": base["tau"],
         "reynolds": base["reynolds"],
-        "runs": {k: _run_row(p, summaries.get(k)) for k, p in cases(study, base, seeds).items()},
+        "runs": {
+            k: _run_row(p, summaries.get(k), study.scatter)
+            for k, p in cases(study, base, seeds).items()
+        },
         "observables": observables,
     }
     if seeds:
         result["seeds"] = list(seeds)
+        result["scatter_parameter"] = study.scatter
     return result
 
 
@@ -265,9 +286,9 @@ def _scatter(per_seed: dict, labels: list, default: float | None) -> dict:
     }
 
 
-def _run_row(params: dict, summary: dict | None) -> dict:
+def _run_row(params: dict, summary: dict | None, scatter: str = "seed") -> dict:
     summary = summary or {}
-    seed = {"seed": params["seed"]} if "seed" in params else {}
+    seed = {scatter: params[scatter]} if scatter in params else {}
     return {
         "resolution": params["resolution"],
         "tau": params["tau"],
@@ -308,8 +329,11 @@ def table_entry(result: dict, applies_to: dict, command: str) -> dict:
         "command": command,
     }
     if result.get("seeds"):
+        scatter = result.get("scatter_parameter", "seed")
         entry["seeds"] = result["seeds"]
-        entry["applies_to"] = {k: v for k, v in applies_to.items() if k != "seed"}
+        if scatter != "seed":
+            entry["scatter_parameter"] = scatter
+        entry["applies_to"] = {k: v for k, v in applies_to.items() if k != scatter}
     return entry
 
 
@@ -344,7 +368,7 @@ def numerical_error(scene: str, physics: dict, path=None, defaults=None) -> dict
     resolution, not an error of any other run. ``path``: the table (default: the variable
     TABLE_VARIABLE, else :data:`TABLE`). ``defaults``: each parameter's default; a parameter the
     study did not have (one added since) matches where the run leaves it at its default, which
-    is the model the study ran. A study over seeds applies to a run at any of its seeds. Of a
+    is the model the study ran. A study over seeds (or offsets) applies to a run at any of them. Of a
     scene's several studies, the one at the run's settings; of two that both are (one seed and
     several, say), the one recorded last."""
     path = path or os.environ.get(TABLE_VARIABLE) or TABLE
@@ -359,10 +383,11 @@ def _error_of(entry: dict, physics: dict, defaults: dict) -> dict | None:
     """What :func:`numerical_error` reports of one study, or None where the run's settings are
     not the study's."""
     studied = entry["applies_to"]
+    scatter = entry.get("scatter_parameter", "seed")
     if "seeds" in entry:
-        if physics.get("seed") not in entry["seeds"]:
+        if physics.get(scatter) not in entry["seeds"]:
             return None
-        physics = {k: v for k, v in physics.items() if k != "seed"}
+        physics = {k: v for k, v in physics.items() if k != scatter}
     run = {
         k: v
         for k, v in physics.items()
@@ -378,6 +403,8 @@ def _error_of(entry: dict, physics: dict, defaults: dict) -> dict | None:
     }
     if "seeds" in entry:
         found["seeds_studied"] = entry["seeds"]
+        if scatter != "seed":
+            found["scatter_parameter"] = scatter
     return found
 
 

@@ -14,8 +14,10 @@ time; the run stops when DI has varied by less than 1% (``SETTLE_DI_RANGE``) ove
 along the flow (µm), its speed, its largest area change, the DI history (series.csv).
 
 Dimensionless numbers kept (similarity scaling): the capillary number eta U d_p / Ks, the link relaxation
-time over the flow time (Av/Ks)/(D/U), the confinement D / W = 0.84, all exactly; the Reynolds
-number is raised to ``--reynolds`` (physical Re 6e-4 at 0.1 mm/s).
+time over the flow time (Av/Ks)/(D/U), all exactly, and the confinement D / W = 0.84 to the
+nearest node (the lattice's width is a whole number of nodes: 9.38 µm, D / W = 0.833, at 20, 30,
+40, 60 and 80 nodes per diameter; 9.23 µm at 50); the Reynolds number is raised to ``--reynolds``
+(physical Re 6e-4 at 0.1 mm/s).
 
 Defaults: the seed's calibrated cell (membrane Ks = 1.58e6, Av = 52.6, paper units) at 0.1 mm/s
 (Fig. 10), in the ``membrane`` cell model: the seed's membrane ring with bending (1.8e-19 J) and
@@ -31,7 +33,8 @@ Numerical defaults, from ``python scripts/study.py --quick`` (docs/accuracy.md):
 cell diameter (dx = 0.39 µm, 1.9 nodes between the cell's rim and each wall), tau = 1.0, Re = 0.2:
 the cheapest settings measured with DI - DI_rest at 1.5 mm/s within 5% of the reference (40 nodes,
 Re = 0.1): 2.4% off. The convergence is not monotone (25 and 31 nodes were 8.7% and 4.4% off), so
-5% is the claim, not 2.4%.
+5% is the claim, not 2.4%. At the default 0.1 mm/s the settled DI is 3.7% below its value at 80
+nodes, and the run stops with DI still creeping up by about 0.5% (docs/accuracy.md).
 
 Cost of the default run: an 80 x 24 lattice, 2.4e4 steps (two settle windows), 14 s on 2 CPU
 cores (f64) with 56 frames, of which 8 s of stepping.

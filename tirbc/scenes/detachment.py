@@ -50,9 +50,13 @@ velocity (its "elastic" row 38.5, "stiff" row 47.8 µm/s), and so do tirbc's (41
 the other rows are predictions (docs/reproduction.md). Which bond takes the load, and why the
 stiffer cell holds longer: docs/scenes.md.
 
-Numerical defaults: 20 nodes per cell diameter, tau = 1.0, Re = 0.2: u_p,max 1.7% from 40 nodes and
-0.3% from Re = 0.1; 31 nodes were 2.5% from 40, so 3% is the claim (docs/accuracy.md; measured
-with the ``network`` model and u_p,max read as the ramp's nominal velocity).
+Numerical defaults: 20 nodes per cell diameter, tau = 1.0, Re = 0.2. The adhered cell stays where
+it is put, so where it lies against the nodes stays too: shifted along the wall by a fraction of a
+node (``--offset-nodes``) it lets go at 42.2 to 46.5 µm/s at 20 nodes, 42.3 to 43.5 at 40 and
+41.1 to 41.5 at 80. Averaged over four placements u_p,max is 44.8 µm/s at 20 nodes, 42.8 at 40
+and 41.3 at 60 and 80, so the default is 8.6% from the limit for an average placement and 2% for
+its own (docs/accuracy.md; ``python scripts/convergence.py detachment --offsets 0,0.25,0.5,0.75
+--factors 1,2,3``). 60 nodes is converged to about 0.1%, at 15-20 times the work.
 
 Cost of the default run: an 80 x 24 lattice, 3.3e4 steps (359 ms of physical time), 23 s on
 2 CPU cores (f64) with 90 frames.
@@ -150,6 +154,7 @@ class Detachment(Scene):
         positive("width_um", 9.3, "µm", "channel width (wall to wall)"),
         positive("length", 4.0, "cell diameters", "channel length (periodic)", high=50.0),
         positive("max_velocity", 200.0, "µm/s", "stop the ramp here if the cell still holds"),
+        Param("offset_nodes", 0.0, "nodes", "shift of the cell and its bonds along the wall, a fraction of a node: where the cell lies relative to the lattice (a study over it: scripts/convergence.py detachment --offsets)", low=0.0, high=1.0, high_open=True),
     )  # fmt: skip
     COLUMNS = (
         "step",
@@ -226,7 +231,7 @@ class Detachment(Scene):
     @classmethod
     def placements(cls, v, plan, params) -> list:
         dx = plan.flow.units.dx_m
-        return [Placement(center_m=(0.35 * plan.nx * dx, 0.5 * plan.ny * dx))]
+        return [Placement(center_m=((0.35 * plan.nx + v["offset_nodes"]) * dx, 0.5 * plan.ny * dx))]
 
     def __init__(self, v, plan=None, networks=None):
         v, plan, networks = self.prepared(v, plan, networks)

@@ -47,15 +47,21 @@ def _short(value) -> str:
     return f"{value:.6g}" if isinstance(value, float) else str(value)
 
 
-def _lattice_error(key: str, errors: dict) -> str:
+SCATTER_WORDS = {"seed": "seeds", "offset_nodes": "the cell's sub-node placements"}
+"""What the last line calls the starts a study over starts varied (its ``scatter_parameter``)."""
+
+
+def _lattice_error(key: str, errors: dict, scatter: str = "seed") -> str:
     """The last line's note on an observable with a recorded numerical error, such as
     " (lattice error 2.7%)" (" of E_min - 1" where the study measured the change; ", one run's
-    scatter over seeds 0.69%" where it ran several seeds), else ""."""
+    scatter over seeds 0.69%" where it ran several seeds, ``scatter`` naming what they varied),
+    else ""."""
     for name, error in errors.items():
         if name == key or name.startswith(f"{key} - "):
             of = "" if name == key else f" of {name}"
-            scatter = error.get("run_scatter")
-            seeds = "" if scatter is None else f", one run's scatter over seeds {_percent(scatter)}"
+            spread = error.get("run_scatter")
+            words = SCATTER_WORDS.get(scatter, scatter)
+            seeds = "" if spread is None else f", one run's scatter over {words} {_percent(spread)}"
             return f" (lattice error {_percent(error['relative'])}{of}{seeds})"
     return ""
 
@@ -351,9 +357,11 @@ def _last_line(scene, status: str, message: str, summary: dict, out: Path, resum
     name, steps = scene.NAME, summary["steps"]
     ran = f"{steps} steps ({summary['time_s'] * 1e6:.1f} µs simulated, {summary['wall_time_s']:.1f} s)"
     if status in ("settled", "max_steps"):
-        errors = summary.get("numerical_error", {}).get("observables", {})
+        study = summary.get("numerical_error", {})
+        errors = study.get("observables", {})
+        scatter = study.get("scatter_parameter", "seed")
         found = ", ".join(
-            f"{k} {_short(summary.get(k))}{_lattice_error(k, errors)}"
+            f"{k} {_short(summary.get(k))}{_lattice_error(k, errors, scatter)}"
             for k in _studied_keys(scene, summary, errors)
         )
         return f"{name}: {status} after {ran}; {found}; results in {out}/"
