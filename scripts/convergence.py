@@ -71,46 +71,34 @@ def _settings(scene: str, pairs) -> dict:
     return fixed, spec
 
 
-def _seeds(study, text: str | None, fixed: dict) -> list | None:
-    """The seeds of ``--seeds`` ("1,2,3"): at least two, distinct, for a scene that has a seed."""
-    if text is None:
-        return None
-    _starts_allowed(study, "seed", "--seeds", fixed)
-    try:
-        seeds = [int(v) for v in text.split(",")]
-    except ValueError:
-        raise SystemExit(
-            f"convergence: error: --seeds={text!r}: expected integers, 1,2,3"
-        ) from None
-    if len(seeds) < 2 or len(set(seeds)) != len(seeds) or min(seeds) < 0:
-        raise SystemExit(
-            f"convergence: error: --seeds={text!r}: give two or more distinct seeds >= 0"
-        )
-    return seeds
+STARTS = {
+    # flag -> (parameter, type, example, what a value is, its range, test of the range)
+    "--seeds": ("seed", int, "1,2,3", "integers", "seeds >= 0", lambda x: x >= 0),
+    "--offsets": ("offset_nodes", float, "0,0.25,0.5,0.75", "numbers", "shifts in [0, 1) nodes",
+                  lambda x: 0 <= x < 1),
+}  # fmt: skip
+"""The flags that run every case at several starts: the random seed (the suspension), the cell's
+sub-node shift along the wall (the detachment)."""
 
 
-def _offsets(study, text: str | None, fixed: dict) -> list | None:
-    """The sub-node shifts of ``--offsets`` ("0,0.25,0.5,0.75"): at least two, distinct, each in
-    [0, 1) nodes, for a scene whose study varies the cell's placement."""
+def _starts(study, flag: str, text: str | None, fixed: dict) -> list | None:
+    """The values of ``--seeds`` ("1,2,3") or ``--offsets`` ("0,0.5"): at least two, distinct,
+    in range, for a scene whose study varies that parameter."""
     if text is None:
         return None
-    _starts_allowed(study, "offset_nodes", "--offsets", fixed)
+    parameter, kind, example, what, allowed, ok = STARTS[flag]
+    _starts_allowed(study, parameter, flag, fixed)
     try:
-        offsets = [float(v) for v in text.split(",")]
+        values = [kind(v) for v in text.split(",")]
     except ValueError:
         raise SystemExit(
-            f"convergence: error: --offsets={text!r}: expected numbers, 0,0.25,0.5,0.75"
+            f"convergence: error: {flag}={text!r}: expected {what}, {example}"
         ) from None
-    if (
-        len(offsets) < 2
-        or len(set(offsets)) != len(offsets)
-        or not all(0 <= x < 1 for x in offsets)
-    ):
+    if len(values) < 2 or len(set(values)) != len(values) or not all(map(ok, values)):
         raise SystemExit(
-            f"convergence: error: --offsets={text!r}: give two or more distinct shifts in [0, 1) "
-            "nodes"
+            f"convergence: error: {flag}={text!r}: give two or more distinct {allowed}"
         )
-    return offsets
+    return values
 
 
 def _starts_allowed(study, parameter: str, flag: str, fixed: dict) -> None:
@@ -225,7 +213,9 @@ def main(argv=None) -> int:
         study = replace(study, resolution_factors=factors)
     if a.seeds is not None and a.offsets is not None:
         raise SystemExit("convergence: error: --seeds with --offsets: give one of them")
-    seeds = _seeds(study, a.seeds, fixed) or _offsets(study, a.offsets, fixed)
+    seeds = _starts(study, "--seeds", a.seeds, fixed) or _starts(
+        study, "--offsets", a.offsets, fixed
+    )
     if a.resolution is not None:
         if not a.resolution > 0:
             raise SystemExit(f"convergence: error: --resolution={a.resolution:g}: must be > 0")
