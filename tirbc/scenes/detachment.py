@@ -54,7 +54,7 @@ Numerical defaults: 20 nodes per cell diameter, tau = 1.0, Re = 0.2. The adhered
 it is put, so where it lies against the nodes stays too: shifted along the wall by a fraction of a
 node (``--offset-nodes``) it lets go at 42.2 to 46.5 µm/s at 20 nodes, 42.3 to 43.5 at 40 and
 41.1 to 41.5 at 80. Averaged over four placements u_p,max is 44.8 µm/s at 20 nodes, 42.8 at 40
-and 41.3 at 60 and 80, so the default is 8.6% from the limit for an average placement and 2% for
+and 41.3 at 60 and 80, so the default is 8.6% from the limit for an average placement and 2.3% for
 its own (docs/accuracy.md; ``python scripts/convergence.py detachment --offsets 0,0.25,0.5,0.75
 --factors 1,2,3``). 60 nodes is converged to about 0.1%, at 15-20 times the work.
 
