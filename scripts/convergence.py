@@ -81,6 +81,11 @@ STARTS = {
 sub-node shift along the wall (the detachment)."""
 
 
+def _start_flag(parameter: str) -> str:
+    """The flag (``--seeds``, ``--offsets``) that gives the values of ``parameter``."""
+    return next(flag for flag, (name, *_) in STARTS.items() if name == parameter)
+
+
 def _starts(study, flag: str, text: str | None, fixed: dict) -> list | None:
     """The values of ``--seeds`` ("1,2,3") or ``--offsets`` ("0,0.5"): at least two, distinct,
     in range, for a scene whose study varies that parameter."""
@@ -159,7 +164,7 @@ def chart(result: dict, path: Path) -> None:
             bars = [
                 errors[f"resolution {n}"] or 0.0 for n, v in o["values"].items() if v is not None
             ]
-            starts = "seeds" if result.get("scatter_parameter", "seed") == "seed" else "offsets"
+            starts = _start_flag(result.get("scatter_parameter", "seed")).lstrip("-")
             label = f"resolutions (mean of {len(result['seeds'])} {starts} ± s.e.)"
             ax.errorbar(*zip(*pts, strict=True), yerr=bars, fmt="o-", capsize=3, label=label)
         elif pts:
@@ -236,8 +241,7 @@ def main(argv=None) -> int:
     if factors is not None:
         sets.insert(0, "--factors=" + ",".join(f"{x:g}" for x in factors))
     if seeds:
-        flag = "--seeds=" if study.scatter == "seed" else "--offsets="
-        sets.insert(0, flag + ",".join(f"{x:g}" for x in seeds))
+        sets.insert(0, f"{_start_flag(study.scatter)}=" + ",".join(f"{x:g}" for x in seeds))
     result["command"] = shlex.join(["python", "scripts/convergence.py", a.scene, *sets])
     atomic_write_text(out / "convergence.json", json.dumps(result, indent=2) + "\n")
     chart(result, out / "convergence.png")

@@ -286,7 +286,7 @@ def _scatter(per_seed: dict, labels: list, default: float | None) -> dict:
     }
 
 
-def _run_row(params: dict, summary: dict | None, scatter: str = "seed") -> dict:
+def _run_row(params: dict, summary: dict | None, scatter: str) -> dict:
     summary = summary or {}
     seed = {scatter: params[scatter]} if scatter in params else {}
     return {
