@@ -46,3 +46,24 @@ def test_the_reference_takes_its_share_of_the_links_mean(n):
 def test_a_bad_relaxation_is_refused(bad):
     with pytest.raises(ValueError, match="reference_relaxation_steps"):
         CouplingConfig(reference_relaxation_steps=bad)
+
+
+@pytest.mark.parametrize("travel", [0.0, 1.0])
+def test_the_channel_relaxes_its_cells_reference_over_the_travel_it_is_given(travel):
+    """--reference-travel reaches the kernels as the share kept a step, exp(-1/n), n the steps the
+    cell takes to travel that many diameters at --velocity-um-s (0: the reference at once)."""
+    from tirbc.coupling.membrane_links import REF_KEEP
+    from tirbc.scenes.base import CELL_DIAMETER_M
+    from tirbc.scenes.channel import Channel
+
+    v = {p.name: p.default for p in Channel.PARAMS}
+    v.update(resolution=10.0, width_um=12.0, length=3.0, reference_travel=travel)
+    v, _ = Channel.preflight(v, Channel.plan(v))
+    sim = Channel(v).sim
+    steps = travel * CELL_DIAMETER_M / (v["velocity_um_s"] * 1e-6) / sim.units.dt_s
+    keep = float(sim.boundary.scales.to_numpy()[REF_KEEP])
+    if travel == 0:
+        assert keep == 0.0
+    else:
+        assert steps > 1000  # a slow follow, many steps, not the lattice's sound
+        assert keep == pytest.approx(math.exp(-1.0 / steps), rel=1e-12)

@@ -165,6 +165,14 @@ drive its parameters give; a larger drive is caught, if it breaks them, by the c
 run (a stop with a message, as any divergence)."""
 
 
+def reference_relaxation_steps(travel: float, speed_m_s: float, dt_s: float) -> float:
+    """``CouplingConfig.reference_relaxation_steps`` for cells whose interior reference density
+    follows the mean density around them over ``travel`` cell diameters at ``speed_m_s``, on a
+    lattice of ``dt_s`` a step (0: at once). Slower than the lattice's sound, which a reference
+    taken at once follows and feeds (docs/coupling.md, docs/accuracy.md)."""
+    return travel * CELL_DIAMETER_M / speed_m_s / dt_s
+
+
 def checked_drive_scale(scale: float) -> float:
     """``scale`` as a float in [0, MAX_DRIVE_SCALE], else ValueError naming it."""
     scale = float(scale)

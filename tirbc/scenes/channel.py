@@ -41,6 +41,7 @@ cores (f64) with 56 frames, of which 8 s of stepping.
 """
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -53,6 +54,7 @@ from tirbc.scenes.base import (
     checked_drive_scale,
     flow_scaling,
     range_over,
+    reference_relaxation_steps,
     shorter_than_a_step,
 )
 from tirbc.scenes.building import (
@@ -68,7 +70,14 @@ from tirbc.scenes.building import (
     walled_channel,
     walled_view,
 )
-from tirbc.scenes.params import COMMON, PRESSURE_PUSH, SceneInputError, positive, with_defaults
+from tirbc.scenes.params import (
+    COMMON,
+    PRESSURE_PUSH,
+    Param,
+    SceneInputError,
+    positive,
+    with_defaults,
+)
 from tirbc.units import CAPILLARY_NUMBER_DEFINITION, capillary_number, nu_from_tau
 
 UM = 1e-6
@@ -103,6 +112,7 @@ class Channel(Scene):
         positive("length", 4.0, "cell diameters", "channel length (periodic)", high=50.0),
         positive("max_time_ms", 400.0, "ms", "stop after this physical time if not settled"),
         positive("settle_window", 1.0, "cell diameters of travel", "DI must hold still over this travel"),
+        Param("reference_travel", 0.0, "cell diameters of travel", "the cell's interior reference density follows the mean density around it over this travel at --velocity-um-s (0: at once, each step); 1 keeps the lattice's sound from tearing a fast cell at 40 nodes per diameter (docs/accuracy.md)", low=0.0, high=100.0),
     )  # fmt: skip
     COLUMNS = (
         "step",
@@ -176,7 +186,9 @@ class Channel(Scene):
         u[:, :, 0] = 6.0 * mean_lu * y * (ny - y) / ny**2
         fluid.initialize(u=u)
         cells = CellModel(networks, cell_dynamics(v, units.dt_s))
-        self.sim = build_simulation(v, fluid, cells, units, coupling_config(v))
+        relax = reference_relaxation_steps(v["reference_travel"], speed, units.dt_s)
+        coupling = replace(coupling_config(v), reference_relaxation_steps=relax)
+        self.sim = build_simulation(v, fluid, cells, units, coupling)
         self.pressure = pressure_push(v, self.sim, g)
         self.rest_area = cells.observe(0).area_m2
         self.speed = speed

@@ -66,11 +66,11 @@ from tirbc.cell.ring_checks import crossed_rings
 from tirbc.cell.wall import ChannelWalls, Contact
 from tirbc.coupling.config import CouplingConfig
 from tirbc.scenes.base import (
-    CELL_DIAMETER_M,
     Plan,
     Scene,
     checked_drive_scale,
     flow_scaling,
+    reference_relaxation_steps,
     shorter_than_a_step,
 )
 from tirbc.scenes.building import (
@@ -119,8 +119,8 @@ REFERENCE_TRAVEL = 1.0
 time the cell takes to travel this many of its diameters at U_0 (about 1700 steps at the
 defaults; ``CouplingConfig.reference_relaxation_steps``). Taken at once, as the other scenes do,
 it let the cells' areas and the lattice's sound drive each other at 18 nodes per diameter and tau
-1 (docs/accuracy.md); the channel is driven by a body force, so its mean pressure is uniform and
-nothing slower needs following."""
+1 (docs/accuracy.md). The channel does the same at its ``--reference-travel``, 0 (at once) by
+default, enough at 20 nodes per diameter."""
 START_GAP_NODES = 2.0
 """Least gap between two cells, or a cell and a wall, at the start [nodes] (at least the contact's
 range)."""
@@ -277,7 +277,7 @@ class Suspension(Scene):
         cells.set_size_scale(start_scale)
         # the cells' interior pressure follows their surroundings over the time a cell takes to
         # move its own length, not the lattice's sound (REFERENCE_TRAVEL)
-        relax = REFERENCE_TRAVEL * CELL_DIAMETER_M / (v["velocity_um_s"] * UM) / units.dt_s
+        relax = reference_relaxation_steps(REFERENCE_TRAVEL, v["velocity_um_s"] * UM, units.dt_s)
         coupling = replace(coupling_config(v), reference_relaxation_steps=relax)
         self.sim = sim = build_simulation(v, fluid, cells, units, coupling)
         gamma = cells.least_membrane_drag()  # the coupling's drag, as set
