@@ -34,7 +34,10 @@ cell diameter (dx = 0.39 µm, 1.9 nodes between the cell's rim and each wall), t
 the cheapest settings measured with DI - DI_rest at 1.5 mm/s within 5% of the reference (40 nodes,
 Re = 0.1): 2.4% off. The convergence is not monotone (25 and 31 nodes were 8.7% and 4.4% off), so
 5% is the claim, not 2.4%. At the default 0.1 mm/s the settled DI is 3.7% below its value at 80
-nodes, and the run stops with DI still creeping up by about 0.5% (docs/accuracy.md).
+nodes, and the run stops with DI still creeping up by about 0.5% (docs/accuracy.md). At 40 nodes
+and 700 µm/s or more the lattice's sound tears the cell unless its interior reference density
+follows its surroundings slowly: ``--reference-travel 1`` (docs/accuracy.md, "A soft cell
+against the lattice's sound"); at the defaults that moves DI by 6e-5.
 
 Cost of the default run: an 80 x 24 lattice, 2.4e4 steps (two settle windows), 14 s on 2 CPU
 cores (f64) with 56 frames, of which 8 s of stepping.
