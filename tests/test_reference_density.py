@@ -48,6 +48,7 @@ def test_a_bad_relaxation_is_refused(bad):
         CouplingConfig(reference_relaxation_steps=bad)
 
 
+@pytest.mark.slow  # builds the channel scene: its kernels compile
 @pytest.mark.parametrize("travel", [0.0, 1.0])
 def test_the_channel_relaxes_its_cells_reference_over_the_travel_it_is_given(travel):
     """--reference-travel reaches the kernels as the share kept a step, exp(-1/n), n the steps the
