@@ -243,3 +243,34 @@ def test_a_link_past_its_checked_strain_names_more_cell_substeps_and_a_torn_one_
     with pytest.raises(CouplingError, match="folded or tore") as torn:
         sim.check_health()
     assert "--cell-substeps" not in str(torn.value)
+
+
+def test_a_failure_amid_grown_sound_waves_says_so_and_one_without_them_does_not(monkeypatch):
+    """A failed check names sound waves when the fluid's density spread has grown past
+    SOUND_SPREAD and SOUND_GROWTH times its first healthy value (tirbc/fluid/sound.py): here a
+    5% density wave laid on the fluid by hand, the link torn by hand as in the test above."""
+    from tirbc.fluid.sound import SOUND_GROWTH, SOUND_SPREAD, density_spread
+    from tirbc.simulation import MAX_LINK_STRAIN
+
+    sim = coupled(48, 24, 10, (24.3, 12.2), channel=True)
+    sim.check_health()  # healthy: the reference spread
+    first = sim.sound.first
+    cells = sim.cells
+    strain = np.zeros(len(cells.layout.links))
+    strain[3] = 1.5 * MAX_LINK_STRAIN
+    monkeypatch.setattr(cells, "link_strains", lambda: strain)
+    with pytest.raises(CouplingError, match="folded or tore") as quiet:
+        sim.check_health()
+    assert "sound" not in str(quiet.value)
+    f = sim.fluid.populations()
+    x = np.arange(sim.fluid.nx)[:, None, None]
+    sim.fluid.set_populations(f * (1.0 + 0.05 * np.sin(2 * np.pi * x / sim.fluid.nx)))
+    spread = density_spread(sim.fluid)
+    assert spread > SOUND_SPREAD and spread > SOUND_GROWTH * first
+    with pytest.raises(CouplingError, match="sound waves grew in the lattice") as loud:
+        sim.check_health()
+    assert "folded or tore" in str(loud.value) and "sound waves" in loud.value.reason
+    sim.sound.first = spread / 2  # the same spread from the start: the flow's own, not sound
+    with pytest.raises(CouplingError) as steady:
+        sim.check_health()
+    assert "sound" not in str(steady.value)

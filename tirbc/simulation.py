@@ -38,6 +38,7 @@ from tirbc.coupling.membrane_links import FORCE_TO_SI, INV_DX, TO_SI
 from tirbc.fluid.boundaries import Outlet, PressureOutlet, VelocityInlet
 from tirbc.fluid.diagnostics import run_checked
 from tirbc.fluid.solver import FluidSolver
+from tirbc.fluid.sound import SoundWatch
 from tirbc.fluid.stability import ALWAYS_STABLE_SPEED, max_stable_speed
 from tirbc.launch import launch, launcher
 from tirbc.oriented import data_oriented
@@ -198,6 +199,7 @@ class Simulation:
         self.conserve_mass = closed if coupling.conserve_mass is None else coupling.conserve_mass
         self.mass_target = fluid.total_mass()
         self.mass_restored = 0.0
+        self.sound = SoundWatch()
         if self.conserve_mass:
             # a restoration now adds nothing but the round-off of the mass sum (exactly nothing
             # on one thread) and compiles its kernels here rather than in the middle of the run
@@ -342,7 +344,20 @@ class Simulation:
     def check_health(self) -> None:
         """Raise DivergenceError (fluid: NaN, density <= 0, speed beyond the BGK bound) or
         CouplingError (cells and lattice no longer fit, a link strain beyond MAX_LINK_STRAIN, a
-        membrane faster than :func:`membrane_speed_limit`) if the state is broken."""
+        membrane faster than :func:`membrane_speed_limit`) if the state is broken; a
+        CouplingError names sound waves where the fluid's density spread grew far past its first
+        value (:mod:`tirbc.fluid.sound`)."""
+        try:
+            self._check_state()
+        except CouplingError as err:
+            note = self.sound.note(self.fluid)
+            if note:
+                err.reason = f"{err.reason}; {note}"
+                err.args = (f"{err.args[0]}; {note}", *err.args[1:])
+            raise
+        self.sound.healthy(self.fluid)
+
+    def _check_state(self) -> None:
         self.fluid.check_health()
         errors = self.boundary.errors()
         if errors:
