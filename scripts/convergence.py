@@ -10,7 +10,8 @@ order and the default's error against the extrapolated value (tirbc/convergence.
     python scripts/convergence.py detachment --offsets 0,0.25,0.5,0.75 --workers 2
     python scripts/convergence.py impact --set model=red-cell   # the realistic cell's shape
 
-``--factors 1,2,3`` runs the resolutions at 1, 2 and 3 times the base instead of 1, 1.5 and 2.
+``--factors 1,2,3`` runs the resolutions at 1, 2 and 3 times the base instead of 1, 1.5 and 2;
+fractions are taken as written (``--resolution 60 --factors 1,7/6,4/3``: 60, 70 and 80 nodes).
 
 Writes <out>/convergence.json and <out>/convergence.png; the runs are in <out>/runs/. The last line
 printed is one JSON object: scene, observables (each with values, extrapolated, order,
@@ -32,6 +33,7 @@ import os
 import shlex
 import sys
 from dataclasses import replace
+from fractions import Fraction
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -121,14 +123,16 @@ def _starts_allowed(study, parameter: str, flag: str, fixed: dict) -> None:
 
 
 def _factors(text: str | None) -> tuple | None:
-    """The resolutions of ``--factors`` ("1,2,3"): three, increasing, the first 1 (the base)."""
+    """The resolutions of ``--factors`` ("1,2,3", or fractions such as "1,7/6,4/3"): three,
+    increasing, the first 1 (the base)."""
     if text is None:
         return None
     try:
-        factors = tuple(float(v) for v in text.split(","))
-    except ValueError:
+        factors = tuple(float(Fraction(v.strip())) for v in text.split(","))
+    except (ValueError, ZeroDivisionError):
         raise SystemExit(
-            f"convergence: error: --factors={text!r}: expected numbers, 1,2,3"
+            f"convergence: error: --factors={text!r}: expected numbers or fractions, 1,2,3 or "
+            "1,7/6,4/3"
         ) from None
     if len(factors) != 3 or factors[0] != 1.0 or not factors[0] < factors[1] < factors[2]:
         raise SystemExit(
@@ -205,7 +209,8 @@ def main(argv=None) -> int:
                         help="run every case with the cell shifted by these fractions of a node "
                              "(the detachment) and study the means")  # fmt: skip
     parser.add_argument("--factors", default=None, metavar="1,F1,F2",
-                        help="the three resolutions as multiples of the base (default 1,1.5,2)")  # fmt: skip
+                        help="the three resolutions as multiples of the base, numbers or fractions "
+                             "(default 1,1.5,2; 1,7/6,4/3 runs 60, 70 and 80 from 60)")  # fmt: skip
     parser.add_argument("--workers", type=int, default=1, help="runs at a time")
     parser.add_argument("--timeout", type=float, default=None, help="seconds per run")
     parser.add_argument("--out", default=None, help="folder (default results/convergence_<scene>)")
@@ -239,7 +244,7 @@ def main(argv=None) -> int:
     if a.resolution is not None:
         sets.insert(0, f"--resolution={a.resolution:g}")
     if factors is not None:
-        sets.insert(0, "--factors=" + ",".join(f"{x:g}" for x in factors))
+        sets.insert(0, "--factors=" + ",".join(v.strip() for v in a.factors.split(",")))
     if seeds:
         sets.insert(0, f"{_start_flag(study.scatter)}=" + ",".join(f"{x:g}" for x in seeds))
     result["command"] = shlex.join(["python", "scripts/convergence.py", a.scene, *sets])

@@ -10,8 +10,9 @@ print as the last line one JSON object with the numbers.
         [--hochmuth ../shared/reference/hochmuth1970_capillary_length.csv]
 
 Runs go through the resumable sweep runner (tirbc.batch) into <out>/runs/: run again, a
-finished case is not recomputed. Cost on 2 cores: Table 1 about 4 minutes (with --sensitivity
-about 30), Figs. 7 and 8 a few minutes each, Fig. 11 about 4 minutes.
+finished case is not recomputed. Cost on 2 cores: Table 1 about 15 minutes at the detachment's
+60 nodes per diameter (--sensitivity, at 20 nodes, about 30 more), Figs. 7 and 8 a few minutes
+each, Fig. 11 about 4 minutes.
 
 Figs. 7 and 8 run the seed's pure network (``model`` "seed"), whose area can change, at the
 impact's 12 nodes per cell diameter and again at 20, to say how much of E_min is the lattice.
@@ -19,7 +20,8 @@ impact's 12 nodes per cell diameter and again at 20, to say how much of E_min is
 Table 1's sensitivities (``--sensitivity``): for each variant of the detachment (:data:`VARIANTS`:
 what a bond is, and the particles' dynamics), row "0" is run with one constant changed at a time
 (:data:`PERTURBATIONS`), and ``sensitivity[variant][constant]`` is d ln u_p,max / d ln(constant),
-set beside the seed's (:data:`SEED_SENSITIVITY`).
+set beside the seed's (:data:`SEED_SENSITIVITY`). They run at 20 nodes per diameter
+(:data:`SENSITIVITY_AT`), with k_b fitted there, where the table runs at the scene's 60.
 
 Table 1 and its calibration. The seed leaves the bonds open; u_p,max of a cell held by bonds that
 break at a fixed stretch grows in proportion to their stiffness k_b. k_b is fitted on row "0" alone
@@ -118,14 +120,16 @@ EXPONENT_ROWS = {"-10%": 0.90, "-5%": 0.95, "0": 1.00, "+5%": 1.05, PLUS10_CORRE
 """Rows that scale all four constants together, and their scale."""
 
 
-def fit_bond_stiffness(sweep, row, guess: float) -> tuple[float, list[dict]]:
+def fit_bond_stiffness(sweep, row, guess: float, at=None) -> tuple[float, list[dict]]:
     """k_b [N/m] at which ``row`` lets go at the seed's u_p,max: secant steps on u_p,max(k_b)
-    (close to proportional, not exactly), from ``guess``; returns k_b and every run of the fit."""
+    (close to proportional, not exactly), from ``guess``, the runs at the scene's defaults but
+    for the parameters ``at`` (such as a resolution); returns k_b and every run of the fit."""
     target = row[5]
     runs = []
+    at = at or {}
 
     def run(k_b):
-        s = sweep([Case("detachment", {**cell(*row[1:5]), "bond_stiffness": k_b})])[0]
+        s = sweep([Case("detachment", {**cell(*row[1:5]), **at, "bond_stiffness": k_b})])[0]
         u = s.get("u_p_max_um_s")
         if u is None:
             raise RuntimeError(
@@ -168,7 +172,10 @@ def table1(out: Path, sweep, sensitivity: bool = False) -> dict:
     rows_in = [*TABLE1, PLUS10_CORRECTED]
     cases = [Case("detachment", {**cell(*r[1:5]), "bond_stiffness": fitted}) for r in rows_in]
     if sensitivity:  # one sweep: the table's rows and every variant's runs share the workers
-        plan = sensitivity_cases(fitted)
+        coarse, coarse_runs = fit_bond_stiffness(
+            sweep, seed_row0, SENSITIVITY_BOND_GUESS, SENSITIVITY_AT
+        )
+        plan = sensitivity_cases(coarse)
         results = unique_sweep(sweep, cases + [c for _, _, c in plan])
         sens = sensitivities(plan, results[len(cases) :])
         results = results[: len(cases)]
@@ -210,6 +217,9 @@ def table1(out: Path, sweep, sensitivity: bool = False) -> dict:
         else {
             "sensitivity": sens,
             "sensitivity_seed": SEED_SENSITIVITY,
+            "sensitivity_at": SENSITIVITY_AT,
+            "sensitivity_bond_stiffness_n_m": coarse,
+            "sensitivity_fit_runs": coarse_runs,
             "default_variant": DEFAULT_VARIANT,
             "variants_tried": {name: dict(over) for name, over in VARIANTS.items()},
             "variants_as_seed": [name for name, d in sens.items() if as_seed(d)],
@@ -284,12 +294,22 @@ def unique_sweep(sweep, cases) -> list[dict]:
     return [done[k] for k in keys]
 
 
+SENSITIVITY_AT = {"resolution": 20.0}
+"""Where the sensitivities run: at 20 nodes per diameter, seconds a run, where docs/reproduction.md
+measured them. At the scene's own 60 nodes each of their 40-odd runs would take minutes, not
+seconds. Their k_b is fitted there on row "0" (the slopes are of ln u_p,max, so the level it sets hardly
+matters)."""
+SENSITIVITY_BOND_GUESS = 4.214e-5
+"""First guess of that fit [N/m]: the fit at 20 nodes, the scene's default when it ran there."""
+
+
 def sensitivity_cases(k_b: float) -> list[tuple[str, str, Case]]:
-    """(variant, label, case) of every run of the sensitivities: each variant's row "0" at
-    ``k_b`` (fitted with the default variant; at row "0" a membrane bond is that spring) and its
-    perturbations. The particle mass enters only with the inertial integrator."""
+    """(variant, label, case) of every run of the sensitivities, at :data:`SENSITIVITY_AT`: each
+    variant's row "0" at ``k_b`` (fitted there with the default variant; at row "0" a membrane
+    bond is that spring) and its perturbations. The particle mass enters only with the inertial
+    integrator."""
     row0 = next(r for r in TABLE1 if r[0] == "0")
-    base = {**cell(*row0[1:5]), "bond_stiffness": k_b}
+    base = {**cell(*row0[1:5]), **SENSITIVITY_AT, "bond_stiffness": k_b}
     defaults = {"ramp": default_param("ramp"), "cell_mass_pg": default_param("cell_mass_pg")}
     plan = []
     for name, over in VARIANTS.items():

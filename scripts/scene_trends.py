@@ -6,8 +6,9 @@
 - detachment: u_p,max of the seed's "elastic", "0" and "stiff" cells (Table 1).
 
 Writes <out>/trends.csv (one row per run), trends.png, and prints as its last line one JSON
-object with the values and whether each trend holds. About 5 minutes on 2 cores (``--quick``: the
-detachment runs at 20 nodes per diameter).
+object with the values and whether each trend holds. About 15 minutes on 2 cores, most of it the
+detachment's three runs at its 60 nodes per diameter (``--quick``: at 20 nodes, about 5 minutes
+in all).
 
     python scripts/scene_trends.py [--quick] [--out results/trends]
 """

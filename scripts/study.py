@@ -115,7 +115,7 @@ SCENE_STUDIES = {
     },
     "detachment_u_p_max": {
         "scene": "detachment",
-        "base": {},
+        "base": {"bond_stiffness": 4.214e-5},  # the scene's k_b when the study first ran
         "summary_key": "u_p_max_um_s",
         **CHANNEL_AXES,
     },

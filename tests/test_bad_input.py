@@ -87,7 +87,7 @@ def corpus():
         ("channel", ["--width-um", "1e7"], None, "--width-um"),
         ("channel", ["--width-um", "8"], None, "--width-um"),
         ("detachment", ["--ramp", "1e9"], None, "--ramp"),
-        ("detachment", ["--max-velocity", "0.001"], None, "--max-velocity"),
+        ("detachment", ["--max-velocity", "1e-4"], None, "--max-velocity"),
         ("detachment", ["--gap-nm", "20", "--break-nm", "15"], None, "--break-nm"),
         ("detachment", ["--width-um", "1"], None, "--width-um"),
         ("detachment", ["--coupling", "drag"], None, "--coupling"),

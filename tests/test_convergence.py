@@ -3,6 +3,8 @@ of known order, the cases a study runs, the report, and the numerical error a su
 at the settings a study ran at."""
 
 import json
+from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
@@ -175,8 +177,6 @@ def test_the_detachment_is_studied_over_sub_node_offsets_and_applies_at_them():
 
 
 def test_other_factors_give_the_resolutions_they_name():
-    from dataclasses import replace
-
     study = replace(STUDIES["detachment"], resolution_factors=(1.0, 2.0, 3.0))
     runs = cases(study, {"resolution": 20.0, "tau": 1.0, "reynolds": 0.2})
     assert [k for k in runs if k.startswith("resolution")] == [
@@ -185,6 +185,19 @@ def test_other_factors_give_the_resolutions_they_name():
         "resolution 60",
     ]
     assert runs["resolution 60"]["resolution"] == 60.0
+
+
+def test_factors_may_be_fractions_and_name_whole_resolutions():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "convergence.py"
+    spec = importlib.util.spec_from_file_location("convergence_script", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    factors = script._factors("1, 7/6, 4/3")
+    study = replace(STUDIES["detachment"], resolution_factors=factors)
+    runs = cases(study, {"resolution": 60.0, "tau": 1.0, "reynolds": 0.2})
+    assert [runs[k]["resolution"] for k in runs if k.startswith("resolution")] == [60, 70, 80]
 
 
 def numerical_error_at(physics: dict, entry: dict) -> dict:
@@ -206,6 +219,7 @@ def numerical_error_at(physics: dict, entry: dict) -> dict:
         (["channel", "--factors", "1.5,2,3"], "give three increasing factors"),
         (["channel", "--factors", "1,3,2"], "give three increasing factors"),
         (["channel", "--factors", "1,x,3"], "expected numbers"),
+        (["channel", "--factors", "1,2/0,3"], "expected numbers"),
         (["suspension", "--seeds", "1"], "two or more distinct seeds"),
         (["suspension", "--seeds", "1,x"], "expected integers"),
         (["suspension", "--seeds", "1,2", "--set", "seed=3"], "give the values in --seeds"),
@@ -214,7 +228,6 @@ def numerical_error_at(physics: dict, entry: dict) -> dict:
 def test_bad_seeds_are_refused_before_any_run(tmp_path, args, message):
     import subprocess
     import sys
-    from pathlib import Path
 
     script = Path(__file__).resolve().parents[1] / "scripts" / "convergence.py"
     cmd = [sys.executable, str(script), *args, "--out", str(tmp_path / "study")]
@@ -327,7 +340,6 @@ def test_of_two_studies_at_a_runs_settings_the_one_recorded_last_is_reported():
 
 def numerical_error_at_table(scene: str, physics: dict, table: dict) -> dict:
     import tempfile
-    from pathlib import Path
 
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "table.json"
@@ -391,7 +403,6 @@ def test_the_script_runs_every_case_and_ends_with_one_json_line(tmp_path):
     import os
     import subprocess
     import sys
-    from pathlib import Path
 
     script = Path(__file__).resolve().parents[1] / "scripts" / "convergence.py"
     table = tmp_path / "table.json"

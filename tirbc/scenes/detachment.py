@@ -43,23 +43,26 @@ bond stiffness relative to the links (k_b is scaled with the forces); the Reynol
 to ``--reynolds`` at the reference velocity ``--velocity-ref``.
 
 Cell model: ``seed`` by default, the paper's pure network. The seed's stiffer cells need a higher
-velocity (its "elastic" row 38.5, "stiff" row 47.8 µm/s), and so do tirbc's (41.5 and 44.3
-µm/s), with about a third of the seed's spread. Default: the seed's row "0" cell.
-``--bond-stiffness`` is the one free constant: its default, 4.214e-5 N/m, the fit of
-``python scripts/reproduce.py --table1`` on row "0", lets it go at 42.25 µm/s (the seed: 42.3);
-the other rows are predictions (docs/reproduction.md). Which bond takes the load, and why the
-stiffer cell holds longer: docs/scenes.md.
+velocity (its "elastic" row 38.5, "stiff" row 47.8 µm/s), and so do tirbc's (40.8 and 44.7
+µm/s at the defaults), with about two fifths of the seed's spread. Default: the seed's row "0" cell.
+``--bond-stiffness`` is the one free constant: its default, 4.356e-5 N/m, the fit of
+``python scripts/reproduce.py --table1`` on row "0" at 60 nodes per diameter, lets it go at
+42.29 µm/s (the seed: 42.3); the other rows are predictions (docs/reproduction.md). At 20
+nodes the same row let go at 42.25 µm/s with k_b = 4.214e-5 N/m, the default until the
+resolution moved. Which bond takes the load, and why the stiffer cell holds longer:
+docs/scenes.md.
 
-Numerical defaults: 20 nodes per cell diameter, tau = 1.0, Re = 0.2. The adhered cell stays where
-it is put, so where it lies against the nodes stays too: shifted along the wall by a fraction of a
-node (``--offset-nodes``) it lets go at 42.2 to 46.5 µm/s at 20 nodes, 42.3 to 43.5 at 40 and
-41.1 to 41.5 at 80. Averaged over four placements u_p,max is 44.8 µm/s at 20 nodes, 42.8 at 40
-and 41.3 at 60 and 80, so the default is 8.6% from the limit for an average placement and 2.3% for
-its own (docs/accuracy.md; ``python scripts/convergence.py detachment --offsets 0,0.25,0.5,0.75
---factors 1,2,3``). 60 nodes is converged to about 0.1%, at 15-20 times the work.
+Numerical defaults: 60 nodes per cell diameter, tau = 1.0, Re = 0.2. The adhered cell stays where
+it is put, so where it lies against the nodes stays too: shifted along the wall by a fraction of
+a node (``--offset-nodes``) it lets go at 42.1 to 42.8 µm/s at 60 nodes, and at 20 nodes (with
+that resolution's k_b) at 42.2 to 46.5. Averaged over four placements u_p,max is 42.51, 42.46
+and 42.54 µm/s at 60, 70 and 80 nodes: the default's error is 0.11% (spread), one run's scatter
+over the placements 0.84%, where 20 nodes lie 8.6% from the limit (docs/accuracy.md; ``python
+scripts/convergence.py detachment --offsets 0,0.25,0.5,0.75 --factors 1,7/6,4/3``).
+``--resolution 20 --bond-stiffness 4.214e-5`` runs in seconds, at that error.
 
-Cost of the default run: an 80 x 24 lattice, 3.3e4 steps (359 ms of physical time), 23 s on
-2 CPU cores (f64) with 90 frames.
+Cost of the default run: a 240 x 71 lattice, 3.4e5 steps (413 ms of physical time), 170 s on
+2 CPU cores (f64) with 103 frames; ``--resolution 20`` takes 23 s.
 """
 
 import math
@@ -140,12 +143,12 @@ class Detachment(Scene):
         "ramp_um_s_per_ms": "µm/s per ms",
     }
     """Summary keys printed on the last line."""
-    PARAMS = with_defaults(COMMON, resolution=20.0, model="seed") + (
+    PARAMS = with_defaults(COMMON, resolution=60.0, model="seed") + (
         PRESSURE_PUSH,
         Param("contact_shape", "adhered", "-", "rest shape on the wall: adhered (lower side flat along a contact patch, a bond on each patch particle) or biconcave (bonds under the two rims)", choices=("adhered", "biconcave")),
         positive("gap_nm", 10.0, "nm", "L0: gap between the contact and the wall, the bonds' rest length"),
         positive("break_nm", 20.0, "nm", "L_gr: a bond longer than this breaks"),
-        positive("bond_stiffness", 4.214e-5, "N/m", "k_b of each bond (physical, before similarity scaling; under --bond-law membrane or kelvin-voigt, k_b of the reference membrane, Table 1's row 0 or the red cell's fit)"),
+        positive("bond_stiffness", 4.356e-5, "N/m", "k_b of each bond (physical, before similarity scaling; under --bond-law membrane or kelvin-voigt, k_b of the reference membrane, Table 1's row 0 or the red cell's fit)"),
         Param("bond_break", "length", "-", "when a bond breaks: length (longer than --break-nm, the seed's criterion) or energy (its spring's energy above that of a bond of --bond-stiffness at --break-nm: the breaking stretch scales as sqrt(k_ref / k_b); the same as length under --bond-law spring)", choices=("length", "energy")),
         Param("bond_law", "spring", "-", "the bonds: spring (k_b the same for every cell), membrane (a membrane link to the wall: k_b scales with the membrane's Ks) or kelvin-voigt (the membrane law and a damper of the membrane's relaxation time, c_b = k_b Av/Ks)", choices=BOND_LAWS),
         Param("bond_reach_um", 0.0, "µm", "also bond every membrane particle this close in height to the lowest one", low=0.0, high=2.0),
