@@ -61,8 +61,8 @@ def _lattice_error(key: str, errors: dict, scatter: str = "seed") -> str:
             of = "" if name == key else f" of {name}"
             spread = error.get("run_scatter")
             words = SCATTER_WORDS.get(scatter, scatter)
-            seeds = "" if spread is None else f", one run's scatter over {words} {_percent(spread)}"
-            return f" (lattice error {_percent(error['relative'])}{of}{seeds})"
+            note = "" if spread is None else f", one run's scatter over {words} {_percent(spread)}"
+            return f" (lattice error {_percent(error['relative'])}{of}{note})"
     return ""
 
 
