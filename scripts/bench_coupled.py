@@ -3,8 +3,10 @@
     python scripts/bench_coupled.py [--steps 2000] [--repeat 5] [--threads 1 2] [--precision f32]
                                     [--streaming auto|pull|aa]
 
-The grid and the cell are the channel scene's defaults (``scenes/channel.py``: 20 nodes per cell
-diameter, a 9.3 µm channel, four diameters long, periodic, driven by a body force). Timed per
+The grid and the cell are the channel scene's (``scenes/channel.py``: a 9.3 µm channel, four
+diameters long, periodic, driven by a body force) at 20 nodes per cell diameter and the interior
+reference density taken at once (``BENCH_SETTINGS``; the scene's defaults are 40 and a diameter's
+travel). Timed per
 step, each the median of ``--repeat`` rounds of ``--steps`` steps after a warm-up, every round
 from the same saved state:
 
@@ -51,6 +53,9 @@ from tirbc.simulation import RESTORE_MASS_EVERY
 
 LARGE_GRID = (512, 128)
 """The large channel's lattice [nodes]."""
+BENCH_SETTINGS = {"resolution": 20.0, "reference_travel": 0.0}
+"""The channel's settings the benchmark keeps: its defaults until the channel moved to 40 nodes
+per diameter, so that its cost per cell stays comparable between versions."""
 CELL_COUNTS = (1, 4, 16, 64, 128)
 """Cells in the large channel for the cost per cell."""
 STAGE_CELLS = 128
@@ -58,13 +63,13 @@ STAGE_CELLS = 128
 
 
 def channel_values(large: bool, streaming: str = "auto") -> dict:
-    """The channel scene's defaults; ``large``: its lattice stretched to LARGE_GRID;
-    ``streaming``: the lattice's (``--streaming``)."""
+    """The channel scene's defaults at BENCH_SETTINGS; ``large``: its lattice stretched to
+    LARGE_GRID; ``streaming``: the lattice's (``--streaming``)."""
     from tirbc.scenes.base import CELL_DIAMETER_M
     from tirbc.scenes.channel import Channel
 
     values = {p.name: p.default for p in Channel.PARAMS}
-    values["streaming"] = streaming
+    values.update(BENCH_SETTINGS, streaming=streaming)
     if large:
         dx_um = CELL_DIAMETER_M / values["resolution"] * 1e6
         values["length"] = LARGE_GRID[0] / values["resolution"]

@@ -109,7 +109,8 @@ SCENE_STUDIES = {
     },
     "channel_DI": {
         "scene": "channel",
-        "base": {"velocity_um_s": 1500.0},
+        # the channel's reference-density follow when the study first ran: at once
+        "base": {"velocity_um_s": 1500.0, "reference_travel": 0.0},
         "summary_key": "deformation_index",
         **CHANNEL_AXES,
     },

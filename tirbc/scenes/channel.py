@@ -29,18 +29,20 @@ penalty it lost 33% of its area at 0.4 mm/s; with the cytosol links kept, a cyto
 (strain 1) at 1.5 mm/s. The membrane model's cell becomes a parachute 3.7-6.5 µm long over
 0.1-1.5 mm/s, losing at most 0.05% of its area.
 
-Numerical defaults, from ``python scripts/study.py --quick`` (docs/accuracy.md): 20 nodes per
-cell diameter (dx = 0.39 µm, 1.9 nodes between the cell's rim and each wall), tau = 1.0, Re = 0.2:
-the cheapest settings measured with DI - DI_rest at 1.5 mm/s within 5% of the reference (40 nodes,
-Re = 0.1): 2.4% off. The convergence is not monotone (25 and 31 nodes were 8.7% and 4.4% off), so
-5% is the claim, not 2.4%. At the default 0.1 mm/s the settled DI is 3.7% below its value at 80
-nodes, and the run stops with DI still creeping up by about 0.5% (docs/accuracy.md). At 40 nodes
-and 700 µm/s or more the lattice's sound tears the cell unless its interior reference density
-follows its surroundings slowly: ``--reference-travel 1`` (docs/accuracy.md, "A soft cell
-against the lattice's sound"); at the defaults that moves DI by 6e-5.
+Numerical defaults: 40 nodes per cell diameter (dx = 0.195 µm, 3.7 nodes between the cell's rim
+and each wall), tau = 1.0, Re = 0.2, ``--reference-travel 1``. Measured with ``python
+scripts/convergence.py channel --workers 2`` (docs/accuracy.md): the settled DI at 0.1 mm/s is
+0.6030 / 0.6111 / 0.6107 at 40 / 60 / 80 nodes, so the default is within 1.3% of the finer runs
+(the spread of the three: their convergence is not monotone, so no order is claimed); tau 1.5
+moves it by -1.0% and a quarter of the Reynolds number by -0.9%. At 20 nodes (``--resolution 20
+--reference-travel 0``, the default until the study above) DI was 5.2% off. At 40 nodes and 700
+µm/s or more the lattice's sound tears the cell unless its interior reference density follows its
+surroundings slowly, over a diameter of travel (``--reference-travel``; docs/accuracy.md, "A soft
+cell against the lattice's sound"); at 20 nodes and 0.1 mm/s that moves DI by 6e-5. The red
+cell's force scale, fitted at 20 nodes, fits the same at 40 (docs/cell_model.md).
 
-Cost of the default run: an 80 x 24 lattice, 2.4e4 steps (two settle windows), 14 s on 2 CPU
-cores (f64) with 56 frames, of which 8 s of stepping.
+Cost of the default run: a 160 x 48 lattice, 1.8e5 steps (the run settles after 1.8e5), about a
+minute on 2 CPU cores (f64).
 """
 
 import math
@@ -108,14 +110,14 @@ class Channel(Scene):
         "max_strain": "- (largest |strain| of a link at the end)",
     }
     """Summary keys printed on the last line."""
-    PARAMS = with_defaults(COMMON, resolution=20.0, model="red-cell") + (
+    PARAMS = with_defaults(COMMON, resolution=40.0, model="red-cell") + (
         PRESSURE_PUSH,
         positive("velocity_um_s", 100.0, "µm/s", "mean flow velocity of the cell-free channel"),
         positive("width_um", 9.3, "µm", "channel width (wall to wall)"),
         positive("length", 4.0, "cell diameters", "channel length (periodic)", high=50.0),
         positive("max_time_ms", 400.0, "ms", "stop after this physical time if not settled"),
         positive("settle_window", 1.0, "cell diameters of travel", "DI must hold still over this travel"),
-        Param("reference_travel", 0.0, "cell diameters of travel", "the cell's interior reference density follows the mean density around it over this travel at --velocity-um-s (0: at once, each step); 1 keeps the lattice's sound from tearing a fast cell at 40 nodes per diameter (docs/accuracy.md)", low=0.0, high=100.0),
+        Param("reference_travel", 1.0, "cell diameters of travel", "the cell's interior reference density follows the mean density around it over this travel at --velocity-um-s (0: at once, each step); 1 keeps the lattice's sound from tearing a fast cell at 40 nodes per diameter (docs/accuracy.md)", low=0.0, high=100.0),
     )  # fmt: skip
     COLUMNS = (
         "step",

@@ -117,10 +117,10 @@ UM = 1e-6
 REFERENCE_TRAVEL = 1.0
 """Each cell's interior reference density relaxes towards the mean density around it over the
 time the cell takes to travel this many of its diameters at U_0 (about 1700 steps at the
-defaults; ``CouplingConfig.reference_relaxation_steps``). Taken at once, as the other scenes do,
-it let the cells' areas and the lattice's sound drive each other at 18 nodes per diameter and tau
-1 (docs/accuracy.md). The channel does the same at its ``--reference-travel``, 0 (at once) by
-default, enough at 20 nodes per diameter."""
+defaults; ``CouplingConfig.reference_relaxation_steps``). Taken at once, as the impact and the
+detachment do, it let the cells' areas and the lattice's sound drive each other at 18 nodes per
+diameter and tau 1 (docs/accuracy.md). The channel does the same at its ``--reference-travel``,
+1 by default."""
 START_GAP_NODES = 2.0
 """Least gap between two cells, or a cell and a wall, at the start [nodes] (at least the contact's
 range)."""
