@@ -6,9 +6,10 @@
 - detachment: u_p,max of the seed's "elastic", "0" and "stiff" cells (Table 1).
 
 Writes <out>/trends.csv (one row per run), trends.png, and prints as its last line one JSON
-object with the values and whether each trend holds. About 15 minutes on 2 cores, most of it the
-detachment's three runs at its 60 nodes per diameter (``--quick``: at 20 nodes, about 5 minutes
-in all).
+object with the values and whether each trend holds. About 20 minutes on 2 cores, most of it the
+detachment's three runs at its 60 nodes per diameter and the channel's five at its 40
+(``--quick``: both at 20 nodes, the channel's reference density taken at once, about 5 minutes in
+all).
 
     python scripts/scene_trends.py [--quick] [--out results/trends]
 """
@@ -74,7 +75,7 @@ def write_csv(rows, path) -> None:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="results/trends", help="output folder")
-    parser.add_argument("--quick", action="store_true", help="coarser detachment runs")
+    parser.add_argument("--quick", action="store_true", help="coarser detachment and channel runs")
     a = parser.parse_args(argv)
     try:
         out = ensure_writable_dir(a.out)
@@ -82,6 +83,7 @@ def main(argv=None) -> int:
         print(f"scene_trends: error: {err}", file=sys.stderr)
         return 2
     coarse = ["--resolution", "20"] if a.quick else []
+    coarse_channel = [*coarse, "--reference-travel", "0"] if a.quick else []
     rows = []
 
     def record(group, label, scene, summary, **values):
@@ -102,7 +104,7 @@ def main(argv=None) -> int:
             "impact_av", f"Av={av:g}", "impact", s, x=av, E_min=s.get("E_min"), E_max=s.get("E_max")
         )
     for u in CHANNEL_VELOCITIES:
-        s = run("channel", out / f"channel_{u:g}", ["--velocity-um-s", str(u)])
+        s = run("channel", out / f"channel_{u:g}", ["--velocity-um-s", str(u), *coarse_channel])
         record("channel", f"U={u:g}", "channel", s, x=u, DI=s.get("deformation_index"))
     for name, cell in DETACHMENT_CELLS.items():
         s = run("detachment", out / f"detachment_{name}", [*cell_args(*cell), *coarse])

@@ -19,17 +19,17 @@ nearest node (the lattice's width is a whole number of nodes: 9.38 µm, D / W = 
 40, 60 and 80 nodes per diameter; 9.23 µm at 50); the Reynolds number is raised to ``--reynolds``
 (physical Re 6e-4 at 0.1 mm/s).
 
-Defaults: the seed's calibrated cell (membrane Ks = 1.58e6, Av = 52.6, paper units) at 0.1 mm/s
-(Fig. 10), in the ``membrane`` cell model: the seed's membrane ring with bending (1.8e-19 J) and
-the enclosed-area penalty, no cytosol particles, at the force scale fitted to Hochmuth et al.'s
-(1970) cell lengths (2.88e-18 N per paper unit). Why this model, measured with ``python
-scripts/reproduce.py --fig11``: the seed's network (``--model seed``) keeps its rest shape up to
-0.7 mm/s (DI 0.328), where real cells are strongly deformed; at the softer scale without the area
-penalty it lost 33% of its area at 0.4 mm/s; with the cytosol links kept, a cytosol link tore
-(strain 1) at 1.5 mm/s. The membrane model's cell becomes a parachute 3.7-6.5 µm long over
-0.1-1.5 mm/s, losing at most 0.05% of its area.
+Defaults: the ``red-cell`` model at 0.1 mm/s (Fig. 10): the seed's 20-particle membrane ring, no
+cytosol particles, with a FENE tension law whose modulus and viscosity (3.30e-6 N/m, 1.10e-10 N s/m)
+are fitted to Hochmuth et al.'s (1970) cell lengths, bending (1.8e-19 J), the enclosed-area
+penalty (1000 Pa) and the driving pressure's push (docs/cell_model.md section 5a). Why this model,
+measured with ``python scripts/reproduce.py --fig11`` (docs/scenes.md): the seed's network
+(``--model seed``) keeps its rest shape up to 0.7 mm/s (DI 0.328), where real cells are strongly
+deformed; at a softer force scale without the area penalty it lost 33% of its area at 0.4 mm/s;
+with the cytosol links kept, a cytosol link tore (strain 1) at 1.5 mm/s. The red cell becomes a
+parachute 3.9-6.6 µm long over 0.1-1.5 mm/s, losing at most 0.12% of its area.
 
-Numerical defaults: 40 nodes per cell diameter (dx = 0.195 µm, 3.7 nodes between the cell's rim
+Numerical defaults: 40 nodes per cell diameter (dx = 0.195 µm, 3.8 nodes between the cell's rim
 and each wall), tau = 1.0, Re = 0.2, ``--reference-travel 1``. Measured with ``python
 scripts/convergence.py channel --workers 2`` (docs/accuracy.md): the settled DI at 0.1 mm/s is
 0.6030 / 0.6111 / 0.6107 at 40 / 60 / 80 nodes, so the default is within 1.3% of the finer runs
@@ -41,8 +41,8 @@ surroundings slowly, over a diameter of travel (``--reference-travel``; docs/acc
 cell against the lattice's sound"); at 20 nodes and 0.1 mm/s that moves DI by 6e-5. The red
 cell's force scale, fitted at 20 nodes, fits the same at 40 (docs/cell_model.md).
 
-Cost of the default run: a 160 x 48 lattice, 1.8e5 steps (the run settles after 1.8e5), about a
-minute on 2 CPU cores (f64).
+Cost of the default run: a 160 x 48 lattice, 1.8e5 steps (0.30 s simulated, four diameters of
+travel), 48 s on 2 CPU cores (f64) with 104 frames, of which 43 s of stepping.
 """
 
 import math

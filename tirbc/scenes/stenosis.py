@@ -1,5 +1,7 @@
 """A red cell through a stenosis: the channel narrowed by two half-way blocks on its walls, run
-until the cell is a diameter past them. The drive is the straight channel's (--velocity-um-s)."""
+until the cell is a diameter past them. The drive is the straight channel's (--velocity-um-s).
+A worked example of a scene, checked against no measurement: it keeps the channel's former cheap
+defaults, 20 nodes per diameter and the cell's interior reference density taken at once."""
 
 import numpy as np
 
@@ -19,7 +21,9 @@ class Stenosis(Channel):
     OBSERVABLES = ("deformation_index_max", "transit_time_ms")
     SUMMARY_UNITS = {**Channel.SUMMARY_UNITS, "deformation_index_max": "- (largest DI of a row)",
                      "transit_time_ms": "ms (centroid from the narrowing's start to its end)"}  # fmt: skip
-    PARAMS = with_defaults(Channel.PARAMS, width_um=12.0, length=5.0) + (
+    PARAMS = with_defaults(
+        Channel.PARAMS, width_um=12.0, length=5.0, resolution=20.0, reference_travel=0.0
+    ) + (
         positive("throat_um", 9.0, "µm", "the channel's width in the narrowing"),
         positive("throat_length_um", 6.0, "µm", "length of the narrowing along the flow"),
     )  # fmt: skip
