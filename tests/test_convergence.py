@@ -24,7 +24,7 @@ from tirbc.convergence import (
     with_entry,
 )
 from tirbc.scenes import registry
-from tirbc.scenes.params import build_parser, resolve
+from tirbc.scenes.params import RUN_CONTROLS, build_parser, resolve
 
 
 @pytest.mark.parametrize("order", [1.0, 1.5, 2.0, 3.0])
@@ -358,6 +358,21 @@ def test_each_scene_at_its_defaults_is_what_its_recorded_study_ran(name):
     physics = values.physics()
     defaults = {p.name: p.default for p in scene.PARAMS}
     assert numerical_error(name, physics, TABLE, defaults=defaults), name
+
+
+@pytest.mark.parametrize("name", sorted(read_table(TABLE)))
+def test_each_recorded_study_names_every_parameter_its_scene_has(name):
+    """A study that leaves a parameter out is taken to have run at its default, so a later
+    change of that default would hand the study to settings it never ran (the channel's
+    --reference-travel was 0 when its studies at 20 nodes ran, and is 1 now): the shipped
+    table names each parameter, or holds it as the study's scatter over starts."""
+    scene = registry.scene_class(name)
+    wanted = {p.name for p in scene.PARAMS} - set(RUN_CONTROLS)
+    for entry in entries(read_table(TABLE), name):
+        named = set(entry["applies_to"])
+        if "seeds" in entry:
+            named.add(entry.get("scatter_parameter", "seed"))
+        assert sorted(wanted - named) == [], (name, entry["command"])
 
 
 class _Series:
